@@ -6,6 +6,7 @@ training objective takes the batch mean). ``l1_chamfer`` is the evaluation metri
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,8 +30,9 @@ def nearest_sq_dist(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def nearest_sq_dist_both(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Both directions of :func:`nearest_sq_dist` from one distance matrix: ``([B, N], [B, M])``."""
     with torch.no_grad():
-        d = square_distance(a, b)
-        ia, ib = d.argmin(-1), d.argmin(-2)
+        # argmin along rows of d and of d's transpose (the same values, |a|² + |b|² − 2a·b being symmetric
+        # in a and b): argmin over dim -2 of a [B, 2048, 2048] matrix is ~9x slower than over dim -1.
+        ia, ib = square_distance(a, b).argmin(-1), square_distance(b, a).argmin(-1)
     return ((a - index_points(b, ia)) ** 2).sum(-1), ((b - index_points(a, ib)) ** 2).sum(-1)
 
 
@@ -66,17 +68,36 @@ def emd_approx(pred: torch.Tensor, gt: torch.Tensor, num_points: int = 512,
     M = gt.shape[1]
     m = min(num_points, N, M)
     g = generator if generator is not None else torch.Generator().manual_seed(0)
-    losses = []
-    for b in range(B):
-        ip = torch.randperm(N, generator=g)[:m]
-        ig = ip if N == M else torch.randperm(M, generator=g)[:m]
-        p, q = pred[b, ip.to(pred.device)], gt[b, ig.to(gt.device)]
-        with torch.no_grad():
-            cost = torch.cdist(p.double(), q.double()).cpu().numpy()
-        rows, cols = linear_sum_assignment(cost)
-        match = torch.as_tensor(cols[np.argsort(rows)], device=pred.device)
-        losses.append(_safe_norm(p - q[match]).mean())
-    return torch.stack(losses)
+    ip, ig = [], []
+    for _ in range(B):  # the same random draws in the same order as one sample at a time
+        ip.append(torch.randperm(N, generator=g)[:m])
+        ig.append(ip[-1] if N == M else torch.randperm(M, generator=g)[:m])
+    p = index_points(pred, torch.stack(ip).to(pred.device))                # [B, m, 3]
+    q = index_points(gt, torch.stack(ig).to(gt.device))
+    with torch.no_grad():
+        cost = torch.cdist(p.double(), q.double()).cpu().numpy()
+    workers = min(B, max(1, torch.get_num_threads()))
+    if workers > 1:  # scipy's solver releases the GIL: one sample per torch thread
+        with ThreadPoolExecutor(workers) as pool:
+            cols = list(pool.map(_assignment, cost))
+    else:
+        cols = [_assignment(c) for c in cost]
+    match = torch.as_tensor(np.stack(cols), device=pred.device)
+    return _safe_norm(p - index_points(q, match)).mean(1)
+
+
+def _assignment(cost: np.ndarray) -> np.ndarray:
+    """Column matched to each row under the optimal bijection of a square ``cost`` matrix.
+
+    The cost is first reduced (column minima, then row minima subtracted): every bijection's total drops
+    by the same constant, so the optimum is the same matching, and scipy's shortest-augmenting-path solver
+    needs far fewer steps on it (2.5x on a freshly initialised network's output, which is a tight blob
+    far from the ground truth: every row of the raw cost looks alike).
+    """
+    reduced = cost - cost.min(0, keepdims=True)
+    reduced -= reduced.min(1, keepdims=True)
+    rows, cols = linear_sum_assignment(reduced)
+    return cols[np.argsort(rows)]
 
 
 def score_target(points: torch.Tensor, gt: torch.Tensor, kind: str = "exp") -> torch.Tensor:

@@ -18,7 +18,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +55,7 @@ class TrainConfig:
     freeze: tuple = ()                   # subset of FREEZABLE, for fine-tuning
     init: str | None = None              # checkpoint whose weights start the run
     num_workers: int = 0
+    model_options: dict = field(default_factory=dict)   # ModelConfig fields over the preset's
 
 
 def _derived_seed(*parts: int) -> int:
@@ -200,8 +201,8 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
         model_cfg = ModelConfig.from_dict(init_state["model_config"])
     elif state is None:
         try:
-            model_cfg = model_preset(cfg.preset, input_points=train_ds.input_points,
-                                     output_points=train_ds.output_points, use_score=cfg.use_score)
+            model_cfg = model_preset(cfg.preset, **{**cfg.model_options, "input_points": train_ds.input_points,
+                                     "output_points": train_ds.output_points, "use_score": cfg.use_score})
         except ValueError as e:
             raise ValueError(f"{data_dir / 'dataset.json'}: {e}") from None
     if (model_cfg.input_points, model_cfg.output_points) != (train_ds.input_points, train_ds.output_points):

@@ -25,6 +25,10 @@ def register(sub) -> None:
     p.add_argument("--rays", type=int, default=D.rays, help=f"rays per traced pose (default {D.rays})")
     p.add_argument("--input-points", type=int, default=D.input_points)
     p.add_argument("--output-points", type=int, default=D.output_points)
+    p.add_argument("--data-a", metavar="DIR", help="use this style-A patch dataset (millipcd dataset build) "
+                                                   "instead of building DIR/data_A (--rooms-a etc. then unused)")
+    p.add_argument("--data-b", metavar="DIR", help="use this unseen-building dataset instead of building DIR/data_B")
+    p.add_argument("--lr", type=float, default=D.lr, help=f"MilliPCD learning rate (default {D.lr:g})")
     p.add_argument("--epochs", type=int, default=D.epochs, help=f"MilliPCD epochs (default {D.epochs})")
     p.add_argument("--epochs-deeppoint", type=int, default=D.epochs_deeppoint)
     p.add_argument("--batch-size", type=int, default=D.batch_size)
@@ -48,7 +52,8 @@ def run(args) -> int:
                       patches_per_room=args.patches_per_room, loops=args.loops, rays=args.rays,
                       input_points=args.input_points, output_points=args.output_points, epochs=args.epochs,
                       epochs_deeppoint=args.epochs_deeppoint, batch_size=args.batch_size, workers=args.workers,
-                      seed=args.seed, device=args.device, ablations=tuple(args.ablations))
+                      seed=args.seed, device=args.device, ablations=tuple(args.ablations), lr=args.lr,
+                      data_a=args.data_a, data_b=args.data_b)
     steps = run_study(args.output, cfg, command="millipcd " + " ".join(sys.argv[1:]), progress=not args.quiet)
     for name, rec in steps.items():
         if not name.startswith("_"):

@@ -28,6 +28,9 @@ def register(sub) -> None:
     p.add_argument("--emd-points", type=int, default=512, help="subsample size of the EMD matching (default 512)")
     p.add_argument("--score-target", choices=["exp", "fractional", "normalised"], default="exp")
     p.add_argument("--no-score-predictor", action="store_true", help="ablation: drop the score predictor")
+    p.add_argument("--model-option", action="append", default=[], metavar="FIELD=JSON",
+                   help="override a model config field of the preset, e.g. input_seeds=16 or frame='\"centroid\"' "
+                        "(repeatable; fields: millipcd.model.ModelConfig)")
     p.add_argument("--no-augment", action="store_true", help="no rotation/translation augmentation")
     p.add_argument("--val-every", type=int, default=5, help="validate every N epochs (default 5)")
     p.add_argument("--seed", type=int, default=0)
@@ -35,6 +38,21 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
+
+
+def parse_model_options(items: list[str]) -> dict:
+    """``["input_seeds=16", 'frame="centroid"']`` -> ``{"input_seeds": 16, "frame": "centroid"}``; a bare
+    word that is not JSON is taken as a string. One-line ValueError for an item without ``=``."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--model-option {item!r}: expected FIELD=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def run(args) -> int:
@@ -55,6 +73,7 @@ def run(args) -> int:
                         progress=not args.quiet, lr=args.lr, alpha=args.alpha, beta=args.beta,
                         emd_points=args.emd_points, score_target=args.score_target,
                         use_score=not args.no_score_predictor, augment=not args.no_augment,
-                        val_every=args.val_every, seed=args.seed, num_workers=args.workers)
+                        val_every=args.val_every, seed=args.seed, num_workers=args.workers,
+                        model_options=parse_model_options(args.model_option))
     print(json.dumps(summary))
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from millipcd.model.ops import ball_query, farthest_point_sample, index_points, make_norm, shared_mlp
+from millipcd.model.ops import ball_query, farthest_point_sample, gather_max, index_points, make_norm, shared_mlp
 
 
 class SetAbstraction(nn.Module):
@@ -29,9 +29,42 @@ class SetAbstraction(nn.Module):
         idx = ball_query(xyz, centres, self.radius, self.nsample)            # [B, S, nsample]
         scaled = xyz / self.radius
         per_point = self.first(scaled if feats is None else torch.cat([scaled, feats], dim=-1))
-        centre_term = (centres / self.radius) @ self.first.weight[:, :3].T    # [B, S, C1]
-        h = self.first_act(index_points(per_point, idx) - centre_term[:, :, None, :])
+        # −W_xyz·c/r with the minus sign on the small [B, S, C1] term (bit-identical to subtracting it):
+        # the backward of a broadcast subtraction negates the whole [B, S, nsample, C1] gradient first.
+        centre_term = (centres / self.radius) @ -self.first.weight[:, :3].T   # [B, S, C1]
+        if self._rows_independent():
+            return centres, self._grouped_max_distinct(idx, per_point, centre_term)
+        h = self.first_act(index_points(per_point, idx) + centre_term[:, :, None, :])
         return centres, self.mlp(h).max(dim=2).values
+
+    def _rows_independent(self) -> bool:
+        """No BatchNorm: each grouped row's MLP output depends on that row alone."""
+        return not any(isinstance(m, nn.BatchNorm1d) for m in (*self.first_act.modules(), *self.mlp.modules()))
+
+    def _grouped_max_distinct(self, idx, per_point, centre_term):
+        """``max over the group of mlp(first_act(per_point[idx] + centre))``, the MLP run once per distinct
+        (centre, neighbour) pair.
+
+        Ball query fills the slots beyond the points inside the radius with copies of slot 0 (the
+        nearest), whose rows are copies too: the max over the group is the same without them, so the
+        MLP runs only on slot 0 and on the slots that differ from it (about 70 % of the slots on
+        simulated patches, 10-40 % on Gaussian test clouds), and the max over each group reads its rows
+        with :func:`gather_max` (copies point at slot 0's row, which also gets their gradient, as with
+        ``max`` over the copies).
+        """
+        B, S, K = idx.shape
+        N, C1 = per_point.shape[1:]
+        distinct = idx != idx[..., :1]
+        distinct[..., 0] = True
+        flat = distinct.view(-1)
+        slots = flat.nonzero().squeeze(1)                                   # [V] computed slots
+        rows = (idx + (torch.arange(B, device=idx.device) * N).view(B, 1, 1)).view(-1)[slots]
+        h = per_point.reshape(B * N, C1).index_select(0, rows)
+        h = self.first_act(h + centre_term.reshape(B * S, C1).index_select(0, slots // K))
+        h = self.mlp(h)                                                     # [V, C_out]
+        packed = (flat.cumsum(0) - 1).view(B * S, K)                        # row of h of each slot
+        packed = torch.where(distinct.view(B * S, K), packed, packed[:, :1])
+        return gather_max(h[None], packed[None])[0].view(B, S, -1)
 
 
 class FeatureExtractor(nn.Module):
@@ -55,4 +88,4 @@ class FeatureExtractor(nn.Module):
         for level in self.levels:
             xyz, feats = level(xyz, feats)
         h = xyz if feats is None else torch.cat([xyz, feats], dim=-1)
-        return self.global_mlp(h).amax(dim=1)
+        return self.global_mlp.max_over_points(h)

@@ -12,15 +12,20 @@ from torch import nn
 
 from millipcd.model.extractor import FeatureExtractor
 from millipcd.model.generator import SeedGenerator, UpsamplingBlock
+from millipcd.model.ops import farthest_point_sample, index_points
 from millipcd.model.score import ScorePredictor
+
+
+FRAMES = ("sensor", "centroid")   # the network input frames of normalise()
 
 
 @dataclass
 class ModelConfig:
     """Everything needed to rebuild a :class:`MilliPCD` (stored in every checkpoint).
 
-    ``sa`` levels are ``(npoint, radius, nsample, channels)`` with radii in normalised units (input
-    centred on its mean, scaled to unit RMS radius). ``num_seeds · prod(ratios) == output_points``.
+    ``sa`` levels are ``(npoint, radius, nsample, channels)`` with radii in normalised units (see
+    :func:`normalise`: metres / ``frame_scale`` in the default ``"sensor"`` frame).
+    ``num_seeds · prod(ratios) == output_points``.
     """
 
     input_points: int = 1024
@@ -35,12 +40,28 @@ class ModelConfig:
     sa_global: tuple = (256, 512)
     code_dim: int = 512
     num_seeds: int = 64
+    # Of the num_seeds seeds, how many are input points (SnowflakeNet's merge of generated seeds with the
+    # partial input): the most confident ones, spread by FPS. 0 = all generated from the code (the paper's
+    # Table 3). A global code cannot carry where 1024 points lie; input seeds keep that detail.
+    input_seeds: int = 0
     seed_channels: int = 128
     ratios: tuple = (2, 4, 4)
     up_channels: int = 128
     offset_scale: float = 0.5            # first block's offset bound; halves at each later block
+    # Input frame of the network (see normalise): "sensor" keeps the patch frame's origin (the mean radar
+    # position) and metric scale, "centroid" centres on the input mean and scales to unit RMS radius
+    # (weights version 0.1.0; it learned a blob around the input centroid, MODEL_CARD.md).
+    frame: str = "sensor"
+    frame_scale: float = 3.0             # [m] per normalised unit in the "sensor" frame
 
     def __post_init__(self):
+        if self.frame not in FRAMES:
+            raise ValueError(f"model config: frame {self.frame!r} is not one of {list(FRAMES)}")
+        if not self.frame_scale > 0:
+            raise ValueError(f"model config: frame_scale must be > 0, got {self.frame_scale}")
+        if not 0 <= self.input_seeds < self.num_seeds:
+            raise ValueError(f"model config: input_seeds {self.input_seeds} must be in [0, num_seeds "
+                             f"{self.num_seeds})")
         if self.num_seeds * math.prod(self.ratios) != self.output_points:
             raise ValueError(f"model config: num_seeds {self.num_seeds} x ratios {list(self.ratios)} "
                              f"!= output_points {self.output_points}")
@@ -56,6 +77,7 @@ class ModelConfig:
         unknown = set(d) - names
         if unknown:
             raise ValueError(f"model config: unknown fields {sorted(unknown)}")
+        d = {"frame": "centroid", **d}   # configs saved before the field existed used the centroid frame
         return cls(**{k: tup(v) for k, v in d.items()})
 
 
@@ -72,14 +94,16 @@ def upsampling_ratios(output_points: int, num_seeds: int) -> tuple[int, int, int
 
 
 PRESETS: dict[str, ModelConfig] = {
-    # The paper's sizes (input 1024, output 2048, Tables 1-4 widths): ~6 M parameters.
+    # The paper's network (input 1024, output 2048, Tables 1-4 widths, all seeds generated): ~6 M parameters.
+    # It takes the patch in the sensor frame; frame="centroid" is the other choice (see normalise).
     "paper": ModelConfig(),
-    # CPU- and test-sized: input 256, output 512, checkpoint with Adam state ~3 MB.
+    # CPU- and test-sized: input 256, output 512, checkpoint with Adam state ~3 MB; half the seeds taken from
+    # the input (with 70-200 training patches, seeds generated from the code alone stay a blob).
     "small": ModelConfig(
         input_points=256, output_points=512, k=16,
         score_edge_channels=(32, 32, 64), score_embed=128, score_head=(64,),
         sa=((128, 0.25, 16, (32, 32, 64)), (32, 0.5, 16, (64, 64, 128))), sa_global=(128,),
-        code_dim=128, num_seeds=32, seed_channels=32, ratios=(2, 2, 4), up_channels=48),
+        code_dim=128, num_seeds=32, input_seeds=16, seed_channels=32, ratios=(2, 2, 4), up_channels=48),
 }
 
 
@@ -95,12 +119,26 @@ def preset(name: str, **overrides) -> ModelConfig:
     return ModelConfig.from_dict(base)
 
 
-def normalise(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Centre ``points [B, N, 3]`` on their mean and scale to unit RMS radius.
+def normalise(points: torch.Tensor, frame: str = "centroid", frame_scale: float = 3.0
+              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The network's input frame for ``points [B, N, 3]`` (m, patch frame: origin at the mean radar position
+    of the patch, z up).
 
-    Returns ``(normalised [B, N, 3], centre [B, 1, 3] m, scale [B, 1, 1] m)``; RMS (not max) radius so
-    that a few far outliers in radar clouds do not shrink the shape.
+    ``"sensor"``: divide by ``frame_scale`` [m] and keep the origin. Where the radar stood and how far the
+    floor is below it are what tell a wall from a multipath ghost; both survive. ``"centroid"``: centre on
+    the mean and scale to unit RMS radius (RMS, not max, so that a few far outliers do not shrink the
+    shape). Radar clouds' means and radii move with their ghosts, so in this frame the sensor's position
+    and the room's metric size are lost; kept for the DeepPoint baseline and 0.1.0 weights.
+
+    Returns ``(normalised [B, N, 3], centre [B, 1, 3] m, scale [B, 1, 1] m)`` with
+    ``points = normalised · scale + centre``.
     """
+    if frame == "sensor":
+        centre = points.new_zeros(points.shape[0], 1, 3)
+        scale = points.new_full((points.shape[0], 1, 1), float(frame_scale))
+        return points / scale, centre, scale
+    if frame != "centroid":
+        raise ValueError(f"unknown frame {frame!r} (expected one of {list(FRAMES)})")
     centre = points.mean(dim=1, keepdim=True)
     scale = ((points - centre) ** 2).sum(-1).mean(1).sqrt().clamp_min(1e-3)[:, None, None]
     return (points - centre) / scale, centre, scale
@@ -119,6 +157,16 @@ def as_point_batch(points) -> tuple[torch.Tensor, bool, bool]:
     return pts, single, is_numpy
 
 
+def select_input_seeds(x: torch.Tensor, score: torch.Tensor | None, n: int) -> torch.Tensor:
+    """``n`` seeds ``[B, n, 3]`` from the input ``x [B, N, 3]``: farthest point sampling among the ``2n``
+    highest-scoring points (``score [B, N]``), or among all points without a score predictor. The
+    confidence cut keeps multipath ghosts out; FPS spreads the seeds over the surfaces that remain.
+    No gradient flows into the choice (the seeds are input points)."""
+    with torch.no_grad():
+        cand = x if score is None else index_points(x, score.topk(min(2 * n, x.shape[1]), dim=1).indices)
+        return index_points(cand, farthest_point_sample(cand, n))
+
+
 class MilliPCD(nn.Module):
     """Noise-Aware Shape Reconstructor: score predictor → feature extractor → seeds → upsampling.
 
@@ -133,7 +181,7 @@ class MilliPCD(nn.Module):
         self.score = (ScorePredictor(c.score_edge_channels, c.score_embed, c.score_head, c.k, c.norm)
                       if c.use_score else None)
         self.extractor = FeatureExtractor(c.sa, c.sa_global, c.code_dim, 1 if c.use_score else 0, c.norm)
-        self.seed = SeedGenerator(c.code_dim, c.num_seeds, c.seed_channels, c.norm)
+        self.seed = SeedGenerator(c.code_dim, c.num_seeds - c.input_seeds, c.seed_channels, c.norm)
         self.ups = nn.ModuleList()
         prev = c.seed_channels
         for i, r in enumerate(c.ratios):
@@ -144,10 +192,14 @@ class MilliPCD(nn.Module):
     def forward(self, points: torch.Tensor) -> dict:
         if points.dim() != 3 or points.shape[-1] != 3:
             raise ValueError(f"points must be [B, N, 3], got {list(points.shape)}")
-        x, centre, scale = normalise(points)
+        x, centre, scale = normalise(points, self.config.frame, self.config.frame_scale)
         score = self.score(x) if self.score is not None else None
         code = self.extractor(x, score)
         xyz, feats = self.seed(code)
+        if self.config.input_seeds:
+            picked = select_input_seeds(x, score, self.config.input_seeds)
+            xyz = torch.cat([xyz, picked], dim=1)
+            feats = torch.cat([feats, feats.new_zeros(*picked.shape[:2], feats.shape[-1])], dim=1)
         seeds, stages = xyz, []
         for up in self.ups:
             xyz, feats = up(xyz, code, feats)

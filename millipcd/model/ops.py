@@ -19,14 +19,22 @@ def square_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     Uses |a|² + |b|² − 2a·b (one matmul); clamped at 0 against rounding. Good for ranking neighbours;
     losses recompute exact distances of the chosen pairs (see :func:`nearest_sq_dist`).
     """
-    d = (a * a).sum(-1)[:, :, None] + (b * b).sum(-1)[:, None, :] - 2.0 * a @ b.transpose(1, 2)
-    return d.clamp_min_(0.0)
+    # One [B, N, M] buffer: |a|² + |b|² written into it, then an in-place GEMM adds −2a·b (the same values
+    # as the three-pass expression with its temporaries, bit for bit in the tests; ~2x fewer passes).
+    d = torch.add((a * a).sum(-1)[:, :, None], (b * b).sum(-1)[:, None, :])
+    return d.baddbmm_(a, b.transpose(1, 2), alpha=-2.0).clamp_min_(0.0)
 
 
 def index_points(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-    """Gather rows: ``points [B, N, C]``, ``idx long [B, *S]`` → ``[B, *S, C]``."""
-    batch = torch.arange(points.shape[0], device=points.device).view(-1, *([1] * (idx.dim() - 1)))
-    return points[batch, idx]
+    """Gather rows: ``points [B, N, C]``, ``idx long [B, *S]`` → ``[B, *S, C]``.
+
+    One ``index_select`` of whole rows of the flattened ``[B·N, C]`` points (a row copy per index; ~30%
+    faster than advanced indexing ``points[batch, idx]``, and its backward is one ``index_add_``).
+    """
+    B, N = points.shape[:2]
+    flat = idx + (torch.arange(B, device=idx.device) * N).view(-1, *([1] * (idx.dim() - 1)))
+    rows = points.reshape(B * N, *points.shape[2:]).index_select(0, flat.reshape(-1))
+    return rows.view(*idx.shape, *points.shape[2:])
 
 
 def knn(x: torch.Tensor, k: int, query: torch.Tensor | None = None) -> torch.Tensor:
@@ -49,16 +57,24 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     xyz = xyz.detach()
     B, N, _ = xyz.shape
     npoint = min(npoint, N)
-    batch = torch.arange(B, device=xyz.device)
-    chosen = torch.empty(B, npoint, dtype=torch.long, device=xyz.device)
+    # One [B, N] tensor per coordinate: every op in the (inherently sequential) loop touches B·N elements,
+    # below torch's parallel grain at training sizes, so it runs on one thread. On [B, N, 3] each op
+    # went parallel, and on a loaded 2-core machine every one of the ~6·npoint OpenMP barriers waited for
+    # a descheduled thread (12 s instead of 0.1 s for 512 of 16 x 1024). The same squared distances in
+    # the same summation order as ((xyz - c) ** 2).sum(-1): the same indices, bit for bit.
+    coords = [xyz[..., c].contiguous() for c in range(3)]
     farthest = ((xyz - xyz.mean(1, keepdim=True)) ** 2).sum(-1).argmax(-1)
     dist = torch.full((B, N), float("inf"), dtype=xyz.dtype, device=xyz.device)
-    for i in range(npoint):
-        chosen[:, i] = farthest
-        d = ((xyz - xyz[batch, farthest][:, None, :]) ** 2).sum(-1)
-        dist = torch.minimum(dist, d)
+    chosen = []
+    for _ in range(npoint):
+        chosen.append(farthest)
+        f = farthest[:, None]
+        d = (coords[0] - coords[0].gather(1, f)) ** 2
+        d += (coords[1] - coords[1].gather(1, f)) ** 2
+        d += (coords[2] - coords[2].gather(1, f)) ** 2
+        torch.minimum(dist, d, out=dist)
         farthest = dist.argmax(-1)
-    return chosen
+    return torch.stack(chosen, dim=1) if chosen else torch.empty(B, 0, dtype=torch.long, device=xyz.device)
 
 
 def ball_query(xyz: torch.Tensor, centers: torch.Tensor, radius: float, nsample: int) -> torch.Tensor:
@@ -76,15 +92,59 @@ def ball_query(xyz: torch.Tensor, centers: torch.Tensor, radius: float, nsample:
     return idx
 
 
+_BLOCK_ELEMENTS = 1 << 19   # gathered neighbour rows per block on CPU (2 MB of float32: cache-sized)
+
+
+def _first_argmax(x: torch.Tensor, vals: torch.Tensor, dim: int) -> torch.Tensor:
+    """Index of the first maximum of ``x`` along ``dim`` given ``vals = x.amax(dim)`` (what ``max(dim)``
+    returns, ~2x cheaper on CPU: torch's indexed max over a non-last dim is a scalar loop)."""
+    n = x.shape[dim]
+    if n > 255:
+        return x.max(dim).indices
+    shape = [1] * x.dim()
+    shape[dim] = n
+    rank = torch.arange(n, 0, -1, dtype=torch.uint8, device=x.device).view(shape)   # n .. 1: first wins
+    hit = (x == vals.unsqueeze(dim)).view(torch.uint8) * rank
+    # clamp: a NaN row has no hit; max(dim) would point at the NaN, any valid index will do
+    return (n - hit.amax(dim).long()).clamp_(max=n - 1)
+
+
+def _gather_max_blocks(a: torch.Tensor, idx: torch.Tensor, with_src: bool):
+    """``(max_j a[b, idx[b, n, j]]  [B, N, C], flat source row b·M + idx of each max  [B, N, C] or None)``.
+
+    On one CPU thread the neighbour rows are gathered ``_BLOCK_ELEMENTS`` at a time, so the ``[B, N, k, C]``
+    tensor is never materialised (~2x faster than gather-then-max at 16 x 1024 x 16 x 256: no page faults
+    on a fresh 268 MB tensor, and the reductions run on cached data).
+    """
+    B, M, C = a.shape
+    N, k = idx.shape[1:]
+    flat = (idx + (torch.arange(B, device=idx.device) * M).view(B, 1, 1)).reshape(B * N, k)
+    rows = a.reshape(B * M, C)
+    # Blocks only on one CPU thread: with more, each block's ops are OpenMP regions, and on a loaded
+    # machine every region waits for a descheduled thread (a paper-preset step at 2 threads and load 3:
+    # 26 s in blocks, 12 s in one piece, against 5 s on one thread in blocks).
+    one_piece = a.device.type != "cpu" or torch.get_num_threads() > 1
+    step = B * N if one_piece else max(1, _BLOCK_ELEMENTS // (k * C))
+    vals = a.new_empty(B * N, C)
+    src = idx.new_empty(B * N, C) if with_src else None
+    for s in range(0, B * N, step):
+        f = flat[s:s + step]
+        g = rows.index_select(0, f.reshape(-1)).view(-1, k, C)
+        v = g.amax(dim=1)
+        vals[s:s + step] = v
+        if with_src:
+            src[s:s + step] = f.gather(1, _first_argmax(g, v, 1))
+    return vals.view(B, N, C), (src.view(B, N, C) if with_src else None)
+
+
 class _GatherMax(torch.autograd.Function):
     """``out[b, n, c] = max_j a[b, idx[b, n, j], c]`` whose backward scatters into ``a`` directly, so that
     neither pass keeps a ``[B, N, k, C]`` tensor for autograd (amax's backward over it is ~1/3 of a DGCNN
-    training step on CPU)."""
+    training step on CPU). The gradient of each output goes to the first neighbour attaining the max."""
 
     @staticmethod
     def forward(ctx, a, idx):
-        vals, arg = index_points(a, idx).max(dim=2)                        # [B, N, C], arg in 0..k-1
-        src = torch.gather(idx, 2, arg)                                    # [B, N, C] rows of a
+        vals, src = _gather_max_blocks(a, idx, with_src=True)              # src: rows of a.reshape(B·M, C)
         ctx.save_for_backward(src)
         ctx.rows = a.shape[1]
         return vals
@@ -92,15 +152,17 @@ class _GatherMax(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad):
         (src,) = ctx.saved_tensors
-        out = grad.new_zeros(grad.shape[0], ctx.rows, grad.shape[2])
-        return out.scatter_add_(1, src, grad), None
+        B, N, C = grad.shape
+        out = grad.new_zeros(B * ctx.rows, C)
+        out.scatter_add_(0, src.reshape(B * N, C), grad.reshape(B * N, C))
+        return out.view(B, ctx.rows, C), None
 
 
 def gather_max(a: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     """Max over neighbours: ``a [B, M, C]``, ``idx long [B, N, k]`` (rows of a) → ``[B, N, C]``."""
     if torch.is_grad_enabled() and a.requires_grad:
         return _GatherMax.apply(a, idx)
-    return index_points(a, idx).amax(dim=2)
+    return _gather_max_blocks(a, idx, with_src=False)[0]
 
 
 class ChannelNorm(nn.Module):
@@ -111,6 +173,8 @@ class ChannelNorm(nn.Module):
         self.bn = nn.BatchNorm1d(channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() == 2:  # no reshape: an in-place activation on a view would add a CopySlices node
+            return self.bn(x)
         return self.bn(x.reshape(-1, x.shape[-1])).reshape(x.shape)
 
 
@@ -123,7 +187,78 @@ def make_norm(kind: str, channels: int) -> nn.Module:
     raise ValueError(f"unknown norm {kind!r} (expected 'batch' or 'none')")
 
 
-def shared_mlp(channels: list[int] | tuple[int, ...], norm: str = "none", last_act: bool = True) -> nn.Sequential:
+class _LinearLeakyMax(torch.autograd.Function):
+    """``out[b, c] = max_n leaky_relu(x[b, n] · W[c] + bias[c])``: ``x [B, N, Cin]`` → ``[B, Cout]``.
+
+    Forward: the same addmm and the same values as the layer followed by ``amax(dim=1)`` (LeakyReLU is
+    increasing, so the max of the activations is the activation of the max). Backward: only the row that
+    attains each (b, c) max gets a gradient, so dW, dbias and dx are sums over ``B·Cout`` selected rows
+    instead of two dense ``[B·N, Cout] x [Cout, Cin]`` products (~0.4 s of a paper-preset step on one core
+    for the score predictor's 512 → 512 embedding at N = 1024). Ties go to the first maximal row.
+    """
+
+    @staticmethod
+    def forward(ctx, x, weight, bias, slope):
+        B, N, C_in = x.shape
+        z = torch.addmm(bias, x.reshape(B * N, C_in), weight.t()).view(B, N, -1)
+        zmax = z.amax(dim=1)
+        arg = _first_argmax(z, zmax, 1)                                     # [B, Cout] rows of x
+        ctx.save_for_backward(x, weight, zmax, arg)
+        ctx.slope = slope
+        return torch.nn.functional.leaky_relu(zmax, slope)
+
+    @staticmethod
+    def backward(ctx, grad):
+        x, weight, zmax, arg = ctx.saved_tensors
+        B, N, C_in = x.shape
+        gz = torch.where(zmax > 0, grad, grad * ctx.slope)                  # [B, Cout]
+        dx = dw = db = None
+        if ctx.needs_input_grad[1]:
+            dw = torch.einsum("bc,bci->ci", gz, index_points(x, arg))      # x rows [B, Cout, Cin]
+        if ctx.needs_input_grad[2]:
+            db = gz.sum(0)
+        if ctx.needs_input_grad[0]:
+            flat = (arg + (torch.arange(B, device=arg.device) * N)[:, None]).reshape(-1)
+            dx = x.new_zeros(B * N, C_in).index_add_(0, flat, (gz[:, :, None] * weight).reshape(-1, C_in))
+            dx = dx.view(B, N, C_in)
+        return dx, dw, db, None
+
+
+class SharedMLP(nn.Sequential):
+    """An ``nn.Sequential`` (same children, same state_dict keys) run on ``[..., C]`` flattened to
+    ``[rows, C]`` and reshaped back at the end.
+
+    The same function as applying the layers to the N-D tensor. Linear on an N-D input returns a view of
+    its 2-D result, and the in-place LeakyReLU on that view made autograd add CopySlices/AsStrided
+    nodes whose backward clones every activation's gradient (~15% of a paper-preset extractor step).
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        lead = x.shape[:-1]
+        h = super().forward(x.reshape(-1, x.shape[-1]))
+        return h.reshape(*lead, h.shape[-1])
+
+    def max_over_points(self, x: torch.Tensor) -> torch.Tensor:
+        """``self(x).amax(dim=1)`` for ``x [B, N, C]`` → ``[B, C_out]``, the same values.
+
+        When the MLP ends in Linear → (no norm) → LeakyReLU and a gradient is needed, the last layer and
+        the max run as :class:`_LinearLeakyMax`, whose backward touches only the maximal rows. (A norm
+        over the rows, as BatchNorm in training, couples all rows: then the plain path.)
+        """
+        tail = list(self)[-3:]
+        fusable = (len(tail) == 3 and isinstance(tail[0], nn.Linear) and tail[0].bias is not None
+                   and isinstance(tail[1], nn.Identity) and isinstance(tail[2], nn.LeakyReLU))
+        if not (fusable and torch.is_grad_enabled()):
+            return self(x).amax(dim=1)
+        B, N = x.shape[:2]
+        h = x.reshape(B * N, x.shape[-1])
+        for layer in list(self)[:-3]:
+            h = layer(h)
+        lin, act = tail[0], tail[2]
+        return _LinearLeakyMax.apply(h.view(B, N, -1), lin.weight, lin.bias, act.negative_slope)
+
+
+def shared_mlp(channels: list[int] | tuple[int, ...], norm: str = "none", last_act: bool = True) -> SharedMLP:
     """Per-point MLP on ``[..., C]``: Linear → norm → LeakyReLU(0.2) for each step of ``channels``.
 
     With ``last_act=False`` the last step is a bare Linear (an output head).
@@ -133,7 +268,7 @@ def shared_mlp(channels: list[int] | tuple[int, ...], norm: str = "none", last_a
         layers.append(nn.Linear(c_in, c_out))
         if last_act or i < len(channels) - 2:
             layers += [make_norm(norm, c_out), nn.LeakyReLU(0.2, inplace=True)]
-    return nn.Sequential(*layers)
+    return SharedMLP(*layers)
 
 
 class EdgeConv(nn.Module):

@@ -35,6 +35,6 @@ class ScorePredictor(nn.Module):
             h = edge(h, knn(xyz, edge.k) if i == 0 else None)
             feats.append(h)
         local = torch.cat(feats, dim=-1)                                  # [B, N, sum(edge_channels)]
-        glob = self.embed(local).amax(dim=1, keepdim=True)          # [B, 1, embed]
+        glob = self.embed.max_over_points(local)[:, None, :]        # [B, 1, embed]
         out = self.head(self.head_act(self.head_local(local) + self.head_global(glob)))
         return torch.sigmoid(out.squeeze(-1))

@@ -41,6 +41,9 @@ class StudyConfig:
     device: str = "cpu"
     ablations: tuple = ()          # MilliPCD variants also trained and evaluated on A-test (ABLATIONS)
     gallery: int = 4               # patches in each report's gallery.png
+    lr: float = 1e-4               # MilliPCD's Adam learning rate (the paper's 1e-4 is for 700 epochs)
+    data_a: str | None = None      # an existing style-A patch dataset (millipcd dataset build) instead of data_A/
+    data_b: str | None = None      # an existing unseen-building dataset instead of data_B/
 
 
 # Ablations that reuse dataset A (paper Fig. 12 and Table 9): millipcd.train options of each variant.
@@ -60,15 +63,25 @@ def _build_config(cfg: StudyConfig, style: str):
 
 
 def _check(cfg: StudyConfig) -> None:
+    from millipcd.data import read_manifest
     from millipcd.workflows.dataset import split_of
 
-    splits = [split_of(i, cfg.split_a) for i in range(cfg.rooms_a)]
-    for s in ("train", "test"):
-        if s not in splits:
-            raise ValueError(f"study: {cfg.rooms_a} style-A rooms with split {':'.join(map(str, cfg.split_a))} "
-                             f"give no {s} room (add rooms or change --split-a)")
-    if cfg.rooms_b < 1:
+    if cfg.data_a is None:
+        splits = [split_of(i, cfg.split_a) for i in range(cfg.rooms_a)]
+        for s in ("train", "test"):
+            if s not in splits:
+                raise ValueError(f"study: {cfg.rooms_a} style-A rooms with split "
+                                 f"{':'.join(map(str, cfg.split_a))} give no {s} room (add rooms or change --split-a)")
+    if cfg.rooms_b < 1 and cfg.data_b is None:
         raise ValueError("study: --rooms-b must be at least 1")
+    for key, need in (("data_a", ("train", "test")), ("data_b", ("test",))):
+        if getattr(cfg, key) is not None:
+            path = Path(getattr(cfg, key))
+            splits = {p["split"] for p in read_manifest(path)["patches"]}
+            for s in need:
+                if s not in splits:
+                    raise ValueError(f"{path / 'dataset.json'}: no {s} patches (--{key.replace('_', '-')} needs "
+                                     f"{' and '.join(need)})")
     unknown = set(cfg.ablations) - set(ABLATIONS)
     if unknown:
         raise ValueError(f"study: unknown ablations {sorted(unknown)} (choose from {list(ABLATIONS)})")
@@ -92,7 +105,7 @@ def _train_step(run: Path, data: Path, cfg: StudyConfig, model: str, progress: b
     if model == "millipcd":
         from millipcd.model import read_checkpoint as read
         from millipcd.train import train as fit
-        kwargs = {"preset": "small", **options}
+        kwargs = {"preset": "small", "lr": cfg.lr, **options}
     else:
         from millipcd.baselines.deeppoint import read_deeppoint_checkpoint as read, train_deeppoint as fit
         kwargs = {}
@@ -125,6 +138,24 @@ def _identity(config: dict) -> dict:
     return {k: v for k, v in json.loads(json.dumps(config)).items() if k not in free}
 
 
+def data_dirs(out, cfg: StudyConfig) -> tuple[Path, Path]:
+    """The study's two patch datasets: the given ones, or ``out/data_A`` and ``out/data_B`` it builds."""
+    out = Path(out)
+    return (Path(cfg.data_a) if cfg.data_a else out / "data_A", Path(cfg.data_b) if cfg.data_b else out / "data_B")
+
+
+def _describe(path: Path) -> str:
+    """One line on how a given dataset was built (its manifest's ``build`` record)."""
+    m = json.loads((path / "dataset.json").read_text())
+    b = m.get("build", {})
+    if "style" not in b:
+        return f"`{path}` ({m['counts']})"
+    p = b.get("patch", {})
+    return (f"`{path}`: {b['rooms']} style-{b['style']} rooms (seed {b.get('seed')}), {p.get('poses')}-frame patches "
+            f"every {p.get('stride') or p.get('poses')} frames, ground truth within {p.get('max_range')} m, "
+            f"sim {json.dumps(b.get('sim', {}))}; patches {m['counts']}")
+
+
 def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress: bool = True) -> dict:
     """Run (or resume) the study in ``out``; returns the contents of ``steps.json`` (per-step wall time
     [s] of the invocation that did the work, and whether this invocation skipped it)."""
@@ -139,10 +170,11 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
                          "use another output folder")
     steps["_config"] = json.loads(json.dumps(asdict(cfg)))
     steps["_command"] = command = command or steps.get("_command", "")   # a resumed run keeps the first command
-    data_a, data_b = out / "data_A", out / "data_B"
+    data_a, data_b = data_dirs(out, cfg)
     ck = [out / "run_millipcd" / "best.pt", out / "run_deeppoint" / "best.pt"]
-    plan = [("dataset_A", lambda: _dataset_step(data_a, cfg, "A", progress)),
-            ("dataset_B", lambda: _dataset_step(data_b, cfg, "B", progress)),
+    given = {"skipped": True, "given": True}
+    plan = [("dataset_A", lambda: given if cfg.data_a else _dataset_step(data_a, cfg, "A", progress)),
+            ("dataset_B", lambda: given if cfg.data_b else _dataset_step(data_b, cfg, "B", progress)),
             ("train_millipcd", lambda: _train_step(out / "run_millipcd", data_a, cfg, "millipcd", progress)),
             ("train_deeppoint", lambda: _train_step(out / "run_deeppoint", data_a, cfg, "deeppoint", progress)),
             ("evaluate_A", lambda: _eval_step(out / "eval_A", data_a, ck, cfg, progress)),
@@ -170,15 +202,20 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
     from millipcd.evaluate import LABELS, table6
 
     res = {k: json.loads((out / f"eval_{k}" / "results.json").read_text()) for k in ("A", "B")}
-    counts = {k: json.loads((out / f"data_{k}" / "dataset.json").read_text())["counts"] for k in ("A", "B")}
+    dirs = dict(zip("AB", data_dirs(out, cfg)))
+    counts = {k: json.loads((dirs[k] / "dataset.json").read_text())["counts"] for k in ("A", "B")}
     lines = ["# MilliPCD study: simulated buildings A (seen) and B (unseen)", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
-    lines += [f"Datasets: A {cfg.rooms_a} rooms, patches {counts['A']}; B {cfg.rooms_b} rooms, patches "
-              f"{counts['B']}. {cfg.poses} poses per patch, {cfg.input_points} input -> {cfg.output_points} "
-              f"ground-truth points, {cfg.loops} chirp loops, {cfg.rays} rays per pose.",
-              f"Training on A's train rooms: MilliPCD small preset {cfg.epochs} epochs, DeepPoint "
-              f"{cfg.epochs_deeppoint} epochs, batch {cfg.batch_size}; evaluated with each run's best.pt.", ""]
+    if cfg.data_a or cfg.data_b:
+        lines += [f"Dataset A: {_describe(dirs['A'])}.", f"Dataset B: {_describe(dirs['B'])}.", ""]
+    else:
+        lines += [f"Datasets: A {cfg.rooms_a} rooms, patches {counts['A']}; B {cfg.rooms_b} rooms, patches "
+                  f"{counts['B']}. {cfg.poses} poses per patch, {cfg.input_points} input -> {cfg.output_points} "
+                  f"ground-truth points, {cfg.loops} chirp loops, {cfg.rays} rays per pose."]
+    lines += [f"Training on A's train rooms: MilliPCD small preset {cfg.epochs} epochs (Adam lr {cfg.lr:g}), "
+              f"DeepPoint {cfg.epochs_deeppoint} epochs, batch {cfg.batch_size}; evaluated with each run's best.pt.",
+              ""]
     for key, title in (("A", "A-test (building seen in training), Table 6 layout"),
                        ("B", "B (unseen building, models trained on A), Section 6.2.3")):
         r = res[key]

@@ -176,3 +176,35 @@ def test_study_writes_both_tables_and_resumes_by_skipping(tmp_path, monkeypatch)
         run_study(tmp_path / "st", StudyConfig(rooms_a=3, rooms_b=1, split_a=(1, 1, 1), poses=10), progress=False)
     with pytest.raises(ValueError, match="give no test room"):
         run_study(tmp_path / "st2", StudyConfig(rooms_a=2), progress=False)
+
+
+def _toy_split_dataset(out, splits, seed=0):
+    rng = np.random.default_rng(seed)
+    patches = []
+    for i, split in enumerate(splits):
+        x, gt = toy_patch(rng, 64, 128)
+        write_patch(out / f"patches/r{i}.npz", x, gt)
+        patches.append({"file": f"patches/r{i}.npz", "split": split, "room": f"r{i}"})
+    counts = {s: sum(p["split"] == s for p in patches) for s in ("train", "val", "test")}
+    write_manifest(out, patches, 64, 128, counts=counts,
+                   build={"style": "A", "rooms": len(splits), "seed": seed, "patch": {"poses": 9, "max_range": 5.0}})
+
+
+def test_study_on_given_datasets_builds_nothing_and_says_what_it_used(tmp_path):
+    from millipcd.workflows.study import StudyConfig, run_study
+
+    _toy_split_dataset(tmp_path / "A", ["train", "train", "val", "test"])
+    _toy_split_dataset(tmp_path / "B", ["test", "test"], seed=1)
+    cfg = StudyConfig(data_a=str(tmp_path / "A"), data_b=str(tmp_path / "B"), rooms_a=1, rooms_b=0, epochs=1,
+                      epochs_deeppoint=1, batch_size=2, val_every=1, gallery=0, workers=1, lr=3e-4)
+    steps = run_study(tmp_path / "st", cfg, progress=False)
+    assert steps["dataset_A"]["skipped"] and steps["dataset_B"]["skipped"]
+    assert not (tmp_path / "st" / "data_A").exists() and not (tmp_path / "st" / "data_B").exists()
+    summary = (tmp_path / "st" / "summary.md").read_text()
+    assert f"`{tmp_path / 'A'}`: 4 style-A rooms" in summary and "lr 0.0003" in summary
+    assert json.loads((tmp_path / "st" / "eval_B" / "results.json").read_text())["patches"] == 2
+    ckpt = torch.load(tmp_path / "st" / "run_millipcd" / "last.pt", weights_only=False)
+    assert ckpt["train_config"]["lr"] == 3e-4
+    with pytest.raises(ValueError, match=r"B2.dataset.json: no test patches"):
+        _toy_split_dataset(tmp_path / "B2", ["train"])
+        run_study(tmp_path / "st3", dataclasses.replace(cfg, data_b=str(tmp_path / "B2")), progress=False)

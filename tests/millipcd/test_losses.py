@@ -104,3 +104,52 @@ def test_total_loss_is_the_weighted_sum():
     assert p["seed"].item() == pytest.approx(chamfer(out["seeds"], gt).mean().item())
     out["score"] = None
     assert total_loss(out, x, gt, w)["score"].item() == 0
+
+
+# --- the fast paths (issue 5) against the plain formulations they replace ------------------------------
+
+def test_nearest_both_ways_equal_brute_force():
+    from millipcd.losses import nearest_sq_dist_both
+    a, b = torch.randn(2, 70, 3), torch.randn(2, 50, 3)
+    d_ab, d_ba = nearest_sq_dist_both(a, b)
+    d = ((a[:, :, None] - b[:, None]) ** 2).sum(-1)
+    assert torch.allclose(d_ab, d.amin(-1), atol=1e-6) and torch.allclose(d_ba, d.amin(-2), atol=1e-6)
+
+
+def test_assignment_on_the_reduced_cost_is_the_optimal_matching():
+    from scipy.optimize import linear_sum_assignment
+    from millipcd.losses import _assignment
+    rng = np.random.default_rng(0)
+    for spread in (1.0, 0.02):  # a spread cloud, and a tight blob far from the target (hard for the solver)
+        p, q = rng.normal(size=(80, 3)) * spread + 3.0, rng.normal(size=(80, 3))
+        cost = np.linalg.norm(p[:, None] - q[None], axis=-1)
+        rows, cols = linear_sum_assignment(cost)
+        assert (_assignment(cost) == cols[np.argsort(rows)]).all()
+
+
+def test_emd_is_the_same_on_one_and_on_two_threads():
+    pred, gt = torch.randn(4, 300, 3), torch.randn(4, 300, 3)
+    one = emd_approx(pred, gt, 100, torch.Generator().manual_seed(3))
+    n = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        two = emd_approx(pred, gt, 100, torch.Generator().manual_seed(3))
+    finally:
+        torch.set_num_threads(n)
+    assert torch.equal(one, two)
+
+
+def test_emd_equals_the_per_sample_reference():
+    from scipy.optimize import linear_sum_assignment
+    for n_gt in (256, 300):  # shared and separate subsample draws
+        pred, gt = torch.randn(3, 256, 3, dtype=torch.float64) * 0.1, torch.randn(3, n_gt, 3, dtype=torch.float64)
+        g = torch.Generator().manual_seed(5)
+        want = []
+        for b in range(3):
+            ip = torch.randperm(256, generator=g)[:64]
+            ig = ip if n_gt == 256 else torch.randperm(n_gt, generator=g)[:64]
+            p, q = pred[b, ip], gt[b, ig]
+            rows, cols = linear_sum_assignment(torch.cdist(p, q).numpy())
+            want.append((p - q[torch.as_tensor(cols[np.argsort(rows)])]).norm(dim=-1).mean())
+        got = emd_approx(pred, gt, 64, torch.Generator().manual_seed(5))
+        assert torch.allclose(got, torch.stack(want), rtol=1e-9)

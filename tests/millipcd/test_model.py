@@ -21,7 +21,7 @@ def one_thread():
 
 def _tiny(**kw):
     """A model small enough for quick tests: 64 points in, 128 out."""
-    cfg = dict(input_points=64, output_points=128, num_seeds=16, ratios=(2, 2, 2),
+    cfg = dict(input_points=64, output_points=128, num_seeds=16, input_seeds=8, ratios=(2, 2, 2),
                sa=((32, 0.5, 8, (16, 16)), (8, 1.0, 8, (32,))))
     cfg.update(kw)
     return MilliPCD(preset("small", **cfg))
@@ -73,13 +73,14 @@ def test_seed_generator_and_upsampling_shapes():
 
 
 def test_full_model_output_shapes_and_metre_frame():
-    net = _tiny()
+    net = _tiny(frame="centroid")
     x = torch.randn(2, 64, 3) * 0.5 + torch.tensor([10.0, -3.0, 1.0])
     out = net(x)
     assert out["score"].shape == (2, 64) and out["seeds"].shape == (2, 16, 3)
     assert [s.shape[1] for s in out["stages"]] == [32, 64, 128]
     assert out["dense"].shape == (2, 128, 3)
-    # outputs come back in the input's frame (normalisation is internal): centred near the input
+    # outputs come back in the input's frame (normalisation is internal): in the centroid frame an untrained
+    # network's output sits near the input's centre
     assert torch.allclose(out["dense"].mean(1), x.mean(1), atol=2.0)
 
 

@@ -114,3 +114,136 @@ def test_gather_max_gradient_matches_autograd_of_amax():
     assert torch.allclose(g, a.grad)
     with torch.no_grad():
         assert torch.equal(gather_max(a, idx), index_points(a, idx).amax(dim=2))
+
+
+# --- the fast paths (issue 5) against the plain formulations they replace ------------------------------
+
+def _fps_loop_on_xyz(xyz, npoint):
+    """The previous implementation: one [B, N, 3] op chain per step."""
+    B, N, _ = xyz.shape
+    batch = torch.arange(B)
+    chosen = torch.empty(B, npoint, dtype=torch.long)
+    farthest = ((xyz - xyz.mean(1, keepdim=True)) ** 2).sum(-1).argmax(-1)
+    dist = torch.full((B, N), float("inf"), dtype=xyz.dtype)
+    for i in range(npoint):
+        chosen[:, i] = farthest
+        dist = torch.minimum(dist, ((xyz - xyz[batch, farthest][:, None, :]) ** 2).sum(-1))
+        farthest = dist.argmax(-1)
+    return chosen
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_fps_per_coordinate_loop_equals_the_xyz_loop(dtype):
+    x = torch.from_numpy(_cloud(B=3, N=400)).to(dtype) * 0.3
+    assert torch.equal(farthest_point_sample(x, 100), _fps_loop_on_xyz(x, 100))
+    assert farthest_point_sample(x, 0).shape == (3, 0)
+
+
+def test_square_distance_equals_the_three_pass_expression():
+    a, b = torch.randn(2, 50, 7), torch.randn(2, 60, 7)
+    want = ((a * a).sum(-1)[:, :, None] + (b * b).sum(-1)[:, None, :] - 2.0 * a @ b.transpose(1, 2)).clamp_min(0)
+    d = square_distance(a, b)
+    assert torch.allclose(d, want, rtol=1e-6, atol=1e-5)
+    assert torch.equal(d.argmin(-1), want.argmin(-1))
+
+
+@pytest.mark.parametrize("idx_shape", [(2, 7), (2, 5, 3)])
+def test_index_points_equals_advanced_indexing_with_gradient(idx_shape):
+    pts = torch.randn(2, 10, 4, dtype=torch.float64, requires_grad=True)
+    idx = torch.randint(10, idx_shape)
+    batch = torch.arange(2).view(-1, *([1] * (len(idx_shape) - 1)))
+    w = torch.randn(*idx_shape, 4, dtype=torch.float64)
+    (index_points(pts, idx) * w).sum().backward()
+    g = pts.grad.clone()
+    pts.grad = None
+    (pts[batch, idx] * w).sum().backward()
+    assert torch.equal(index_points(pts, idx), pts[batch, idx])
+    assert torch.allclose(g, pts.grad, atol=1e-12)
+    assert torch.equal(index_points(pts[..., 0], idx), pts[..., 0][batch, idx])  # [B, N] points
+
+
+def test_first_argmax_is_the_first_maximum_with_ties():
+    from millipcd.model.ops import _first_argmax
+    for n in (5, 300):  # uint8 ranks, and the max(dim) fallback beyond 255
+        x = torch.randint(0, 3, (4, n, 6)).double()  # many ties
+        got = _first_argmax(x, x.amax(1), 1)
+        want = torch.from_numpy(np.argmax(x.numpy(), axis=1))  # NumPy: first occurrence
+        if n <= 255:
+            assert torch.equal(got, want)
+        assert torch.equal(x.gather(1, got[:, None]).squeeze(1), x.amax(1))
+
+
+def test_gather_max_in_blocks_equals_gather_then_max(monkeypatch):
+    import millipcd.model.ops as ops
+    monkeypatch.setattr(ops, "_BLOCK_ELEMENTS", 97)  # many uneven blocks
+    a = torch.randn(2, 30, 5, dtype=torch.float64, requires_grad=True)
+    idx = knn(torch.randn(2, 30, 3), 4)
+    w = torch.randn(2, 30, 5, dtype=torch.float64)
+    (ops.gather_max(a, idx) * w).sum().backward()
+    g = a.grad.clone()
+    a.grad = None
+    ref = index_points(a, idx).max(dim=2).values
+    (ref * w).sum().backward()
+    assert torch.equal(ops.gather_max(a, idx), ref)
+    assert torch.allclose(g, a.grad, atol=1e-12)
+    with torch.no_grad():
+        assert torch.equal(ops.gather_max(a, idx), ref)
+    torch.set_num_threads(2)  # in one piece (the autouse fixture restores the thread count)
+    assert torch.equal(ops.gather_max(a, idx), ref)
+    torch.set_num_threads(1)
+    # duplicate neighbours (ties): the whole gradient of each output still reaches a once
+    idx = torch.zeros(2, 30, 4, dtype=torch.long)
+    a.grad = None
+    ops.gather_max(a, idx).sum().backward()
+    assert torch.equal(a.grad[:, 0], torch.full((2, 5), 30.0, dtype=torch.float64))
+    assert (a.grad[:, 1:] == 0).all()
+
+
+@pytest.mark.parametrize("norm", ["none", "batch"])
+def test_shared_mlp_max_over_points_equals_amax_with_gradients(norm):
+    from millipcd.model.ops import shared_mlp
+    torch.manual_seed(0)
+    mlp = shared_mlp([5, 8, 6], norm).double()
+    x = torch.randn(3, 40, 5, dtype=torch.float64, requires_grad=True)
+    w = torch.randn(3, 6, dtype=torch.float64)
+    (mlp.max_over_points(x) * w).sum().backward()
+    fast = [x.grad.clone()] + [p.grad.clone() for p in mlp.parameters()]
+    x.grad = None
+    mlp.zero_grad()
+    want = mlp(x).amax(dim=1)
+    (want * w).sum().backward()
+    assert torch.equal(mlp.max_over_points(x), want)
+    for g, p in zip(fast, [x, *mlp.parameters()]):
+        assert torch.allclose(g, p.grad, atol=1e-12)
+    with torch.no_grad():
+        assert torch.equal(mlp.max_over_points(x), want)
+
+
+def test_shared_mlp_is_a_sequential_without_view_backward_nodes():
+    from millipcd.model.ops import shared_mlp
+    mlp = shared_mlp([3, 4, 2])
+    assert list(mlp.state_dict()) == ["0.weight", "0.bias", "3.weight", "3.bias"]
+    y = mlp(torch.randn(2, 5, 6, 3))
+    assert y.shape == (2, 5, 6, 2) and "AsStrided" not in type(y.grad_fn).__name__
+
+
+def test_set_abstraction_skips_padded_slots_with_the_same_values_and_gradients():
+    from millipcd.model.extractor import SetAbstraction
+    torch.manual_seed(0)
+    sa = SetAbstraction(16, 0.5, 8, 2, (8, 12)).double()
+    x = torch.randn(2, 60, 3, dtype=torch.float64) * 0.8  # sparse: most groups have padded slots
+    f = torch.randn(2, 60, 2, dtype=torch.float64, requires_grad=True)
+    idx = ball_query(x, index_points(x, farthest_point_sample(x, 16)), 0.5, 8)
+    assert (idx == idx[..., :1]).sum() > 2 * 16 * 3  # the fast path has copies to skip
+    w = torch.randn(2, 16, 12, dtype=torch.float64)
+    (sa(x, f)[1] * w).sum().backward()
+    fast = [f.grad.clone()] + [p.grad.clone() for p in sa.parameters()]
+    f.grad = None
+    sa.zero_grad()
+    sa._rows_independent = lambda: False  # the plain path: MLP on every slot, max over the group
+    out = sa(x, f)[1]
+    (out * w).sum().backward()
+    del sa._rows_independent
+    assert torch.allclose(sa(x, f)[1], out, atol=1e-12)
+    for g, p in zip(fast, [f, *sa.parameters()]):
+        assert torch.allclose(g, p.grad, atol=1e-12)
