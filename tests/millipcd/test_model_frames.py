@@ -3,24 +3,14 @@
 import pytest
 import torch
 
-from millipcd.model import MilliPCD, ModelConfig, normalise, preset
+from millipcd.model import ModelConfig, normalise, preset
 from millipcd.model.network import select_input_seeds
+from tests.millipcd.test_model import _tiny
 
 
 @pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
+def _one_thread(one_torch_thread):
     torch.manual_seed(0)
-    yield
-    torch.set_num_threads(n)
-
-
-def _tiny(**kw):
-    cfg = dict(input_points=64, output_points=128, num_seeds=16, input_seeds=8, ratios=(2, 2, 2),
-               sa=((32, 0.5, 8, (16, 16)), (8, 1.0, 8, (32,))))
-    cfg.update(kw)
-    return MilliPCD(preset("small", **cfg))
 
 
 def test_sensor_frame_keeps_origin_and_metric_scale():
