@@ -237,6 +237,8 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
                                                      for q in ("median", "p90")) + " |")
         lines.append("")
     lines += ["## Time per step (wall clock of the run that did it)", "", "| step | wall [s] |", "|---|---:|"]
-    lines += [f"| {k} | {v.get('wall_s', float('nan')):.0f} |" for k, v in steps.items() if not k.startswith("_")]
+    given = {"dataset_A": cfg.data_a, "dataset_B": cfg.data_b}
+    lines += [f"| {k} | " + ("given" if given.get(k) else f"{v['wall_s']:.0f}" if "wall_s" in v else "—") + " |"
+              for k, v in steps.items() if not k.startswith("_")]
     lines += ["", "Reports: `eval_A/report.md`, `eval_B/report.md` (CDFs, galleries, per-patch CSVs beside them).", ""]
     return "\n".join(lines)

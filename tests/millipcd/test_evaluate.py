@@ -203,6 +203,7 @@ def test_study_on_given_datasets_builds_nothing_and_says_what_it_used(tmp_path):
     summary = (tmp_path / "st" / "summary.md").read_text()
     assert f"`{tmp_path / 'A'}`: 4 style-A rooms" in summary and "lr 0.0003" in summary
     assert json.loads((tmp_path / "st" / "eval_B" / "results.json").read_text())["patches"] == 2
+    assert "| dataset_A | given |" in summary
     ckpt = torch.load(tmp_path / "st" / "run_millipcd" / "last.pt", weights_only=False)
     assert ckpt["train_config"]["lr"] == 3e-4
     with pytest.raises(ValueError, match=r"B2.dataset.json: no test patches"):
