@@ -5,7 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from millipcd.model.ops import ball_query, farthest_point_sample, gather_max, index_points, make_norm, shared_mlp
+from millipcd.model.ops import (ball_query, farthest_point_sample, flat_rows, gather_max, index_points, make_norm,
+                                shared_mlp)
 
 
 class SetAbstraction(nn.Module):
@@ -23,6 +24,7 @@ class SetAbstraction(nn.Module):
         self.first = nn.Linear(in_channels + 3, channels[0])
         self.first_act = nn.Sequential(make_norm(norm, channels[0]), nn.LeakyReLU(0.2, inplace=True))
         self.mlp = shared_mlp(list(channels), norm)
+        self.rows_independent = norm != "batch"   # no BatchNorm: each grouped row's MLP output is its own
 
     def forward(self, xyz, feats):
         centres = index_points(xyz, farthest_point_sample(xyz, self.npoint))
@@ -32,14 +34,10 @@ class SetAbstraction(nn.Module):
         # −W_xyz·c/r with the minus sign on the small [B, S, C1] term (bit-identical to subtracting it):
         # the backward of a broadcast subtraction negates the whole [B, S, nsample, C1] gradient first.
         centre_term = (centres / self.radius) @ -self.first.weight[:, :3].T   # [B, S, C1]
-        if self._rows_independent():
+        if self.rows_independent:
             return centres, self._grouped_max_distinct(idx, per_point, centre_term)
         h = self.first_act(index_points(per_point, idx) + centre_term[:, :, None, :])
         return centres, self.mlp(h).max(dim=2).values
-
-    def _rows_independent(self) -> bool:
-        """No BatchNorm: each grouped row's MLP output depends on that row alone."""
-        return not any(isinstance(m, nn.BatchNorm1d) for m in (*self.first_act.modules(), *self.mlp.modules()))
 
     def _grouped_max_distinct(self, idx, per_point, centre_term):
         """``max over the group of mlp(first_act(per_point[idx] + centre))``, the MLP run once per distinct
@@ -58,7 +56,7 @@ class SetAbstraction(nn.Module):
         distinct[..., 0] = True
         flat = distinct.view(-1)
         slots = flat.nonzero().squeeze(1)                                   # [V] computed slots
-        rows = (idx + (torch.arange(B, device=idx.device) * N).view(B, 1, 1)).view(-1)[slots]
+        rows = flat_rows(idx, N).view(-1)[slots]
         h = per_point.reshape(B * N, C1).index_select(0, rows)
         h = self.first_act(h + centre_term.reshape(B * S, C1).index_select(0, slots // K))
         h = self.mlp(h)                                                     # [V, C_out]

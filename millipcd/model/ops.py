@@ -25,6 +25,11 @@ def square_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return d.baddbmm_(a, b.transpose(1, 2), alpha=-2.0).clamp_min_(0.0)
 
 
+def flat_rows(idx: torch.Tensor, n: int) -> torch.Tensor:
+    """``idx long [B, *S]`` (rows of a ``[B, n, ...]`` tensor) → the same rows of its ``[B·n, ...]`` flattening."""
+    return idx + (torch.arange(idx.shape[0], device=idx.device) * n).view(-1, *([1] * (idx.dim() - 1)))
+
+
 def index_points(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     """Gather rows: ``points [B, N, C]``, ``idx long [B, *S]`` → ``[B, *S, C]``.
 
@@ -32,8 +37,7 @@ def index_points(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     faster than advanced indexing ``points[batch, idx]``, and its backward is one ``index_add_``).
     """
     B, N = points.shape[:2]
-    flat = idx + (torch.arange(B, device=idx.device) * N).view(-1, *([1] * (idx.dim() - 1)))
-    rows = points.reshape(B * N, *points.shape[2:]).index_select(0, flat.reshape(-1))
+    rows = points.reshape(B * N, *points.shape[2:]).index_select(0, flat_rows(idx, N).reshape(-1))
     return rows.view(*idx.shape, *points.shape[2:])
 
 
@@ -118,7 +122,7 @@ def _gather_max_blocks(a: torch.Tensor, idx: torch.Tensor, with_src: bool):
     """
     B, M, C = a.shape
     N, k = idx.shape[1:]
-    flat = (idx + (torch.arange(B, device=idx.device) * M).view(B, 1, 1)).reshape(B * N, k)
+    flat = flat_rows(idx, M).reshape(B * N, k)
     rows = a.reshape(B * M, C)
     # Blocks only on one CPU thread: with more, each block's ops are OpenMP regions, and on a loaded
     # machine every region waits for a descheduled thread (a paper-preset step at 2 threads and load 3:
@@ -218,8 +222,8 @@ class _LinearLeakyMax(torch.autograd.Function):
         if ctx.needs_input_grad[2]:
             db = gz.sum(0)
         if ctx.needs_input_grad[0]:
-            flat = (arg + (torch.arange(B, device=arg.device) * N)[:, None]).reshape(-1)
-            dx = x.new_zeros(B * N, C_in).index_add_(0, flat, (gz[:, :, None] * weight).reshape(-1, C_in))
+            dx = x.new_zeros(B * N, C_in).index_add_(0, flat_rows(arg, N).reshape(-1),
+                                                     (gz[:, :, None] * weight).reshape(-1, C_in))
             dx = dx.view(B, N, C_in)
         return dx, dw, db, None
 

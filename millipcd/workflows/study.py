@@ -172,7 +172,7 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
     steps["_command"] = command = command or steps.get("_command", "")   # a resumed run keeps the first command
     data_a, data_b = data_dirs(out, cfg)
     ck = [out / "run_millipcd" / "best.pt", out / "run_deeppoint" / "best.pt"]
-    given = {"skipped": True, "given": True}
+    given = {"skipped": True}
     plan = [("dataset_A", lambda: given if cfg.data_a else _dataset_step(data_a, cfg, "A", progress)),
             ("dataset_B", lambda: given if cfg.data_b else _dataset_step(data_b, cfg, "B", progress)),
             ("train_millipcd", lambda: _train_step(out / "run_millipcd", data_a, cfg, "millipcd", progress)),

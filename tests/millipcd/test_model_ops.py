@@ -240,10 +240,10 @@ def test_set_abstraction_skips_padded_slots_with_the_same_values_and_gradients()
     fast = [f.grad.clone()] + [p.grad.clone() for p in sa.parameters()]
     f.grad = None
     sa.zero_grad()
-    sa._rows_independent = lambda: False  # the plain path: MLP on every slot, max over the group
+    sa.rows_independent = False  # the plain path: MLP on every slot, max over the group
     out = sa(x, f)[1]
     (out * w).sum().backward()
-    del sa._rows_independent
+    sa.rows_independent = True
     assert torch.allclose(sa(x, f)[1], out, atol=1e-12)
     for g, p in zip(fast, [f, *sa.parameters()]):
         assert torch.allclose(g, p.grad, atol=1e-12)
