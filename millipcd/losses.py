@@ -13,26 +13,24 @@ import numpy as np
 import torch
 from scipy.optimize import linear_sum_assignment
 
-from millipcd.model.ops import index_points, square_distance
+from millipcd.model.ops import index_points, nearest_index
 
 
 def nearest_sq_dist(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Squared distance ``[B, N]`` from each point of ``a [B, N, 3]`` to its nearest point in ``b [B, M, 3]``.
 
-    The neighbour is found with the fast matmul distances (no gradient); the distance of the chosen pair is
-    then recomputed exactly, so identical clouds give exactly 0 and gradients are clean.
+    The neighbour is found by :func:`~millipcd.model.ops.nearest_index` (no gradient); the distance of the
+    chosen pair is then recomputed exactly, so identical clouds give exactly 0 and gradients are clean.
     """
-    with torch.no_grad():
-        idx = square_distance(a, b).argmin(-1)
+    idx = nearest_index(a, b)
     return ((a - index_points(b, idx)) ** 2).sum(-1)
 
 
 def nearest_sq_dist_both(a: torch.Tensor, b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Both directions of :func:`nearest_sq_dist` from one distance matrix: ``([B, N], [B, M])``."""
-    with torch.no_grad():
-        # argmin along rows of d and of d's transpose (the same values, |a|² + |b|² − 2a·b being symmetric
-        # in a and b): argmin over dim -2 of a [B, 2048, 2048] matrix is ~9x slower than over dim -1.
-        ia, ib = square_distance(a, b).argmin(-1), square_distance(b, a).argmin(-1)
+    """Both directions of :func:`nearest_sq_dist`: ``([B, N], [B, M])``."""
+    # Two row-wise searches, not one matrix reduced along both dims: argmin over dim -2 of a
+    # [B, 2048, 2048] matrix is ~9x slower than over dim -1.
+    ia, ib = nearest_index(a, b), nearest_index(b, a)
     return ((a - index_points(b, ia)) ** 2).sum(-1), ((b - index_points(a, ib)) ** 2).sum(-1)
 
 

@@ -1,4 +1,4 @@
-"""``millipcd dataset build ...`` and ``millipcd dataset from-captures ...``: patch datasets."""
+"""``millipcd dataset build|derive|from-captures ...``: patch datasets."""
 
 from __future__ import annotations
 
@@ -32,6 +32,17 @@ def register(sub):
     _patch_args(b)
     b.set_defaults(func=run_build)
 
+    d = dsub.add_parser("derive", help="re-cut a built dataset's captures with other patch settings (no simulation)")
+    d.add_argument("source", help="a folder made by 'dataset build'")
+    d.add_argument("-o", "--output", required=True, help="new dataset folder (rooms/ and captures/ link to SOURCE)")
+    d.add_argument("--poses", type=int, help="frames per patch (default: SOURCE's)")
+    d.add_argument("--stride", type=int, help="frames between patch starts (default: SOURCE's)")
+    d.add_argument("--input-points", type=int, help="(default: SOURCE's)")
+    d.add_argument("--output-points", type=int, help="ground-truth points per patch (default: SOURCE's)")
+    d.add_argument("--gt-max-range", type=float, dest="max_range", help="[m] (default: SOURCE's)")
+    d.add_argument("--workers", type=int, default=1, help="local processes (one room per task)")
+    d.set_defaults(func=run_derive)
+
     c = dsub.add_parser("from-captures", help="patches of captures that have ground truth (e.g. hw import --cloud)")
     c.add_argument("captures", nargs="+")
     c.add_argument("-o", "--output", required=True)
@@ -62,6 +73,19 @@ def run_build(args):
     cfg = BuildConfig(style=args.style, rooms=args.rooms, seed=args.seed, patch=_patch_config(args),
                       patches_per_room=args.patches_per_room, fps=args.fps, split=split, sim=sim)
     m = build_dataset(args.output, cfg, workers=args.workers, ray_address=args.ray)
+    print(f"{args.output}/dataset.json: {len(m['rooms'])} rooms, {len(m['patches'])} patches "
+          f"({m['counts']}), {len(m['skipped'])} skipped, {m['_wall_s']:.0f} s")
+    for e in m["_errors"]:
+        print(f"  failed: {e}")
+    return 1 if m["_errors"] else 0
+
+
+def run_derive(args):
+    from millipcd.workflows.dataset import derive_dataset
+
+    patch = {k: getattr(args, k) for k in ("poses", "stride", "input_points", "output_points", "max_range")
+             if getattr(args, k) is not None}
+    m = derive_dataset(args.source, args.output, workers=args.workers, **patch)
     print(f"{args.output}/dataset.json: {len(m['rooms'])} rooms, {len(m['patches'])} patches "
           f"({m['counts']}), {len(m['skipped'])} skipped, {m['_wall_s']:.0f} s")
     for e in m["_errors"]:

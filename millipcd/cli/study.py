@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from millipcd.workflows.study import StudyConfig
+from millipcd.workflows.study import ABLATIONS, StudyConfig
 
 D = StudyConfig()
 
@@ -20,9 +20,12 @@ def register(sub) -> None:
     p.add_argument("--rooms-b", type=int, default=D.rooms_b, help=f"style-B rooms, all test (default {D.rooms_b})")
     p.add_argument("--split-a", default=":".join(map(str, D.split_a)), help="A's train:val:test pattern (default 8:1:1)")
     p.add_argument("--poses", type=int, default=D.poses, help=f"frames per patch (default {D.poses})")
-    p.add_argument("--patches-per-room", type=int, default=D.patches_per_room)
+    p.add_argument("--stride", type=int, default=D.stride, help=f"frames between patch starts (default {D.stride})")
+    p.add_argument("--patches-per-room", type=int, default=D.patches_per_room,
+                   help=f"scan length in patches of --poses frames (default {D.patches_per_room})")
     p.add_argument("--loops", type=int, default=D.loops, help=f"chirp loops per frame (default {D.loops})")
-    p.add_argument("--rays", type=int, default=D.rays, help=f"rays per traced pose (default {D.rays})")
+    p.add_argument("--rays", type=int, default=D.rays, help="rays per traced pose (default: the simulator's)")
+    p.add_argument("--seed-b", type=int, default=D.seed_b, help=f"seed of B's rooms (default {D.seed_b})")
     p.add_argument("--input-points", type=int, default=D.input_points)
     p.add_argument("--output-points", type=int, default=D.output_points)
     p.add_argument("--data-a", metavar="DIR", help="use this style-A patch dataset (millipcd dataset build) "
@@ -35,8 +38,10 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=D.workers, help="dataset-building processes")
     p.add_argument("--seed", type=int, default=D.seed)
     p.add_argument("--device", default=D.device)
-    p.add_argument("--ablations", nargs="+", default=[], choices=["no_score", "fractional", "normalised"],
-                   help="also train and evaluate these MilliPCD variants on A (Fig. 12 / Table 9)")
+    p.add_argument("--ablations", nargs="+", default=[], choices=list(ABLATIONS), metavar="VARIANT",
+                   help=f"also train and evaluate these MilliPCD variants (Fig. 12, Tables 7-9): "
+                        f"{', '.join(ABLATIONS)}; outputs_* and poses_* re-cut A's captures into "
+                        f"DIR/data_A_<variant>")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
@@ -49,7 +54,8 @@ def run(args) -> int:
     if len(split) != 3 or min(split) < 0:
         raise ValueError(f"--split-a {args.split_a!r}: expected train:val:test counts such as 8:1:1")
     cfg = StudyConfig(rooms_a=args.rooms_a, rooms_b=args.rooms_b, split_a=split, poses=args.poses,
-                      patches_per_room=args.patches_per_room, loops=args.loops, rays=args.rays,
+                      stride=args.stride, patches_per_room=args.patches_per_room, loops=args.loops, rays=args.rays,
+                      seed_b=args.seed_b,
                       input_points=args.input_points, output_points=args.output_points, epochs=args.epochs,
                       epochs_deeppoint=args.epochs_deeppoint, batch_size=args.batch_size, workers=args.workers,
                       seed=args.seed, device=args.device, ablations=tuple(args.ablations), lr=args.lr,

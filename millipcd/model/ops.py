@@ -2,13 +2,15 @@
 
 Batched dense tensors, channels last: points ``[B, N, C]``. They run on CPU and CUDA alike. torch-geometric's
 point ops need pyg-lib (not on PyPI), and at these sizes (N <= a few thousand) dense distance matrices are
-as fast. Every sampler here is permutation invariant up to exact ties, so the networks built on them are
-too: FPS starts at the point farthest from the centroid (not at index 0) and ball query keeps the
-nearest ``nsample`` neighbours inside the radius (not the first ones in index order).
+as fast; only large 3-D neighbour searches on CPU (Chamfer's) go to a k-d tree (scipy). Every sampler here
+is permutation invariant up to exact ties, so the networks built on them are too: FPS starts at the point
+farthest from the centroid (not at index 0) and ball query keeps the nearest ``nsample`` neighbours inside
+the radius (not the first ones in index order).
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -23,6 +25,63 @@ def square_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     # as the three-pass expression with its temporaries, bit for bit in the tests; ~2x fewer passes).
     d = torch.add((a * a).sum(-1)[:, :, None], (b * b).sum(-1)[:, None, :])
     return d.baddbmm_(a, b.transpose(1, 2), alpha=-2.0).clamp_min_(0.0)
+
+
+# Distance-matrix entries per block on CPU (4 MB of float32). Process CPU time of both nearest-neighbour
+# directions at 16 x 2048 x 2048 on one thread: one piece 510 ms, 4 MB blocks 285 ms, 16 MB 345 ms.
+_RANK_BLOCK_ELEMENTS = 1 << 20
+
+
+def neighbour_rank_blocks(q: torch.Tensor, x: torch.Tensor, reduce) -> torch.Tensor:
+    """``reduce`` applied to the neighbour ranking of ``x [B, M, C]`` for each row of ``q [B, N, C]``, a
+    block of rows at a time; the results ``[B, rows, ...]`` are concatenated along dim 1.
+
+    The ranking of row i is |x_j|² − 2 q_i·x_j ``[B, rows, M]``: the squared distance less |q_i|², which
+    orders the neighbours of a row the same way, so a nearest-neighbour search needs neither the |q|² pass
+    nor the clamp. On CPU the blocks (4 MB) are served from the heap: a fresh [16, 2048, 2048] matrix is
+    268 MB of mmap'ed pages whose first touch cost as much as the matmul that fills them.
+    """
+    B, N = q.shape[:2]
+    M = x.shape[1]
+    q, x = q.detach(), x.detach()
+    # One bmm with the |x_j|² term folded in: [q_i, 1] · [−2x_j, |x_j|²] (a baddbmm's broadcast copy of
+    # |x|² into its output cost as much as the matmul).
+    q1 = torch.cat([q, q.new_ones(B, N, 1)], dim=-1)
+    xt = torch.cat([-2.0 * x, (x * x).sum(-1, keepdim=True)], dim=-1).transpose(1, 2)
+    rows = N if q.device.type != "cpu" else max(1, _RANK_BLOCK_ELEMENTS // max(1, B * M))
+    out = [reduce(torch.bmm(q1[:, i:i + rows], xt)) for i in range(0, N, rows)]
+    return out[0] if len(out) == 1 else torch.cat(out, dim=1)
+
+
+def _kdtree_knn(q: torch.Tensor, x: torch.Tensor, k: int) -> torch.Tensor:
+    """``long [B, N, k]`` nearest first, by a k-d tree per cloud (scipy): for 3-D points on CPU, exact in
+    float64 and ~5x cheaper than the dense ranking (both Chamfer directions at 16 x 2048 x 2048: 78 ms
+    against 364 ms of process CPU time on one thread)."""
+    from scipy.spatial import cKDTree
+
+    qn, xn = q.detach().cpu().numpy(), x.detach().cpu().numpy()
+    workers = torch.get_num_threads()
+    idx = [cKDTree(xn[b]).query(qn[b], k=[1] if k == 1 else k, workers=workers)[1] for b in range(len(xn))]
+    return torch.from_numpy(np.stack(idx).astype(np.int64)).reshape(q.shape[0], q.shape[1], k)
+
+
+_KDTREE_MIN_PAIRS = 1 << 21   # query x point pairs per cloud from which the k-d tree wins on CPU
+
+
+def _use_kdtree(q: torch.Tensor, x: torch.Tensor) -> bool:
+    # Measured at 2 threads, batch 16, nearest + 16 nearest: 2048 x 2048 points k-d tree 153 ms against
+    # dense 254 ms; 1024 x 1024 77 against 76; 512 x 512 41 against 35 (the per-cloud trees' overhead).
+    # Not for non-finite points (a diverged network): the tree refuses them, the dense ranking lets the
+    # NaN reach the loss as it always did.
+    return (q.device.type == "cpu" and q.shape[-1] <= 3 and q.shape[1] * x.shape[1] >= _KDTREE_MIN_PAIRS
+            and bool(torch.isfinite(q).all()) and bool(torch.isfinite(x).all()))
+
+
+def nearest_index(q: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """Index ``long [B, N]`` of the nearest point of ``x [B, M, C]`` to each row of ``q [B, N, C]``."""
+    if _use_kdtree(q, x):
+        return _kdtree_knn(q, x, 1)[..., 0]
+    return neighbour_rank_blocks(q, x, lambda d: d.argmin(-1))
 
 
 def flat_rows(idx: torch.Tensor, n: int) -> torch.Tensor:
@@ -47,9 +106,10 @@ def knn(x: torch.Tensor, k: int, query: torch.Tensor | None = None) -> torch.Ten
     ``query [B, Nq, C]`` defaults to ``x`` itself (then each point is its own first neighbour). Nearest
     first; k is clamped to N.
     """
-    q = x if query is None else query
-    d = square_distance(q.detach(), x.detach())
-    return d.topk(min(k, x.shape[1]), dim=-1, largest=False, sorted=True).indices
+    k, q = min(k, x.shape[1]), x if query is None else query
+    if _use_kdtree(q, x):
+        return _kdtree_knn(q, x, k)
+    return neighbour_rank_blocks(q, x, lambda d: d.topk(k, dim=-1, largest=False, sorted=True).indices)
 
 
 def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:

@@ -266,6 +266,37 @@ def build_dataset(out, config: BuildConfig, workers: int = 1, ray_address: str |
     return manifest
 
 
+def derive_dataset(src, out, workers: int = 1, progress: bool = True, **patch) -> dict:
+    """Re-cut the simulated dataset ``src`` with other patch settings (``patch``: PatchConfig fields, e.g.
+    ``poses=500`` or ``output_points=4096``) into ``out``, re-using its rooms and captures (linked, never
+    written) instead of simulating again: the same rooms in the same splits, so variants of a study differ
+    only in what they change. Resumable like ``build_dataset``; returns the manifest."""
+    from dataclasses import replace
+
+    src, out = Path(src).resolve(), Path(out)
+    if not (src / "build.json").exists() or "style" not in json.loads((src / "build.json").read_text()):
+        raise ValueError(f"{src / 'build.json'}: not a simulated dataset (millipcd dataset build)")
+    base = BuildConfig.from_dict(json.loads((src / "build.json").read_text()))
+    frames = base.patches_per_room * base.patch.poses   # what every capture of src holds
+    new_patch = replace(base.patch, **patch)
+    if new_patch.poses > frames:
+        raise ValueError(f"{src}: its captures have {frames} frames, fewer than {new_patch.poses} poses per patch")
+    rooms = {r["room"] for r in json.loads((src / "dataset.json").read_text())["rooms"]}
+    missing = [room_name(i) for i in range(base.rooms) if room_name(i) not in rooms]
+    if missing:
+        raise ValueError(f"{src / 'dataset.json'}: rooms {missing[:3]} are not built; finish that build first")
+    # patches_per_room only sets how many frames a capture must have (sim_config): keep it within src's
+    cfg = replace(base, patch=new_patch, patches_per_room=frames // new_patch.poses)
+    out.mkdir(parents=True, exist_ok=True)
+    for sub in ("rooms", "captures"):
+        link = out / sub
+        if not link.exists():
+            link.symlink_to((src / sub).resolve(), target_is_directory=True)
+        elif link.resolve() != (src / sub).resolve():
+            raise ValueError(f"{link}: exists and is not {src / sub}; use another output folder")
+    return build_dataset(out, cfg, workers=workers, progress=progress)
+
+
 def dataset_from_captures(captures, out, patch: PatchConfig = PatchConfig(), split: str = "train",
                           seed: int = 0, progress: bool = True) -> dict:
     """Patches of real (or any) captures with ground truth. Visibility: field of view and range of the

@@ -9,7 +9,9 @@ Steps, each skipped when its output is complete (so an interrupted study picks u
     run_deeppoint/ DeepPoint                                            millipcd.baselines.deeppoint
     eval_A/      all three methods on A's test rooms                     millipcd.evaluate (redone when a
     eval_B/      all three methods on every B room (unseen building)     checkpoint is newer than the report)
-    run_millipcd_V/, eval_A_V/   optional ablations V in ABLATIONS (no score predictor, other score targets)
+    run_millipcd_V/, eval_A_V/   optional ablations V in ABLATIONS: no score predictor, other score
+                 targets, other output sizes, other poses per patch (the last two on data_A_V/: A's
+                 captures re-cut by millipcd.workflows.dataset.derive_dataset, nothing simulated again)
     summary.md   both Table 6 tables, the paper's bars, time per step; steps.json holds the timings
 """
 
@@ -17,49 +19,70 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-# Default sizes: about 2-3 hours on a 2-core CPU (see the issue's report for the measured step times).
+# Default sizes: what was run for the README's tables (scripts/train_shipped_weights.sh builds the same two
+# datasets): ~1.5 h of simulation, ~1 h of training and 4 min of evaluation on the 2-core CPU, shared.
 @dataclass(frozen=True)
 class StudyConfig:
-    rooms_a: int = 30
-    rooms_b: int = 5
+    rooms_a: int = 40
+    rooms_b: int = 3
     split_a: tuple = (8, 1, 1)
     poses: int = 250
-    patches_per_room: int = 4
+    stride: int | None = 125       # frames between patch starts: half-overlapping patches
+    patches_per_room: int = 3      # scan length in patches: 3 x 250 frames = 15 s at 50 fps (5 patches)
     loops: int = 2                 # chirp loops per simulated frame
-    rays: int = 5000               # rays per traced pose
+    rays: int | None = None        # rays per traced pose (None: the simulator's default, 2e4)
     input_points: int = 1024
     output_points: int = 2048
-    epochs: int = 100              # MilliPCD (small preset)
-    epochs_deeppoint: int = 100
+    epochs: int = 80               # MilliPCD (small preset)
+    epochs_deeppoint: int = 80
     batch_size: int = 8
     val_every: int = 5
     workers: int = 2               # processes for dataset building and for the exact EMD
-    seed: int = 0
+    seed: int = 0                  # A's rooms and every training
+    seed_b: int = 100              # B's rooms
     device: str = "cpu"
     ablations: tuple = ()          # MilliPCD variants also trained and evaluated on A-test (ABLATIONS)
     gallery: int = 4               # patches in each report's gallery.png
-    lr: float = 1e-4               # MilliPCD's Adam learning rate (the paper's 1e-4 is for 700 epochs)
+    lr: float = 3e-4               # MilliPCD's Adam learning rate (the paper's 1e-4 is for 700 epochs)
     data_a: str | None = None      # an existing style-A patch dataset (millipcd dataset build) instead of data_A/
     data_b: str | None = None      # an existing unseen-building dataset instead of data_B/
 
 
-# Ablations that reuse dataset A (paper Fig. 12 and Table 9): millipcd.train options of each variant.
-ABLATIONS = {"no_score": {"use_score": False}, "fractional": {"score_target": "fractional"},
-             "normalised": {"score_target": "normalised"}}
+@dataclass(frozen=True)
+class Ablation:
+    """A MilliPCD variant of the paper's ablations (Fig. 12, Tables 7-9): ``train`` are millipcd.train
+    options; ``patch`` PatchConfig fields of a dataset re-cut from A's captures (``data_A_V/``, nothing
+    simulated again). ``test_on``: "own" scores it on its own dataset's test patches (other poses per
+    patch make other patches), "A" on A-test like the main model (another output size is resampled to A's
+    ground-truth size, as the paper compares 1024/2048/4096 outputs)."""
+    train: dict = field(default_factory=dict)
+    patch: dict = field(default_factory=dict)
+    test_on: str = "A"
+
+
+ABLATIONS = {"no_score": Ablation(train={"use_score": False}),
+             "fractional": Ablation(train={"score_target": "fractional"}),
+             "normalised": Ablation(train={"score_target": "normalised"}),
+             "outputs_1024": Ablation(patch={"output_points": 1024}),
+             "outputs_4096": Ablation(patch={"output_points": 4096}),
+             "poses_500": Ablation(patch={"poses": 500}, test_on="own"),
+             "poses_750": Ablation(patch={"poses": 750}, test_on="own")}
 
 
 def _build_config(cfg: StudyConfig, style: str):
     from millipcd.patches import PatchConfig
     from millipcd.workflows.dataset import BuildConfig
 
-    return BuildConfig(style=style, rooms=cfg.rooms_a if style == "A" else cfg.rooms_b, seed=cfg.seed,
-                       patch=PatchConfig(poses=cfg.poses, input_points=cfg.input_points,
+    sim = {"num_loops": cfg.loops, **({"trace": {"rays": cfg.rays}} if cfg.rays else {})}
+    return BuildConfig(style=style, rooms=cfg.rooms_a if style == "A" else cfg.rooms_b,
+                       seed=cfg.seed if style == "A" else cfg.seed_b,
+                       patch=PatchConfig(poses=cfg.poses, stride=cfg.stride, input_points=cfg.input_points,
                                          output_points=cfg.output_points),
                        patches_per_room=cfg.patches_per_room, split=cfg.split_a if style == "A" else (0, 0, 1),
-                       sim={"num_loops": cfg.loops, "trace": {"rays": cfg.rays}})
+                       sim=sim)
 
 
 def _check(cfg: StudyConfig) -> None:
@@ -131,10 +154,20 @@ def _eval_step(report: Path, data: Path, checkpoints: list[Path], cfg: StudyConf
     return {"skipped": False}
 
 
+_BUILD_FIELDS = {"A": ("rooms_a", "split_a", "seed"), "B": ("rooms_b", "seed_b"),
+                 "both": ("poses", "stride", "patches_per_room", "loops", "rays", "input_points", "output_points")}
+
+
 def _identity(config: dict) -> dict:
     """The settings that fix the study's files; epochs may grow (training resumes), workers and device
-    change nothing."""
-    free = ("epochs", "epochs_deeppoint", "workers", "device", "ablations", "gallery")
+    change nothing, and the dataset settings of a given dataset (--data-a/--data-b) are unused."""
+    free = {"epochs", "epochs_deeppoint", "workers", "device", "ablations", "gallery"}
+    if config.get("data_a"):
+        free |= set(_BUILD_FIELDS["A"]) - {"seed"}      # the seed still seeds the training
+    if config.get("data_b"):
+        free |= set(_BUILD_FIELDS["B"])
+    if config.get("data_a") and config.get("data_b"):
+        free |= set(_BUILD_FIELDS["both"])
     return {k: v for k, v in json.loads(json.dumps(config)).items() if k not in free}
 
 
@@ -142,6 +175,23 @@ def data_dirs(out, cfg: StudyConfig) -> tuple[Path, Path]:
     """The study's two patch datasets: the given ones, or ``out/data_A`` and ``out/data_B`` it builds."""
     out = Path(out)
     return (Path(cfg.data_a) if cfg.data_a else out / "data_A", Path(cfg.data_b) if cfg.data_b else out / "data_B")
+
+
+def ablation_data(out, cfg: StudyConfig, name: str) -> Path:
+    """The training data of ablation ``name``: A's, or ``out/data_A_<name>`` re-cut from A's captures."""
+    return Path(out) / f"data_A_{name}" if ABLATIONS[name].patch else data_dirs(out, cfg)[0]
+
+
+def _derive_step(data: Path, data_a: Path, cfg: StudyConfig, name: str, progress: bool) -> dict:
+    from millipcd.workflows.dataset import derive_dataset
+
+    rooms = json.loads((data_a / "dataset.json").read_text())["rooms"]
+    if (data / "dataset.json").exists() and all((data / "patches" / r["room"] / "done.json").exists() for r in rooms):
+        return {"skipped": True}
+    m = derive_dataset(data_a, data, workers=cfg.workers, progress=progress, **ABLATIONS[name].patch)
+    if m["_errors"]:
+        raise RuntimeError(f"{data}: {len(m['_errors'])} rooms failed, e.g. {m['_errors'][0]}")
+    return {"skipped": False, "patches": m["counts"]}
 
 
 def _describe(path: Path) -> str:
@@ -180,11 +230,14 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
             ("evaluate_A", lambda: _eval_step(out / "eval_A", data_a, ck, cfg, progress)),
             ("evaluate_B", lambda: _eval_step(out / "eval_B", data_b, ck, cfg, progress))]
     for a in cfg.ablations:
-        run, opts = out / f"run_millipcd_{a}", ABLATIONS[a]
-        plan += [(f"train_millipcd_{a}", lambda run=run, opts=opts: _train_step(run, data_a, cfg, "millipcd",
-                                                                                progress, **opts)),
-                 (f"evaluate_A_{a}", lambda run=run, a=a: _eval_step(out / f"eval_A_{a}", data_a,
-                                                                      [run / "best.pt"], cfg, progress))]
+        ab, run, data = ABLATIONS[a], out / f"run_millipcd_{a}", ablation_data(out, cfg, a)
+        if ab.patch:
+            plan.append((f"dataset_A_{a}", lambda a=a, data=data: _derive_step(data, data_a, cfg, a, progress)))
+        test = data if ab.test_on == "own" else data_a
+        plan += [(f"train_millipcd_{a}", lambda run=run, data=data, ab=ab: _train_step(run, data, cfg, "millipcd",
+                                                                                   progress, **ab.train)),
+                 (f"evaluate_A_{a}", lambda run=run, a=a, test=test: _eval_step(out / f"eval_A_{a}", test,
+                                                                                [run / "best.pt"], cfg, progress))]
     for name, fn in plan:
         t0 = time.perf_counter()
         info = fn()
@@ -211,8 +264,9 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
         lines += [f"Dataset A: {_describe(dirs['A'])}.", f"Dataset B: {_describe(dirs['B'])}.", ""]
     else:
         lines += [f"Datasets: A {cfg.rooms_a} rooms, patches {counts['A']}; B {cfg.rooms_b} rooms, patches "
-                  f"{counts['B']}. {cfg.poses} poses per patch, {cfg.input_points} input -> {cfg.output_points} "
-                  f"ground-truth points, {cfg.loops} chirp loops, {cfg.rays} rays per pose."]
+                  f"{counts['B']}. {cfg.poses} poses per patch every {cfg.stride or cfg.poses} frames, "
+                  f"{cfg.input_points} input -> {cfg.output_points} ground-truth points, {cfg.loops} chirp loops, "
+                  f"{cfg.rays or 'default'} rays per pose."]
     lines += [f"Training on A's train rooms: MilliPCD small preset {cfg.epochs} epochs (Adam lr {cfg.lr:g}), "
               f"DeepPoint {cfg.epochs_deeppoint} epochs, batch {cfg.batch_size}; evaluated with each run's best.pt.",
               ""]
@@ -228,13 +282,24 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
     med_a, med_b = (res[k]["methods"]["millipcd"]["l1_chamfer"]["median"] for k in ("A", "B"))
     lines += [f"Unseen building: MilliPCD median L1-ChD on B / on A = {med_b / med_a:.2f} (paper: at most ~1.10).", ""]
     if cfg.ablations:
-        lines += ["## Ablations on A-test (MilliPCD variants; paper Fig. 12, Table 9)", "",
-                  "| variant | median L1-ChD | 90th pct L1-ChD | median EMD | 90th pct EMD |", "|---|---:|---:|---:|---:|"]
-        variants = [("MilliPCD (exp score)", out / "eval_A")] + [(v, out / f"eval_A_{v}") for v in cfg.ablations]
-        for name, path in variants:
-            st = json.loads((path / "results.json").read_text())["methods"]["millipcd"]
-            lines.append(f"| {name} | " + " | ".join(f"{st[k][q]:.3f}" for k in ("l1_chamfer", "emd")
-                                                     for q in ("median", "p90")) + " |")
+        a_manifest = json.loads((dirs["A"] / "dataset.json").read_text())
+        lines += ["## Ablations (MilliPCD variants; paper Fig. 12, Tables 7-9)", "",
+                  "Each variant changes one thing of the main model (exponential score target, "
+                  f"{a_manifest['output_points']} outputs, {a_manifest.get('poses', cfg.poses)} poses per patch) and is trained "
+                  "the same way. Other output sizes are scored on "
+                  "A-test, resampled to its ground-truth size; other poses per patch make other patches (re-cut "
+                  "from the same captures: fewer, longer ones), so those are scored on their own test patches, "
+                  "with the traditional cloud of the same patches beside them.", "",
+                  "| variant | train patches | test patches | Traditional median L1-ChD | median L1-ChD | "
+                  "90th pct L1-ChD | median EMD | 90th pct EMD |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        variants = [("main (exp score)", out / "eval_A", dirs["A"])] + [
+            (v, out / f"eval_A_{v}", ablation_data(out, cfg, v)) for v in cfg.ablations]
+        for name, path, data in variants:
+            r = json.loads((path / "results.json").read_text())
+            st, trad = r["methods"]["millipcd"], r["methods"]["traditional"]["l1_chamfer"]["median"]
+            n_train = json.loads((data / "dataset.json").read_text())["counts"]["train"]
+            lines.append(f"| {name} | {n_train} | {r['patches']} | {trad:.3f} | " + " | ".join(
+                f"{st[k][q]:.3f}" for k in ("l1_chamfer", "emd") for q in ("median", "p90")) + " |")
         lines.append("")
     lines += ["## Time per step (wall clock of the run that did it)", "", "| step | wall [s] |", "|---|---:|"]
     given = {"dataset_A": cfg.data_a, "dataset_B": cfg.data_b}

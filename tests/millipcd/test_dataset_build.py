@@ -103,3 +103,44 @@ def test_ray_build_matches_local_build(built, tmp_path):
         ray.shutdown()
     assert m["_errors"] == []
     _same_dataset(out_full, out)
+
+
+def test_derive_recuts_the_same_captures_without_simulating(built, tmp_path, monkeypatch):
+    """A re-cut with unchanged settings reproduces the build's patches exactly; a re-cut with longer
+    patches keeps rooms and splits, simulates nothing and writes nothing into the source."""
+    import sim.simulate
+    from millipcd.workflows.dataset import derive_dataset
+
+    src, m = built
+
+    def no_sim(*a, **k):
+        raise AssertionError("derive_dataset must not simulate")
+
+    monkeypatch.setattr(sim.simulate, "simulate", no_sim)
+    before = {p: p.stat().st_mtime_ns for p in (src / "captures").iterdir()}
+    same = derive_dataset(src, tmp_path / "same", progress=False)
+    assert same["_errors"] == [] and [p["file"] for p in same["patches"]] == [p["file"] for p in m["patches"]]
+    for p in m["patches"]:
+        a, b = np.load(src / p["file"]), np.load(tmp_path / "same" / p["file"])
+        for key in ("input", "gt", "origin"):
+            np.testing.assert_array_equal(a[key], b[key])
+    long = derive_dataset(src, tmp_path / "long", progress=False, poses=24, output_points=256)
+    assert long["_errors"] == [] and long["poses"] == 24 and long["output_points"] == 256
+    assert {r["room"]: r["split"] for r in long["rooms"]} == {r["room"]: r["split"] for r in m["rooms"]}
+    assert [p["frames"] for p in long["patches"]] == [[0, 24], [0, 24]]     # 24-frame captures: one patch each
+    assert np.load(tmp_path / "long" / long["patches"][0]["file"])["gt"].shape == (256, 3)
+    assert {p: p.stat().st_mtime_ns for p in (src / "captures").iterdir()} == before
+    with pytest.raises(ValueError, match="captures have 24 frames, fewer than 48 poses"):
+        derive_dataset(src, tmp_path / "too_long", progress=False, poses=48)
+    with pytest.raises(ValueError, match="not a simulated dataset"):
+        derive_dataset(tmp_path / "nowhere", tmp_path / "x", progress=False)
+
+
+def test_derive_cli_changes_only_what_it_is_given(built, tmp_path, capsys):
+    from millipcd.cli.main import main
+
+    src, _ = built
+    assert main(["dataset", "derive", str(src), "-o", str(tmp_path / "d"), "--output-points", "256"]) == 0
+    assert "2 rooms" in capsys.readouterr().out
+    build = json.loads((tmp_path / "d" / "build.json").read_text())
+    assert build["patch"] == {**json.loads((src / "build.json").read_text())["patch"], "output_points": 256}

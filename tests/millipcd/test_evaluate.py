@@ -4,6 +4,7 @@ the per-patch CSV, plots are written, the CLI works and fails in one line."""
 import csv
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -129,29 +130,36 @@ def test_cli_writes_the_report_and_fails_in_one_line(checkpoints, tmp_path, caps
     assert "nowhere/dataset.json: no dataset manifest" in capsys.readouterr().err
 
 
+def _toy_build(out, build, workers=1, progress=True):
+    """Stands in for ``build_dataset``: toy patches in the layout of a simulated build."""
+    import millipcd.workflows.dataset as wd
+
+    rng = np.random.default_rng([len(build.style), build.patch.poses])
+    patches = []
+    for i in range(build.rooms):
+        split = wd.split_of(i, build.split)
+        for k in range(build.patches_per_room):
+            x, gt = toy_patch(rng, build.patch.input_points, build.patch.output_points)
+            rel = f"patches/{wd.room_name(i)}/{k:05d}.npz"
+            write_patch(out / rel, x, gt)
+            patches.append({"file": rel, "split": split, "room": wd.room_name(i)})
+        (out / "patches" / wd.room_name(i) / "done.json").write_text("{}")
+    for sub in ("rooms", "captures"):
+        (out / sub).mkdir(exist_ok=True)
+    (out / "build.json").write_text(json.dumps(build.to_dict()))
+    counts = {s: sum(p["split"] == s for p in patches) for s in ("train", "val", "test")}
+    write_manifest(out, patches, build.patch.input_points, build.patch.output_points, build=build.to_dict(),
+                   counts=counts, rooms=[{"room": wd.room_name(i)} for i in range(build.rooms)])
+    return {"_errors": [], "counts": counts}
+
+
 def test_study_writes_both_tables_and_resumes_by_skipping(tmp_path, monkeypatch):
     """The study's plumbing on toy rooms (the simulator is replaced by toy patches): both tables in
     summary.md, per-step times, and a second run that skips every step."""
     import millipcd.workflows.dataset as wd
     from millipcd.workflows.study import StudyConfig, run_study
 
-    def toy_build(out, build, workers=1, progress=True):
-        rng = np.random.default_rng(len(build.style))
-        patches = []
-        for i in range(build.rooms):
-            split = wd.split_of(i, build.split)
-            for k in range(build.patches_per_room):
-                x, gt = toy_patch(rng, build.patch.input_points, build.patch.output_points)
-                rel = f"patches/{wd.room_name(i)}/{k:05d}.npz"
-                write_patch(out / rel, x, gt)
-                patches.append({"file": rel, "split": split, "room": wd.room_name(i)})
-            (out / "patches" / wd.room_name(i) / "done.json").write_text("{}")
-        counts = {s: sum(p["split"] == s for p in patches) for s in ("train", "val", "test")}
-        write_manifest(out, patches, build.patch.input_points, build.patch.output_points,
-                       build={"style": build.style}, counts=counts)
-        return {"_errors": [], "counts": counts}
-
-    monkeypatch.setattr(wd, "build_dataset", toy_build)
+    monkeypatch.setattr(wd, "build_dataset", _toy_build)
     cfg = StudyConfig(rooms_a=3, rooms_b=1, split_a=(1, 1, 1), patches_per_room=2, input_points=64,
                       output_points=128, epochs=1, epochs_deeppoint=1, batch_size=2, val_every=1, gallery=0,
                       workers=1)
@@ -176,6 +184,38 @@ def test_study_writes_both_tables_and_resumes_by_skipping(tmp_path, monkeypatch)
         run_study(tmp_path / "st", StudyConfig(rooms_a=3, rooms_b=1, split_a=(1, 1, 1), poses=10), progress=False)
     with pytest.raises(ValueError, match="give no test room"):
         run_study(tmp_path / "st2", StudyConfig(rooms_a=2), progress=False)
+
+
+def test_study_ablations_that_recut_A_train_on_their_own_data_and_test_where_they_should(tmp_path, monkeypatch):
+    """An output-size variant trains on A re-cut with that many ground-truth points and is scored on A-test;
+    a poses variant trains and is scored on its own (longer, fewer) patches; the summary lists both."""
+    import millipcd.workflows.dataset as wd
+    import millipcd.workflows.study as ws
+
+    monkeypatch.setattr(wd, "build_dataset", _toy_build)
+    monkeypatch.setitem(ws.ABLATIONS, "outputs_256", ws.Ablation(patch={"output_points": 256}))
+    monkeypatch.setitem(ws.ABLATIONS, "poses_500", ws.Ablation(patch={"poses": 500}, test_on="own"))
+    cfg = ws.StudyConfig(rooms_a=3, rooms_b=1, split_a=(1, 1, 1), patches_per_room=2, input_points=64,
+                         output_points=128, epochs=1, epochs_deeppoint=1, batch_size=2, val_every=1, gallery=0,
+                         workers=1, ablations=("outputs_256", "poses_500"))
+    steps = ws.run_study(tmp_path / "st", cfg, progress=False)
+    st = tmp_path / "st"
+    assert not steps["dataset_A_outputs_256"]["skipped"] and "dataset_A_no_score" not in steps
+    out256 = json.loads((st / "data_A_outputs_256" / "dataset.json").read_text())
+    assert out256["output_points"] == 256 and out256["counts"] == {"train": 2, "val": 2, "test": 2}
+    ck = torch.load(st / "run_millipcd_outputs_256" / "best.pt", weights_only=True)
+    assert ck["model_config"]["output_points"] == 256
+    r256 = json.loads((st / "eval_A_outputs_256" / "results.json").read_text())
+    assert Path(r256["data_dir"]) == st / "data_A" and r256["output_points"] == 128
+    p500 = json.loads((st / "data_A_poses_500" / "dataset.json").read_text())
+    assert p500["build"]["patch"]["poses"] == 500 and p500["counts"]["train"] == 1          # 500-frame captures: one patch a room
+    r500 = json.loads((st / "eval_A_poses_500" / "results.json").read_text())
+    assert Path(r500["data_dir"]) == st / "data_A_poses_500" and r500["patches"] == 1
+    summary = (st / "summary.md").read_text()
+    assert "| outputs_256 | 2 | 2 |" in summary and "| poses_500 | 1 | 1 |" in summary
+    assert "| main (exp score) | 2 | 2 |" in summary
+    again = ws.run_study(st, cfg, progress=False)
+    assert all(v["skipped"] for k, v in again.items() if not k.startswith("_"))
 
 
 def _toy_split_dataset(out, splits, seed=0):
@@ -206,6 +246,11 @@ def test_study_on_given_datasets_builds_nothing_and_says_what_it_used(tmp_path):
     assert "| dataset_A | given |" in summary
     ckpt = torch.load(tmp_path / "st" / "run_millipcd" / "last.pt", weights_only=False)
     assert ckpt["train_config"]["lr"] == 3e-4
+    # dataset sizes do not matter for given datasets; the training settings do
+    again = run_study(tmp_path / "st", dataclasses.replace(cfg, rooms_a=40, poses=500, stride=None), progress=False)
+    assert again["train_millipcd"]["skipped"]
+    with pytest.raises(ValueError, match="other settings"):
+        run_study(tmp_path / "st", dataclasses.replace(cfg, lr=1e-3), progress=False)
     with pytest.raises(ValueError, match=r"B2.dataset.json: no test patches"):
         _toy_split_dataset(tmp_path / "B2", ["train"])
         run_study(tmp_path / "st3", dataclasses.replace(cfg, data_b=str(tmp_path / "B2")), progress=False)

@@ -247,3 +247,32 @@ def test_set_abstraction_skips_padded_slots_with_the_same_values_and_gradients()
     assert torch.allclose(sa(x, f)[1], out, atol=1e-12)
     for g, p in zip(fast, [f, *sa.parameters()]):
         assert torch.allclose(g, p.grad, atol=1e-12)
+
+
+@pytest.mark.parametrize("C", [3, 4])                           # k-d tree (3-D on CPU), dense ranking
+@pytest.mark.parametrize("block", [1, 7 * 2 * 120, 1 << 20])   # one row at a time, 7 rows (ragged end), one piece
+def test_nearest_index_and_knn_in_row_blocks_equal_brute_force(monkeypatch, block, C):
+    import millipcd.model.ops as ops
+
+    monkeypatch.setattr(ops, "_RANK_BLOCK_ELEMENTS", block)
+    monkeypatch.setattr(ops, "_KDTREE_MIN_PAIRS", 1)          # the tree also for these small clouds
+    x, q = _cloud(N=120, C=C), _cloud(N=50, C=C, seed=3)
+    assert ops._use_kdtree(torch.from_numpy(q), torch.from_numpy(x)) == (C == 3)
+    d = ((q[:, :, None] - x[:, None]) ** 2).sum(-1)
+    np.testing.assert_array_equal(ops.nearest_index(torch.from_numpy(q), torch.from_numpy(x)).numpy(),
+                                  d.argmin(-1))
+    np.testing.assert_array_equal(knn(torch.from_numpy(x), 6, torch.from_numpy(q)).numpy(),
+                                  np.argsort(d, axis=-1, kind="stable")[..., :6])
+    xt = torch.from_numpy(x).requires_grad_()
+    assert not ops.nearest_index(xt, xt).requires_grad          # an index search, outside the graph
+
+
+def test_neighbour_search_of_non_finite_points_does_not_raise(monkeypatch):
+    from millipcd.model.ops import nearest_index
+
+    import millipcd.model.ops as ops
+
+    monkeypatch.setattr(ops, "_KDTREE_MIN_PAIRS", 1)
+    x = torch.randn(1, 20, 3)
+    x[0, 4] = float("nan")
+    assert nearest_index(x, torch.randn(1, 30, 3)).shape == (1, 20) and knn(x, 3).shape == (1, 20, 3)
