@@ -27,8 +27,9 @@ def square_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return d.baddbmm_(a, b.transpose(1, 2), alpha=-2.0).clamp_min_(0.0)
 
 
-# Distance-matrix entries per block on CPU (4 MB of float32). Process CPU time of both nearest-neighbour
-# directions at 16 x 2048 x 2048 on one thread: one piece 510 ms, 4 MB blocks 285 ms, 16 MB 345 ms.
+# Distance-matrix entries per block on CPU (4 MB of float32). Measured on both nearest-neighbour directions
+# at 16 x 2048 x 2048 on one thread, process CPU time, before those sizes went to the k-d tree: one piece
+# 510 ms, 4 MB blocks 285 ms, 16 MB 345 ms. The blocks now serve kNN in feature space and smaller clouds.
 _RANK_BLOCK_ELEMENTS = 1 << 20
 
 
@@ -59,7 +60,7 @@ def _kdtree_knn(q: torch.Tensor, x: torch.Tensor, k: int) -> torch.Tensor:
     against 364 ms of process CPU time on one thread)."""
     from scipy.spatial import cKDTree
 
-    qn, xn = q.detach().cpu().numpy(), x.detach().cpu().numpy()
+    qn, xn = q.detach().numpy(), x.detach().numpy()   # CPU only (_use_kdtree)
     workers = torch.get_num_threads()
     idx = [cKDTree(xn[b]).query(qn[b], k=[1] if k == 1 else k, workers=workers)[1] for b in range(len(xn))]
     return torch.from_numpy(np.stack(idx).astype(np.int64)).reshape(q.shape[0], q.shape[1], k)
@@ -156,7 +157,7 @@ def ball_query(xyz: torch.Tensor, centers: torch.Tensor, radius: float, nsample:
     return idx
 
 
-_BLOCK_ELEMENTS = 1 << 19   # gathered neighbour rows per block on CPU (2 MB of float32: cache-sized)
+_GATHER_BLOCK_ELEMENTS = 1 << 19   # gathered neighbour rows per block on CPU (2 MB of float32: cache-sized)
 
 
 def _first_argmax(x: torch.Tensor, vals: torch.Tensor, dim: int) -> torch.Tensor:
@@ -176,7 +177,7 @@ def _first_argmax(x: torch.Tensor, vals: torch.Tensor, dim: int) -> torch.Tensor
 def _gather_max_blocks(a: torch.Tensor, idx: torch.Tensor, with_src: bool):
     """``(max_j a[b, idx[b, n, j]]  [B, N, C], flat source row b·M + idx of each max  [B, N, C] or None)``.
 
-    On one CPU thread the neighbour rows are gathered ``_BLOCK_ELEMENTS`` at a time, so the ``[B, N, k, C]``
+    On one CPU thread the neighbour rows are gathered ``_GATHER_BLOCK_ELEMENTS`` at a time, so the ``[B, N, k, C]``
     tensor is never materialised (~2x faster than gather-then-max at 16 x 1024 x 16 x 256: no page faults
     on a fresh 268 MB tensor, and the reductions run on cached data).
     """
@@ -188,7 +189,7 @@ def _gather_max_blocks(a: torch.Tensor, idx: torch.Tensor, with_src: bool):
     # machine every region waits for a descheduled thread (a paper-preset step at 2 threads and load 3:
     # 26 s in blocks, 12 s in one piece, against 5 s on one thread in blocks).
     one_piece = a.device.type != "cpu" or torch.get_num_threads() > 1
-    step = B * N if one_piece else max(1, _BLOCK_ELEMENTS // (k * C))
+    step = B * N if one_piece else max(1, _GATHER_BLOCK_ELEMENTS // (k * C))
     vals = a.new_empty(B * N, C)
     src = idx.new_empty(B * N, C) if with_src else None
     for s in range(0, B * N, step):

@@ -285,11 +285,11 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
         a_manifest = json.loads((dirs["A"] / "dataset.json").read_text())
         lines += ["## Ablations (MilliPCD variants; paper Fig. 12, Tables 7-9)", "",
                   "Each variant changes one thing of the main model (exponential score target, "
-                  f"{a_manifest['output_points']} outputs, {a_manifest.get('poses', cfg.poses)} poses per patch) and is trained "
-                  "the same way. Other output sizes are scored on "
-                  "A-test, resampled to its ground-truth size; other poses per patch make other patches (re-cut "
-                  "from the same captures: fewer, longer ones), so those are scored on their own test patches, "
-                  "with the traditional cloud of the same patches beside them.", "",
+                  f"{a_manifest['output_points']} outputs, {a_manifest.get('poses', cfg.poses)} poses per patch) "
+                  "and is trained the same way. Other output sizes are scored on A-test, resampled to its "
+                  "ground-truth size; other poses per patch make other patches (re-cut from the same captures: "
+                  "fewer, longer ones), so those are scored on their own test patches, with the traditional "
+                  "cloud of the same patches beside them.", "",
                   "| variant | train patches | test patches | Traditional median L1-ChD | median L1-ChD | "
                   "90th pct L1-ChD | median EMD | 90th pct EMD |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
         variants = [("main (exp score)", out / "eval_A", dirs["A"])] + [

@@ -175,7 +175,7 @@ def test_first_argmax_is_the_first_maximum_with_ties():
 
 def test_gather_max_in_blocks_equals_gather_then_max(monkeypatch):
     import millipcd.model.ops as ops
-    monkeypatch.setattr(ops, "_BLOCK_ELEMENTS", 97)  # many uneven blocks
+    monkeypatch.setattr(ops, "_GATHER_BLOCK_ELEMENTS", 97)  # many uneven blocks
     a = torch.randn(2, 30, 5, dtype=torch.float64, requires_grad=True)
     idx = knn(torch.randn(2, 30, 3), 4)
     w = torch.randn(2, 30, 5, dtype=torch.float64)
