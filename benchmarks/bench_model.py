@@ -3,9 +3,15 @@ seconds per sample, training seconds per step (batch 16, including the EMD appro
 approximation's own cost, for the paper and small presets, on CPU and on CUDA when present.
 
 Targets on the 2-core CPU (issue 5): inference <= 0.1 s per sample, a training step at batch 16 <= 3 s.
-Prints figures and the machine; the last line is one JSON object of all figures.
+Prints figures and the machine; the last line is one JSON object of all figures. Freed memory is kept
+for reuse as ``millipcd train`` does (:mod:`millipcd.heap`); ``--system-malloc`` measures without.
 
     .venv/bin/python benchmarks/bench_model.py [--presets paper small] [--batch 16] [--repeats 3]
+        [--data DIR] [--weights CKPT] [--threads N] [--system-malloc]
+
+``--data`` takes the batch from a patch dataset and ``--weights`` a trained network: the EMD's optimal
+matching costs several times more on real geometry than between Gaussian blobs, and less once the
+network's output has the room's shape than from a fresh network.
 """
 
 from __future__ import annotations
@@ -20,8 +26,10 @@ from pathlib import Path
 
 import torch
 
+from millipcd.data import PatchDataset
+from millipcd.heap import retain_freed_memory
 from millipcd.losses import LossWeights, emd_approx, total_loss
-from millipcd.model import MilliPCD, preset, save_checkpoint
+from millipcd.model import MilliPCD, ModelConfig, preset, read_checkpoint, save_checkpoint
 
 
 def _sync(device):
@@ -49,12 +57,33 @@ def _timed(fn, device, repeats: int) -> float:
     return sorted(times)[len(times) // 2]
 
 
-def bench_preset(name: str, device: torch.device, batch: int, repeats: int, emd_points: int) -> dict:
+def _batch(cfg, batch: int, data, device):
+    """``(input [batch, N_in, 3], gt [batch, N_out, 3])``: Gaussian clouds, or with ``data`` the first
+    training patches of that dataset as training sees them (augmented, network frame applied in forward).
+    Real geometry matters for the EMD: its optimal matching is several times slower on a room patch than
+    between two Gaussian blobs."""
+    if data is None:
+        return (torch.randn(batch, cfg.input_points, 3, device=device),
+                torch.randn(batch, cfg.output_points, 3, device=device))
+    ds = PatchDataset(data, "train", augment=True, seed=0)
+    if (ds.input_points, ds.output_points) != (cfg.input_points, cfg.output_points) or len(ds) < batch:
+        raise ValueError(f"{Path(data) / 'dataset.json'}: need {batch} training patches of {cfg.input_points} -> "
+                         f"{cfg.output_points} points, it has {len(ds)} of {ds.input_points} -> {ds.output_points}")
+    items = [ds[i] for i in range(batch)]
+    return (torch.stack([it["input"] for it in items]).to(device), torch.stack([it["gt"] for it in items]).to(device))
+
+
+def bench_preset(name: str, device: torch.device, batch: int, repeats: int, emd_points: int, data=None,
+                 weights=None) -> dict:
     torch.manual_seed(0)
     model = MilliPCD(preset(name)).to(device)
+    if weights is not None:   # a trained network: its output is no longer a blob, which the EMD matches faster
+        state = read_checkpoint(weights, device)
+        if ModelConfig.from_dict(state["model_config"]) != model.config:
+            raise ValueError(f"{weights}: not a {name}-preset checkpoint")
+        model.load_state_dict(state["model"])
     cfg = model.config
-    x = torch.randn(batch, cfg.input_points, 3, device=device)
-    gt = torch.randn(batch, cfg.output_points, 3, device=device)
+    x, gt = _batch(cfg, batch, data, device)
     opt = torch.optim.Adam(model.parameters(), lr=1e-4)
     weights = LossWeights(emd_points=emd_points)
 
@@ -78,14 +107,16 @@ def bench_preset(name: str, device: torch.device, batch: int, repeats: int, emd_
 
     infer_s = _timed(infer, device, repeats) / batch
     infer_cpu = CPU_SECONDS[id(infer)] / batch
-    dense = torch.randn(batch, cfg.output_points, 3, device=device)
+    with torch.no_grad():   # the EMD alone on what the network gives for this batch
+        dense = model(x)["dense"]
     emd_s = {m: _timed(lambda: emd_approx(dense, gt, m, torch.Generator().manual_seed(0)), device, repeats)
              for m in (256, 512)}
     return {"parameters": sum(p.numel() for p in model.parameters()), "checkpoint_mb": round(ckpt_mb, 2),
             "inference_s_per_sample": round(infer_s, 4), "train_s_per_step": round(train_s, 3),
             "inference_cpu_s_per_sample": round(infer_cpu, 4), "train_cpu_s_per_step": round(train_cpu, 3),
             "emd256_s_per_batch": round(emd_s[256], 3), "emd512_s_per_batch": round(emd_s[512], 3),
-            "batch": batch, "emd_points": emd_points}
+            "batch": batch, "emd_points": emd_points, "data": None if data is None else str(data),
+            "weights": None if weights is None else str(weights)}
 
 
 def main() -> None:
@@ -95,8 +126,14 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--emd-points", type=int, default=512)
     ap.add_argument("--no-cuda", action="store_true")
+    ap.add_argument("--data", help="a patch dataset whose first training patches are the batch "
+                                   "(default: Gaussian clouds; only presets of its point counts)")
+    ap.add_argument("--weights", help="start from this checkpoint (default: a fresh network; only its preset)")
     ap.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
+    ap.add_argument("--system-malloc", action="store_true",
+                    help="leave malloc as it is (millipcd train keeps freed memory: millipcd.heap)")
     args = ap.parse_args()
+    retained = False if args.system_malloc else retain_freed_memory()
     if args.threads:
         torch.set_num_threads(args.threads)
 
@@ -105,13 +142,17 @@ def main() -> None:
         devices.append(torch.device("cuda"))
     machine = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
                "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
-               "load_average_1min": os.getloadavg()[0],
+               "load_average_1min": os.getloadavg()[0], "retain_freed_memory": retained,
                "cuda": torch.cuda.get_device_name(0) if len(devices) > 1 else None}
     print("machine:", json.dumps(machine))
     figures = {"machine": machine}
     for device in devices:
         for name in args.presets:
-            r = bench_preset(name, device, args.batch, args.repeats, args.emd_points)
+            try:
+                r = bench_preset(name, device, args.batch, args.repeats, args.emd_points, args.data, args.weights)
+            except ValueError as e:   # a dataset or checkpoint of another preset
+                print(f"{name:6s} {device.type:4s} skipped: {e}")
+                continue
             figures[f"{name}_{device.type}"] = r
             print(f"{name:6s} {device.type:4s} params {r['parameters'] / 1e6:.2f} M, checkpoint {r['checkpoint_mb']:.1f} MB, "
                   f"inference {r['inference_s_per_sample'] * 1e3:.1f} ms/sample ({r['inference_cpu_s_per_sample'] * 1e3:.1f} CPU-ms), "

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from millipcd.data import PatchDataset, manifest_hash
+from millipcd.heap import retain_freed_memory
 from millipcd.losses import LossWeights, l1_chamfer, total_loss
 from millipcd.model import MilliPCD, preset as model_preset, read_checkpoint, save_checkpoint
 from millipcd.model.network import ModelConfig
@@ -152,10 +153,12 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     ``freeze``: blocks of ``init`` kept fixed (``score``, ``extractor``, ``seed``). ``options``: other
     :class:`TrainConfig` fields (``lr``, ``alpha``, ``beta``, ``emd_points``, ``val_every``, ``seed``, ...).
     Under ``torchrun`` (WORLD_SIZE > 1) trains with DistributedDataParallel (gloo on CPU, NCCL on CUDA);
-    only rank 0 writes the run directory.
+    only rank 0 writes the run directory. The process keeps freed memory for reuse from then on
+    (:func:`millipcd.heap.retain_freed_memory`: 7 % of a paper-preset step on CPU).
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise ValueError(f"device {device!r}: CUDA is not available on this machine")
+    retain_freed_memory()
     world, rank, local_rank = _dist_info()
     own_group = False
     if world > 1 and not torch.distributed.is_initialized():

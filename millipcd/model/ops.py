@@ -34,21 +34,22 @@ _RANK_BLOCK_ELEMENTS = 1 << 20
 
 
 def neighbour_rank_blocks(q: torch.Tensor, x: torch.Tensor, reduce) -> torch.Tensor:
-    """``reduce`` applied to the neighbour ranking of ``x [B, M, C]`` for each row of ``q [B, N, C]``, a
+    """``reduce`` applied to the neighbour affinity of ``x [B, M, C]`` to each row of ``q [B, N, C]``, a
     block of rows at a time; the results ``[B, rows, ...]`` are concatenated along dim 1.
 
-    The ranking of row i is |x_j|² − 2 q_i·x_j ``[B, rows, M]``: the squared distance less |q_i|², which
-    orders the neighbours of a row the same way, so a nearest-neighbour search needs neither the |q|² pass
-    nor the clamp. On CPU the blocks (4 MB) are served from the heap: a fresh [16, 2048, 2048] matrix is
-    268 MB of mmap'ed pages whose first touch cost as much as the matmul that fills them.
+    The affinity of x_j to row i is 2 q_i·x_j − |x_j|² ``[B, rows, M]``, larger for nearer points: minus
+    the squared distance plus |q_i|², which orders the neighbours of a row the same way, so a
+    nearest-neighbour search needs neither the |q|² pass nor the clamp (and torch's topk of the largest
+    is ~10 % cheaper than of the smallest). On CPU the blocks (4 MB) are served from the heap: a fresh
+    [16, 2048, 2048] matrix is 268 MB of mmap'ed pages whose first touch cost as much as the matmul.
     """
     B, N = q.shape[:2]
     M = x.shape[1]
     q, x = q.detach(), x.detach()
-    # One bmm with the |x_j|² term folded in: [q_i, 1] · [−2x_j, |x_j|²] (a baddbmm's broadcast copy of
+    # One bmm with the |x_j|² term folded in: [q_i, 1] · [2x_j, −|x_j|²] (a baddbmm's broadcast copy of
     # |x|² into its output cost as much as the matmul).
     q1 = torch.cat([q, q.new_ones(B, N, 1)], dim=-1)
-    xt = torch.cat([-2.0 * x, (x * x).sum(-1, keepdim=True)], dim=-1).transpose(1, 2)
+    xt = torch.cat([2.0 * x, -(x * x).sum(-1, keepdim=True)], dim=-1).transpose(1, 2)
     rows = N if q.device.type != "cpu" else max(1, _RANK_BLOCK_ELEMENTS // max(1, B * M))
     out = [reduce(torch.bmm(q1[:, i:i + rows], xt)) for i in range(0, N, rows)]
     return out[0] if len(out) == 1 else torch.cat(out, dim=1)
@@ -82,7 +83,7 @@ def nearest_index(q: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """Index ``long [B, N]`` of the nearest point of ``x [B, M, C]`` to each row of ``q [B, N, C]``."""
     if _use_kdtree(q, x):
         return _kdtree_knn(q, x, 1)[..., 0]
-    return neighbour_rank_blocks(q, x, lambda d: d.argmin(-1))
+    return neighbour_rank_blocks(q, x, lambda a: a.argmax(-1))
 
 
 def flat_rows(idx: torch.Tensor, n: int) -> torch.Tensor:
@@ -110,25 +111,56 @@ def knn(x: torch.Tensor, k: int, query: torch.Tensor | None = None) -> torch.Ten
     k, q = min(k, x.shape[1]), x if query is None else query
     if _use_kdtree(q, x):
         return _kdtree_knn(q, x, k)
-    return neighbour_rank_blocks(q, x, lambda d: d.topk(k, dim=-1, largest=False, sorted=True).indices)
+    return neighbour_rank_blocks(q, x, lambda a: a.topk(k, dim=-1, largest=True, sorted=True).indices)
 
 
 def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     """Farthest point sampling: indices ``long [B, npoint]`` into ``xyz [B, N, 3]``.
 
     Starts at the point farthest from the centroid (order independent), then repeatedly takes the point
-    farthest from the chosen set. npoint is clamped to N.
+    farthest from the chosen set. npoint is clamped to N. On CPU the (inherently sequential) loop runs in
+    numpy, whose small-array ops cost a third of torch's dispatch (16 x 1024 -> 512: 29 ms against 70 ms);
+    both loops give the same indices, bit for bit.
     """
     xyz = xyz.detach()
+    npoint = min(npoint, xyz.shape[1])
+    start = ((xyz - xyz.mean(1, keepdim=True)) ** 2).sum(-1).argmax(-1)
+    if xyz.device.type == "cpu":
+        return torch.from_numpy(_fps_numpy(xyz.numpy(), npoint, start.numpy()))
+    return _fps_torch(xyz, npoint, start)
+
+
+def _fps_numpy(xyz: np.ndarray, npoint: int, farthest: np.ndarray) -> np.ndarray:
+    """The FPS loop of :func:`farthest_point_sample` in numpy, from the start indices ``farthest [B]``."""
     B, N, _ = xyz.shape
-    npoint = min(npoint, N)
-    # One [B, N] tensor per coordinate: every op in the (inherently sequential) loop touches B·N elements,
-    # below torch's parallel grain at training sizes, so it runs on one thread. On [B, N, 3] each op
-    # went parallel, and on a loaded 2-core machine every one of the ~6·npoint OpenMP barriers waited for
-    # a descheduled thread (12 s instead of 0.1 s for 512 of 16 x 1024). The same squared distances in
-    # the same summation order as ((xyz - c) ** 2).sum(-1): the same indices, bit for bit.
+    # One contiguous [B, N] array per coordinate and preallocated buffers: every op is one small pass.
+    # The same squared distances in the same summation order as ((xyz - c) ** 2).sum(-1).
+    coords = [np.ascontiguousarray(xyz[..., c]) for c in range(3)]
+    dist = np.full((B, N), np.inf, dtype=xyz.dtype)
+    d, t = np.empty_like(dist), np.empty_like(dist)
+    chosen = np.empty((B, npoint), dtype=np.int64)
+    batch = np.arange(B)
+    for i in range(npoint):
+        chosen[:, i] = farthest
+        np.subtract(coords[0], coords[0][batch, farthest][:, None], out=d)
+        np.multiply(d, d, out=d)
+        for c in coords[1:]:
+            np.subtract(c, c[batch, farthest][:, None], out=t)
+            np.multiply(t, t, out=t)
+            d += t
+        np.minimum(dist, d, out=dist)
+        farthest = dist.argmax(-1)
+    return chosen
+
+
+def _fps_torch(xyz: torch.Tensor, npoint: int, farthest: torch.Tensor) -> torch.Tensor:
+    """The FPS loop of :func:`farthest_point_sample` in torch (any device), from ``farthest long [B]``."""
+    B, N, _ = xyz.shape
+    # One [B, N] tensor per coordinate: every op in the loop touches B·N elements, below torch's parallel
+    # grain at training sizes, so it runs on one thread. On [B, N, 3] each op went parallel, and on a
+    # loaded 2-core machine every one of the ~6·npoint OpenMP barriers waited for a descheduled thread
+    # (12 s instead of 0.1 s for 512 of 16 x 1024).
     coords = [xyz[..., c].contiguous() for c in range(3)]
-    farthest = ((xyz - xyz.mean(1, keepdim=True)) ** 2).sum(-1).argmax(-1)
     dist = torch.full((B, N), float("inf"), dtype=xyz.dtype, device=xyz.device)
     chosen = []
     for _ in range(npoint):
@@ -169,7 +201,7 @@ def _first_argmax(x: torch.Tensor, vals: torch.Tensor, dim: int) -> torch.Tensor
     shape = [1] * x.dim()
     shape[dim] = n
     rank = torch.arange(n, 0, -1, dtype=torch.uint8, device=x.device).view(shape)   # n .. 1: first wins
-    hit = (x == vals.unsqueeze(dim)).view(torch.uint8) * rank
+    hit = (x == vals.unsqueeze(dim)).view(torch.uint8).mul_(rank)
     # clamp: a NaN row has no hit; max(dim) would point at the NaN, any valid index will do
     return (n - hit.amax(dim).long()).clamp_(max=n - 1)
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from millipcd.losses import chamfer, score_loss
 from millipcd.model import MilliPCD, PRESETS, load_checkpoint, preset, save_checkpoint, upsampling_ratios
 from millipcd.model.extractor import FeatureExtractor
 from millipcd.model.generator import SeedGenerator, UpsamplingBlock
@@ -82,6 +83,27 @@ def test_full_model_output_shapes_and_metre_frame():
     # outputs come back in the input's frame (normalisation is internal): in the centroid frame an untrained
     # network's output sits near the input's centre
     assert torch.allclose(out["dense"].mean(1), x.mean(1), atol=2.0)
+
+
+def test_model_and_losses_run_off_the_cpu(monkeypatch):
+    """The branches a CUDA device takes (dense neighbour ranking in one piece, the torch FPS loop, gathers
+    in one piece, no k-d tree), on the meta device: tensors without data, so a CPU-only call (``.numpy()``,
+    scipy) or a tensor made on the CPU inside the network or the losses fails here as it would on a GPU.
+    (No GPU in CI. The EMD's matching runs on the CPU by design and is left out.)"""
+    import torch.fx.experimental._config as fx_config
+
+    # the set abstraction's distinct-slot selection is a nonzero(), which meta tensors cannot size
+    monkeypatch.setattr(fx_config, "meta_nonzero_assume_all_nonzero", True)
+    model = _tiny().to("meta")
+    x, gt = torch.randn(2, 64, 3, device="meta"), torch.randn(2, 128, 3, device="meta")
+    out = model(x)
+    assert out["dense"].device.type == "meta" and out["dense"].shape == (2, 128, 3)
+    loss = chamfer(out["dense"], gt).mean() + chamfer(out["seeds"], gt).mean() + score_loss(out["score"], x, gt).mean()
+    loss.backward()
+    grads = [p.grad for p in model.parameters()]
+    assert all(g is not None and g.device.type == "meta" for g in grads)
+    with torch.no_grad():
+        assert model.eval()(x)["dense"].device.type == "meta"
 
 
 def test_model_without_score_predictor():

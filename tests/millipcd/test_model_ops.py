@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from millipcd.model.ops import EdgeConv, ball_query, farthest_point_sample, index_points, knn, square_distance
+from millipcd.model.ops import (EdgeConv, _fps_torch, ball_query, farthest_point_sample, index_points, knn,
+                                square_distance)
 
 
 @pytest.fixture(autouse=True)
@@ -133,10 +134,13 @@ def _fps_loop_on_xyz(xyz, npoint):
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_fps_per_coordinate_loop_equals_the_xyz_loop(dtype):
+def test_fps_per_coordinate_loops_equal_the_xyz_loop(dtype):
     x = torch.from_numpy(_cloud(B=3, N=400)).to(dtype) * 0.3
-    assert torch.equal(farthest_point_sample(x, 100), _fps_loop_on_xyz(x, 100))
+    want = _fps_loop_on_xyz(x, 100)
+    assert torch.equal(farthest_point_sample(x, 100), want)                  # CPU: the numpy loop
+    assert torch.equal(_fps_torch(x, 100, want[:, 0]), want)                 # other devices: the torch loop
     assert farthest_point_sample(x, 0).shape == (3, 0)
+    assert _fps_torch(x, 0, want[:, 0]).shape == (3, 0)
 
 
 def test_square_distance_equals_the_three_pass_expression():
