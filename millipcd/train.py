@@ -154,7 +154,7 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     :class:`TrainConfig` fields (``lr``, ``alpha``, ``beta``, ``emd_points``, ``val_every``, ``seed``, ...).
     Under ``torchrun`` (WORLD_SIZE > 1) trains with DistributedDataParallel (gloo on CPU, NCCL on CUDA);
     only rank 0 writes the run directory. The process keeps freed memory for reuse from then on
-    (:func:`millipcd.heap.retain_freed_memory`: 7 % of a paper-preset step on CPU).
+    (:func:`millipcd.heap.retain_freed_memory`: 7-10 % of a paper-preset step on CPU).
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise ValueError(f"device {device!r}: CUDA is not available on this machine")
