@@ -3,8 +3,9 @@
 glibc serves every allocation above its mmap threshold (at most 32 MB) with a fresh ``mmap`` and returns it
 to the kernel on ``free``. A paper-preset training step allocates and frees hundreds of MB of such tensors
 (gathered neighbour rows, activations and their gradients), so every step paid the page faults of first
-touching all of them again: 7-10 % of the step on the 2-core machine (batch 16, idle, interleaved runs of
-``benchmarks/bench_model.py``: Gaussian batch 3.03 -> 2.83 s, real patches 3.43 -> 3.10 s). Turning glibc's
+touching all of them again: 7-10 % of the step on the 2-core machine (batch 16, idle, runs with and without
+it one after the other: ``benchmarks/bench_model.py``'s Gaussian batch 3.03 -> 2.83 s, 16 real patches
+3.43 -> 3.10 s). Turning glibc's
 mmap off and its heap trimming down keeps freed memory in the heap for the next step, which is what
 PyTorch's CUDA caching allocator does on the GPU and what jemalloc/tcmalloc preloads do on CPU, without a
 preload. The price: the process holds its peak (2.0 GB for that step, against a 1.8 GB peak and 1.4 GB

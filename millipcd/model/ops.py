@@ -119,7 +119,7 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
 
     Starts at the point farthest from the centroid (order independent), then repeatedly takes the point
     farthest from the chosen set. npoint is clamped to N. On CPU the (inherently sequential) loop runs in
-    numpy, whose small-array ops cost a third of torch's dispatch (16 x 1024 -> 512: 29 ms against 70 ms);
+    numpy, whose small-array ops cost less than half of torch's dispatch (16 x 1024 -> 512: 29 ms against 70 ms);
     both loops give the same indices, bit for bit.
     """
     xyz = xyz.detach()

@@ -274,9 +274,10 @@ def derive_dataset(src, out, workers: int = 1, progress: bool = True, **patch) -
     from dataclasses import replace
 
     src, out = Path(src).resolve(), Path(out)
-    if not (src / "build.json").exists() or "style" not in json.loads((src / "build.json").read_text()):
+    build = json.loads((src / "build.json").read_text()) if (src / "build.json").exists() else {}
+    if "style" not in build:
         raise ValueError(f"{src / 'build.json'}: not a simulated dataset (millipcd dataset build)")
-    base = BuildConfig.from_dict(json.loads((src / "build.json").read_text()))
+    base = BuildConfig.from_dict(build)
     frames = base.patches_per_room * base.patch.poses   # what every capture of src holds
     new_patch = replace(base.patch, **patch)
     if new_patch.poses > frames:
