@@ -79,6 +79,12 @@ class PatchDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.files)
 
+    def load_intensity(self, i: int) -> np.ndarray:
+        """``float32 [N_in]`` intensity of patch i's input points (ones for files without it)."""
+        with np.load(self.files[i]) as z:
+            return (z["input_intensity"].astype(np.float32) if "input_intensity" in z
+                    else np.ones(self.input_points, np.float32))
+
     def load(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """``(input float32 [N_in, 3], gt float32 [N_out, 3])`` of patch i, checked against the manifest."""
         path = self.files[i]
@@ -103,19 +109,29 @@ class PatchDataset(torch.utils.data.Dataset):
             rot, shift = random_rigid_z(np.random.default_rng([self.seed, self.epoch, i]), self.max_translation)
             x, gt = x @ rot.T + shift, gt @ rot.T + shift
         return {"input": torch.from_numpy(np.ascontiguousarray(x)),
-                "gt": torch.from_numpy(np.ascontiguousarray(gt)), "index": i}
+                "gt": torch.from_numpy(np.ascontiguousarray(gt)), "index": i,
+                "intensity": torch.from_numpy(self.load_intensity(i))}
 
 
-def write_patch(path, input, gt, origin=(0.0, 0.0, 0.0), input_intensity=None) -> None:
+def write_patch(path, input, gt, origin=(0.0, 0.0, 0.0), input_intensity=None, positions=None) -> None:
     """Write one patch ``.npz``: ``input float32 [N_in, 3]`` and ``gt float32 [N_out, 3]`` (patch frame, m),
     ``origin float64 [3]`` (world position of the patch frame), ``input_intensity float32 [N_in]``
-    (ones when not given)."""
+    (ones when not given), ``positions float32 [F, 3]`` (the patch's radar positions, patch frame; left
+    out when not given)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     x = np.asarray(input, dtype=np.float32)
     inten = np.ones(len(x), np.float32) if input_intensity is None else np.asarray(input_intensity, np.float32)
+    extra = {} if positions is None else {"positions": np.asarray(positions, np.float32).reshape(-1, 3)}
     np.savez(path, input=x, input_intensity=inten, gt=np.asarray(gt, dtype=np.float32),
-             origin=np.asarray(origin, dtype=np.float64))
+             origin=np.asarray(origin, dtype=np.float64), **extra)
+
+
+def read_positions(path) -> np.ndarray | None:
+    """``float32 [F, 3]`` radar positions stored in a patch file (patch frame, m), or None for patches
+    written before they were stored."""
+    with np.load(path) as z:
+        return z["positions"].astype(np.float32) if "positions" in z else None
 
 
 def write_manifest(data_dir, patches: list[dict], input_points: int, output_points: int, **extra) -> Path:

@@ -1,18 +1,23 @@
 """Per-patch evaluation of the paper's three methods (Table 6, Fig. 6): Traditional, DeepPoint, MilliPCD.
 
 - Traditional: the patch's coarse ``input`` cloud itself (the imaging code's per-frame clouds merged over
-  the patch, the paper's "non-coherent imaging").
+  the patch, the paper's "non-coherent imaging"), gated to the ground truth's range: only the points within
+  ``max_range`` (the dataset's ``--gt-max-range``) of a radar position of the patch, as any user would crop
+  it. The ungated cloud is the extra row "Traditional (ungated)".
 - DeepPoint (:mod:`millipcd.baselines.deeppoint`) and MilliPCD (:mod:`millipcd.model`): their output on
   that input.
 
-Every method's cloud is brought to the ground truth's size (2048 points in the paper's datasets) with
-:func:`millipcd.metrics.resample_to`, seeded by ``seed + patch index``, and then scored with
-``l1_chamfer`` and the exact ``emd`` (metres). ``evaluate`` writes to its output folder:
+Precision, recall and F at 0.1, 0.2 and 0.3 m (:func:`millipcd.metrics.precision_recall_f`) score each
+method's cloud as it is. For L1-Chamfer and the exact EMD (metres) it is first brought to the ground
+truth's size (2048 points in the paper's datasets) with :func:`millipcd.metrics.resample_to`, seeded by
+``seed + patch index``. A method that outputs no point for a patch scores P = R = F = 0 there and no
+L1-ChD / EMD (left out of their statistics, counted in ``empty``). ``evaluate`` writes to its output folder:
 
-    patches.csv        one row per patch: file, room, and <method>_l1_chamfer_m, <method>_emd_m
+    patches.csv        one row per patch: file, room, and per method <m>_l1_chamfer_m, <m>_emd_m,
+                       <m>_precision_0.2, <m>_recall_0.2, <m>_f_0.2 (and at 0.1, 0.3 m), <m>_points
     results.json       medians / 90th percentiles / means per method and metric, and the inputs used
-    report.md          the Table 6 layout (rows: median and 90th percentile of L1-ChD and EMD)
-    cdf_l1_chamfer.png, cdf_emd.png   Fig. 6-style CDFs over patches
+    report.md          the Table 6 layout (median and 90th percentile of L1-ChD and EMD) and P/R/F
+    cdf_l1_chamfer.png, cdf_emd.png, cdf_f_0.2.png   Fig. 6-style CDFs over patches
     gallery.png        a few patches: ground truth, then each method, from one viewpoint per patch
 """
 
@@ -26,11 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
-from millipcd.metrics import emd, empirical_cdf, l1_chamfer, resample_to, summarize
+from millipcd.metrics import THRESHOLDS, emd, empirical_cdf, gate_to_range, l1_chamfer, prf_dict, resample_to, summarize
 
 METHODS = ("traditional", "deeppoint", "millipcd")
-LABELS = {"traditional": "Traditional", "deeppoint": "DeepPoint", "millipcd": "MilliPCD"}
+EXTRA_METHODS = ("traditional_ungated",)   # rows of the P/R/F table, not of Table 6
+LABELS = {"traditional": "Traditional", "deeppoint": "DeepPoint", "millipcd": "MilliPCD",
+          "traditional_ungated": "Traditional (ungated)"}
 METRICS = {"l1_chamfer": "L1-ChD", "emd": "EMD"}
+PRF = [f"{k}_{t:g}" for t in THRESHOLDS for k in ("precision", "recall", "f")]
 # Paper Table 6 (real data, metres): (median, p90) per method and metric.
 PAPER = {"traditional": {"l1_chamfer": (0.460, 0.636), "emd": (0.673, 0.952)},
          "deeppoint": {"l1_chamfer": (0.329, 0.575), "emd": (0.607, 0.904)},
@@ -39,9 +47,25 @@ PAPER = {"traditional": {"l1_chamfer": (0.460, 0.636), "emd": (0.673, 0.952)},
 
 def score_patch(pred, gt, seed: int) -> dict:
     """``{"l1_chamfer", "emd"}`` [m] of ``pred float [N, 3]`` against ``gt float [M, 3]`` after resampling
-    ``pred`` to M points (seeded)."""
-    p = resample_to(np.asarray(pred, dtype=np.float64).reshape(-1, 3), len(gt), seed)
-    return {"l1_chamfer": l1_chamfer(p, gt), "emd": emd(p, gt)}
+    ``pred`` to M points (seeded; NaN for an empty ``pred``), and ``precision_t``, ``recall_t``, ``f_t`` at
+    each of THRESHOLDS [m] of ``pred`` as it is, and ``points``."""
+    pred = np.asarray(pred, dtype=np.float64).reshape(-1, 3)
+    out = {"l1_chamfer": float("nan"), "emd": float("nan")}
+    if len(pred):
+        p = resample_to(pred, len(gt), seed)
+        out = {"l1_chamfer": l1_chamfer(p, gt), "emd": emd(p, gt)}
+    return {**out, **prf_dict(pred, gt), "points": len(pred)}
+
+
+def gate_patch_input(path, x: np.ndarray, max_range: float | None) -> np.ndarray:
+    """The Traditional cloud of a patch: its distinct input points within ``max_range`` [m] of a radar
+    position stored in the patch file (all distinct points when ``max_range`` is None or the file predates
+    stored positions)."""
+    from millipcd.data import read_positions
+
+    x = np.unique(np.asarray(x), axis=0)
+    positions = read_positions(path) if max_range is not None else None
+    return x if positions is None else x[gate_to_range(x, positions, max_range)]
 
 
 def _score_task(task: tuple) -> dict:
@@ -64,11 +88,14 @@ def _score_all(tasks: list[tuple], workers: int, progress: bool) -> list[dict]:
         return list(tqdm(pool.map(_score_task, tasks), **bar))
 
 
-def _predict(model, inputs: list[np.ndarray], batch_size: int) -> list[np.ndarray]:
-    """Model outputs (float32 [N_out, 3] each) for coarse clouds of equal size, in batches."""
+def _predict(model, inputs: list[np.ndarray], batch_size: int, intensities=None) -> list[np.ndarray]:
+    """Model outputs (float32 [N_out, 3] each) for coarse clouds of equal size, in batches (with their
+    intensities [N] for a model that reads them)."""
     out = []
     for i in range(0, len(inputs), batch_size):
-        out += list(model.reconstruct(np.stack(inputs[i:i + batch_size])))
+        x = np.stack(inputs[i:i + batch_size])
+        out += list(model.reconstruct(x) if intensities is None
+                    else model.reconstruct(x, intensity=np.stack(intensities[i:i + batch_size])))
     return out
 
 
@@ -103,17 +130,25 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
     entries = [p for p in manifest["patches"] if p["split"] == split][:n]
 
     inputs, gts = zip(*(ds.load(i) for i in range(n)))
-    preds = {"traditional": list(inputs)}
+    max_range = manifest.get("build", {}).get("patch", {}).get("max_range")
+    gated = [gate_patch_input(ds.files[i], inputs[i], max_range) for i in range(n)]
+    positions_known = all(_has_positions(ds.files[i]) for i in range(n))
+    preds = {"traditional": gated, "traditional_ungated": list(inputs)}
+    intensities = [ds.load_intensity(i) for i in range(n)]
     for name, model in models.items():
-        preds[name] = _predict(model, list(inputs), batch_size)
-    tasks = [(preds[m][i], gts[i].astype(np.float64), seed + i) for i in range(n) for m in methods]
+        preds[name] = (_predict(model, list(inputs), batch_size, intensities) if name == "millipcd"
+                       else _predict(model, list(inputs), batch_size))
+    all_methods = methods + list(EXTRA_METHODS)
+    tasks = [(preds[m][i], gts[i].astype(np.float64), seed + i) for i in range(n) for m in all_methods]
     scores = iter(_score_all(tasks, workers, progress))
     rows = []
     for i in range(n):
         row = {"index": i, "file": entries[i]["file"], "room": entries[i].get("room", "")}
-        for m in methods:
+        for m in all_methods:
             s = next(scores)
             row[f"{m}_l1_chamfer_m"], row[f"{m}_emd_m"] = s["l1_chamfer"], s["emd"]
+            row.update({f"{m}_{k}": s[k] for k in PRF})
+            row[f"{m}_points"] = s["points"]
         rows.append(row)
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -121,16 +156,21 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    stats = {m: {k: summarize([r[f"{m}_{k}_m"] for r in rows]) for k in METRICS} for m in methods}
+    stats = {m: {**{k: summarize([r[f"{m}_{k}_m"] for r in rows]) for k in METRICS},
+                 **{k: summarize([r[f"{m}_{k}"] for r in rows]) for k in PRF},
+                 "points": summarize([r[f"{m}_points"] for r in rows])} for m in all_methods}
     results = {"data_dir": str(data_dir), "split": split, "patches": n,
                "style": manifest.get("build", {}).get("style"),
                "input_points": manifest["input_points"], "output_points": manifest["output_points"],
                "checkpoint": None if checkpoint is None else str(checkpoint),
                "deeppoint_checkpoint": None if deeppoint_checkpoint is None else str(deeppoint_checkpoint),
-               "seed": seed, "methods": stats, "ratios": median_ratios(stats)}
+               "seed": seed, "methods": stats, "ratios": median_ratios(stats),
+               "traditional_gate_m": max_range if positions_known else None}
     for key, label in METRICS.items():
         plot_cdf({m: [r[f"{m}_{key}_m"] for r in rows] for m in methods}, f"{label} [m]",
                  out_dir / f"cdf_{key}.png")
+    plot_cdf({m: [r[f"{m}_f_0.2"] for r in rows] for m in methods}, "F-score at 0.2 m (higher is better)",
+             out_dir / "cdf_f_0.2.png", xlim=(0, 1))
     if gallery > 0:
         pick = np.unique(np.linspace(0, n - 1, min(gallery, n)).round().astype(int))
         render_gallery([{"ground truth": gts[i], **{LABELS[m]: preds[m][i] for m in methods}} for i in pick],
@@ -141,13 +181,20 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
     return results
 
 
+def _has_positions(path) -> bool:
+    with np.load(path) as z:
+        return "positions" in z
+
+
 def median_ratios(stats: dict) -> dict:
     """MilliPCD's median L1-ChD relative to the baselines (the paper's 0.56× and 0.78×), where present."""
     if "millipcd" not in stats:
         return {}
     mine = stats["millipcd"]["l1_chamfer"]["median"]
     return {f"millipcd_over_{m}_median_l1_chamfer": mine / stats[m]["l1_chamfer"]["median"]
-            for m in ("traditional", "deeppoint") if m in stats and stats[m]["l1_chamfer"]["median"] > 0}
+            for m in ("traditional", "deeppoint") if m in stats and stats[m]["l1_chamfer"]["median"] > 0} | {
+            f"millipcd_over_{m}_median_f_0.2": stats["millipcd"]["f_0.2"]["median"] / stats[m]["f_0.2"]["median"]
+            for m in ("traditional", "deeppoint") if m in stats and stats[m]["f_0.2"]["median"] > 0}
 
 
 def table6(stats: dict) -> str:
@@ -170,8 +217,19 @@ def report_markdown(results: dict) -> str:
             "L1 Chamfer and exact EMD in metres, lower is better.", "", table6(results["methods"]), ""]
     for key, value in results["ratios"].items():
         base = key.split("_over_")[1].split("_median")[0]
-        bar = {"traditional": 0.56, "deeppoint": 0.78}[base]
-        text.append(f"- MilliPCD / {LABELS[base]} median L1-ChD: {value:.2f} (paper: {bar})")
+        if key.endswith("l1_chamfer"):
+            bar = {"traditional": 0.56, "deeppoint": 0.78}[base]
+            text.append(f"- MilliPCD / {LABELS[base]} median L1-ChD: {value:.2f} (paper: {bar})")
+        else:
+            text.append(f"- MilliPCD / {LABELS[base]} median F@0.2 m: {value:.2f} (higher is better)")
+    gate = results.get("traditional_gate_m")
+    text += ["", "Precision / recall / F: share of a cloud's points within t of the ground truth, share of the "
+             "ground truth within t of the cloud, their harmonic mean (higher is better; clouds as they are, "
+             "not resampled). " + (f"Traditional is gated to {gate:g} m of the patch's radar positions, the "
+                                   "ground truth's range." if gate else
+                                   "This dataset's patches hold no radar positions, so Traditional is not "
+                                   "range-gated (rebuild with `dataset derive` to gate it)."), "",
+             prf_table(results["methods"]), ""]
     text += ["", "Paper, Table 6 (real data):", "", table6(paper), "",
              f"Checkpoints: MilliPCD `{results['checkpoint']}`, DeepPoint `{results['deeppoint_checkpoint']}`.",
              "Files: `patches.csv` (per patch), `cdf_l1_chamfer.png`, `cdf_emd.png`, `gallery.png`, "
@@ -179,7 +237,19 @@ def report_markdown(results: dict) -> str:
     return "\n".join(text)
 
 
-def plot_cdf(values: dict, xlabel: str, path) -> Path:
+def prf_table(stats: dict) -> str:
+    """Markdown: one row per method present, the median over patches of precision / recall / F at each
+    of THRESHOLDS and of the number of output points."""
+    order = [m for m in (*METHODS, *EXTRA_METHODS) if m in stats]
+    head = " | ".join(f"{k[0].upper()}@{t:g}" for t in THRESHOLDS for k in ("precision", "recall", "f"))
+    lines = [f"| median | {head} | points |", "|---|" + "---:|" * (3 * len(THRESHOLDS) + 1)]
+    for m in order:
+        cells = [f"{stats[m][k]['median']:.3f}" for k in PRF]
+        lines.append(f"| {LABELS[m]} | " + " | ".join(cells) + f" | {stats[m]['points']['median']:.0f} |")
+    return "\n".join(lines)
+
+
+def plot_cdf(values: dict, xlabel: str, path, xlim=None) -> Path:
     """Fig. 6-style CDF: one step curve per method over ``values: method -> per-patch values``."""
     import matplotlib
     matplotlib.use("Agg")
@@ -192,7 +262,7 @@ def plot_cdf(values: dict, xlabel: str, path) -> Path:
     ax.set_xlabel(xlabel)
     ax.set_ylabel("CDF")
     ax.set_ylim(0, 1.02)
-    ax.set_xlim(left=0)
+    ax.set_xlim(*(xlim or (0, None)))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()

@@ -130,14 +130,65 @@ class LossWeights:
     score_target: str = "exp"
 
 
+_FAR = 1.0e4   # [m] where masked-out points are parked for nearest-neighbour searches
+
+
+def _masked(points: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
+    """``points [B, N, 3]`` with the rows where ``keep [B, N]`` is False moved _FAR away (never nearest)."""
+    return torch.where(keep[..., None], points, points.new_full((), _FAR))
+
+
+def local_loss(out: dict, points: torch.Tensor, gt: torch.Tensor, surface_distance: float,
+               child_offset: float, child_reach_z: float | None = None) -> dict[str, torch.Tensor]:
+    """The local surface decoder's objective (millipcd.model.local) for one batch; scalars, batch means.
+
+    - ``score``: binary cross-entropy of each input point's score against "lies within ``surface_distance``
+      of the ground truth" (the score is that probability; inference keeps points above 0.5).
+    - ``precision``: mean distance [m] of the children of the points on a surface to the nearest
+      ground-truth point (capped at 1 m, so a far ghost's children do not dominate) — pays for points off
+      the surface, which Chamfer and EMD trade against coverage.
+    - ``coverage``: mean distance [m] of each ground-truth point within reach of a point on a surface
+      (``child_offset`` horizontally, ``child_reach_z`` vertically, default the same) to the nearest of
+      their children — the recall term, local so that it never asks a child to
+      reach a wall that no echo came from (that is what spreads a global decoder's points through the
+      volume).
+    ``total`` = score + precision + coverage. (Validation reports the dense output's L1-Chamfer.)
+    """
+    children = out["children"]                                         # [B, N, r, 3]
+    B, N, r, _ = children.shape
+    with torch.no_grad():
+        on_surface = nearest_sq_dist(points, gt).sqrt() <= surface_distance        # [B, N]
+    score = out["score"].clamp(1e-6, 1 - 1e-6)
+    parts = {"score": torch.nn.functional.binary_cross_entropy(score, on_surface.to(score.dtype))}
+    flat = children.reshape(B, N * r, 3)
+    child_on = on_surface[:, :, None].expand(B, N, r).reshape(B, N * r)
+    d_child = (nearest_sq_dist(flat, gt) + 1e-12).sqrt().clamp_max(1.0)
+    w = child_on.to(flat.dtype)
+    parts["precision"] = ((d_child * w).sum(1) / w.sum(1).clamp_min(1.0)).mean()
+    with torch.no_grad():   # within reach: a box of child_offset x child_offset x child_reach_z, taken as
+        # the ball of radius child_offset in coordinates whose z is shrunk to make the box a cube
+        squash = points.new_tensor([1.0, 1.0, child_offset / (child_reach_z or child_offset)])
+        near_parent = nearest_sq_dist(gt * squash, _masked(points * squash, on_surface)).sqrt() <= child_offset
+    d_gt = (nearest_sq_dist(gt, _masked(flat, child_on)) + 1e-12).sqrt().clamp_max(1.0)
+    c = near_parent.to(flat.dtype)
+    parts["coverage"] = ((d_gt * c).sum(1) / c.sum(1).clamp_min(1.0)).mean()
+    parts["total"] = parts["score"] + parts["precision"] + parts["coverage"]
+    return parts
+
+
 def total_loss(out: dict, points: torch.Tensor, gt: torch.Tensor, weights: LossWeights = LossWeights(),
-               generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+               generator: torch.Generator | None = None, config=None) -> dict[str, torch.Tensor]:
     """The training objective for one batch.
 
     ``out``: the model's output dict (``dense``, ``seeds``, ``score`` or None); ``points [B, N_in, 3]``
     the network input; ``gt [B, N_out, 3]``. Returns scalars ``total``, ``chamfer``, ``emd``, ``seed``,
-    ``score`` (0 without a score predictor), batch means.
+    ``score`` (0 without a score predictor), batch means. An output with ``children`` (the local
+    decoder, whose ``config`` — a ModelConfig — must then be given) is scored by :func:`local_loss`.
     """
+    if "children" in out:
+        if config is None:
+            raise ValueError("total_loss: the local decoder's loss needs its ModelConfig")
+        return local_loss(out, points, gt, config.surface_distance, config.child_offset, config.child_reach_z)
     dense = out["dense"]
     parts = {"chamfer": chamfer(dense, gt).mean(),
              "emd": emd_approx(dense, gt, weights.emd_points, generator).mean(),

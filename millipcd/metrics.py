@@ -3,6 +3,12 @@
 - ``l1_chamfer(a, b)`` = 1/2 (mean_p min_g |p - g| + mean_g min_p |g - p|), Euclidean (not squared).
 - ``emd(a, b)`` = mean |p - g| under the optimal bijection (exact, ``scipy.optimize.linear_sum_assignment``).
   Clouds of different sizes are first brought to the same size by ``resample_to``.
+- ``precision_recall_f(pred, gt, t)``: precision = share of predicted points within t of a ground-truth
+  point, recall = share of ground-truth points within t of a predicted point, F = their harmonic mean (the
+  standard of 3-D reconstruction benchmarks, e.g. Tanks and Temples). Chamfer and EMD reward a cloud
+  spread through the volume when the input says little; these tell a drawn wall from a fog around it.
+- ``gate_to_range(points, positions, max_range)``: the points within ``max_range`` of any radar position,
+  as the ground truth is cropped (how the coarse cloud is scored fairly against it).
 """
 
 from __future__ import annotations
@@ -27,6 +33,48 @@ def l1_chamfer(a, b) -> float:
     d_ab = cKDTree(b).query(a)[0]
     d_ba = cKDTree(a).query(b)[0]
     return float(0.5 * (d_ab.mean() + d_ba.mean()))
+
+
+THRESHOLDS = (0.1, 0.2, 0.3)   # [m] at which precision / recall / F are reported
+
+
+def precision_recall_f(pred, gt, threshold: float) -> tuple[float, float, float]:
+    """``(precision, recall, f)`` of ``pred [N, 3]`` against ``gt [M, 3]`` at distance ``threshold`` [m].
+
+    Nearest-neighbour distances from k-d trees, any sizes; a point exactly at the threshold counts. An
+    empty ``pred`` or ``gt`` gives zeros (a method that outputs nothing has drawn nothing), not an error.
+    """
+    if not threshold > 0:
+        raise ValueError(f"precision_recall_f: threshold must be > 0 m, got {threshold}")
+    p = np.asarray(pred, dtype=np.float64).reshape(-1, 3)
+    g = np.asarray(gt, dtype=np.float64).reshape(-1, 3)
+    if len(p) == 0 or len(g) == 0:
+        return 0.0, 0.0, 0.0
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(g))):
+        raise ValueError("precision_recall_f: non-finite points")
+    precision = float(np.mean(cKDTree(g).query(p)[0] <= threshold))
+    recall = float(np.mean(cKDTree(p).query(g)[0] <= threshold))
+    f = 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
+    return precision, recall, float(f)
+
+
+def prf_dict(pred, gt, thresholds=THRESHOLDS) -> dict:
+    """``{"precision_0.2": ..., "recall_0.2": ..., "f_0.2": ..., ...}`` at each threshold [m]."""
+    out = {}
+    for t in thresholds:
+        p, r, f = precision_recall_f(pred, gt, t)
+        out.update({f"precision_{t:g}": p, f"recall_{t:g}": r, f"f_{t:g}": f})
+    return out
+
+
+def gate_to_range(points, positions, max_range: float) -> np.ndarray:
+    """bool [N]: which ``points [N, 3]`` lie within ``max_range`` [m] of at least one of ``positions
+    [F, 3]`` (radar positions, same frame) — the crop that made the ground truth."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    if len(pts) == 0 or len(pos) == 0:
+        return np.zeros(len(pts), bool)
+    return cKDTree(pos).query(pts, distance_upper_bound=max_range)[0] <= max_range
 
 
 def resample_to(x, n: int, seed: int = 0) -> np.ndarray:
@@ -54,10 +102,27 @@ def emd(a, b, seed: int = 0) -> float:
     return float(cost[rows, cols].mean())
 
 
+def cloud_metrics(xyz, gt, n: int = 2048, seed: int = 0) -> dict:
+    """The scan-level protocol (demo, held-out scans, real captures): ``points``, L1 Chamfer (all points)
+    and exact EMD (both clouds resampled to n points, seeded) [m], and precision / recall / F at each of
+    THRESHOLDS of the cloud as it is (:func:`prf_dict`). An empty cloud gets None for the distances."""
+    xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+    out = {"points": int(len(xyz)), "l1_chamfer": None, "emd": None}
+    if len(xyz):
+        out["l1_chamfer"] = round(l1_chamfer(xyz, gt), 4)
+        out["emd"] = round(emd(resample_to(gt, n, seed), resample_to(xyz, n, seed + 1)), 4)
+    return {**out, **{k: round(v, 4) for k, v in prf_dict(xyz, gt).items()}}
+
+
 def summarize(values) -> dict:
-    """Median and 90th percentile of per-patch values."""
+    """Median, 90th percentile and mean of per-patch values, NaN (a metric undefined for that patch, e.g.
+    Chamfer of an empty output) left out and counted in ``empty``."""
     v = np.asarray(values, dtype=np.float64)
-    return {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "mean": float(v.mean()), "n": int(len(v))}
+    ok = v[np.isfinite(v)]
+    if len(ok) == 0:
+        return {"median": float("nan"), "p90": float("nan"), "mean": float("nan"), "n": 0, "empty": int(len(v))}
+    return {"median": float(np.median(ok)), "p90": float(np.percentile(ok, 90)), "mean": float(ok.mean()),
+            "n": int(len(ok)), "empty": int(len(v) - len(ok))}
 
 
 def empirical_cdf(values) -> tuple[np.ndarray, np.ndarray]:

@@ -20,6 +20,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from millipcd.metrics import gate_to_range
 from millipcd.pointcloud import PointCloud
 
 
@@ -35,16 +36,23 @@ class PatchConfig:
     # 87 % within 6 m of the radar, so surfaces further away are ones the radar barely sees; with 10 m the
     # small network trained on 70 patches only learned a blob around the input (issue notes, MODEL_CARD.md).
     max_range: float = 5.0
+    # Coarse points only within this distance of a pose of the patch [m] (None: all). The network then spends
+    # its input on the part of the room its ground truth covers; the Traditional baseline is gated the same
+    # way when it is scored.
+    input_max_range: float | None = None
 
     def __post_init__(self):
         if self.poses < 1 or (self.stride is not None and self.stride < 1):
             raise ValueError("PatchConfig: poses and stride must be >= 1")
+        if self.input_max_range is not None and not self.input_max_range > 0:
+            raise ValueError(f"PatchConfig: input_max_range must be > 0 m or None, got {self.input_max_range}")
 
 
 @dataclass
 class Patch:
     """One training sample. input float32 [N_in, 3], gt float32 [N_out, 3] (patch frame, m),
-    input_intensity float32 [N_in], origin float64 [3] (world), frames (a, b)."""
+    input_intensity float32 [N_in], origin float64 [3] (world), frames (a, b), positions float32 [b - a, 3]
+    (the radar positions of the patch's frames, patch frame, m)."""
 
     input: np.ndarray
     input_intensity: np.ndarray
@@ -53,6 +61,7 @@ class Patch:
     frames: tuple[int, int]
     coarse_points: int        # coarse points in the window before sampling
     visible_points: int       # visible ground-truth points before sampling
+    positions: np.ndarray | None = None
 
 
 def patch_windows(num_frames: int, poses: int, stride: int | None = None) -> list[tuple[int, int]]:
@@ -99,6 +108,8 @@ def make_patches(coarse: PointCloud, poses: np.ndarray, ground_truth: np.ndarray
     windows = patch_windows(len(poses), config.poses, config.stride)
     for k, ((a, b), idx) in enumerate(zip(windows, split_by_frame(coarse, windows))):
         rng = np.random.default_rng([seed, k])
+        if config.input_max_range is not None:
+            idx = idx[gate_to_range(coarse.xyz[idx], poses[a:b, :3, 3], config.input_max_range)]
         if len(idx) < config.min_input_points:
             if skipped is not None:
                 skipped.append((k, (a, b), f"{len(idx)} coarse points < {config.min_input_points}"))
@@ -119,4 +130,5 @@ def make_patches(coarse: PointCloud, poses: np.ndarray, ground_truth: np.ndarray
         yield k, Patch(input=(coarse.xyz[pick] - origin).astype(np.float32),
                        input_intensity=coarse.intensity[pick].astype(np.float32), gt=gt,
                        origin=origin.astype(np.float64), frames=(a, b), coarse_points=int(len(idx)),
-                       visible_points=int(n_visible))
+                       visible_points=int(n_visible),
+                       positions=(poses[a:b, :3, 3] - origin).astype(np.float32))

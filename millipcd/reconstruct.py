@@ -72,29 +72,34 @@ def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None
 
 def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | None = None,
                         fuse: FuseConfig = FuseConfig(), seed: int = 0, batch_size: int = 8,
-                        progress: bool = True) -> tuple[PointCloud, dict]:
+                        progress: bool = True, input_max_range: float | None = None,
+                        coarse: PointCloud | None = None) -> tuple[PointCloud, dict]:
     """Dense world-frame cloud of a Capture with a MilliPCD-like ``model`` (``model.reconstruct``).
 
+    ``input_max_range`` [m]: feed each patch only the coarse points within this distance of its poses, as
+    the network was trained (``millipcd.weights.patch_settings`` of a checkpoint says). ``coarse``: the
+    capture's frame-mode coarse cloud when the caller has imaged it already (else it is imaged here).
     Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion).
     """
     from tqdm.auto import tqdm
 
-    coarse = image_capture(cap, mode="frame", config=imaging, progress=progress)
+    if coarse is None:
+        coarse = image_capture(cap, mode="frame", config=imaging, progress=progress)
     if len(coarse) == 0:
         raise ValueError(f"{cap.path}: imaging found no points; nothing to reconstruct")
     n_in = model.config.input_points
     cfg = PatchConfig(poses=min(poses, cap.num_frames), stride=max(1, min(poses, cap.num_frames) // 2),
-                      input_points=n_in, min_input_points=16)
+                      input_points=n_in, min_input_points=16, input_max_range=input_max_range)
     skipped: list = []
     patches = list(make_patches(coarse, cap.world_T_radar, None, None, cfg, seed, skipped))
     if not patches:
-        raise ValueError(f"{cap.path}: no patch has {cfg.min_input_points} coarse points")
+        raise ValueError(f"{cap.path}: no patch has at least {cfg.min_input_points} coarse points")
     outputs = []
     for a in tqdm(range(0, len(patches), batch_size), desc="network", unit="batch", disable=not progress,
                   leave=False):
         batch = patches[a:a + batch_size]
         x = np.stack([p.input for _, p in batch])
-        dense = model.reconstruct(x)
+        dense = model.reconstruct(x, intensity=np.stack([p.input_intensity for _, p in batch]))
         outputs += [d + p.origin for d, (_, p) in zip(dense, batch)]
     # a handful of poses per patch define what it could see (for the fusion's confirmation rule)
     views = [cap.world_T_radar[p.frames[0]:p.frames[1]][:: max(1, cfg.poses // 8)] for _, p in patches]

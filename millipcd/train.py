@@ -2,8 +2,10 @@
 L1-Chamfer, checkpoints that resume exactly, fine-tuning from a checkpoint, DDP under ``torchrun``.
 
 ``train(data_dir, run_dir, preset="small", epochs=..., ...)`` is the API; ``millipcd train`` wraps it.
-A run directory holds ``last.pt``, ``best.pt`` (lowest validation L1-Chamfer), ``metrics.jsonl`` (one
-JSON object per epoch) and ``loss_curve.png``.
+A run directory holds ``last.pt``, ``best.pt`` (highest validation F@0.2 m, or lowest validation L1-Chamfer
+with ``select_by="l1_chamfer"``), ``metrics.jsonl`` (one JSON object per epoch: training losses, and at each
+validation the L1-Chamfer and precision / recall / F at 0.2 m of validation patches and of up to 32
+training patches) and ``loss_curve.png`` (losses, and F@0.2 of both by epoch).
 
 Exact resume: every random draw is a function of the seed and the position in training — model init
 (seed), the epoch's sample order (seed, epoch), augmentation (seed, epoch, index), EMD subsamples
@@ -27,6 +29,7 @@ import torch
 from millipcd.data import PatchDataset, manifest_hash
 from millipcd.heap import retain_freed_memory
 from millipcd.losses import LossWeights, l1_chamfer, total_loss
+from millipcd.metrics import precision_recall_f
 from millipcd.model import MilliPCD, preset as model_preset, read_checkpoint, save_checkpoint
 from millipcd.model.network import ModelConfig
 
@@ -57,6 +60,11 @@ class TrainConfig:
     init: str | None = None              # checkpoint whose weights start the run
     num_workers: int = 0
     model_options: dict = field(default_factory=dict)   # ModelConfig fields over the preset's
+    select_by: str = "f"                 # best.pt by "f" (validation F@0.2 m, higher) or "l1_chamfer" (lower)
+
+    def __post_init__(self):
+        if self.select_by not in ("f", "l1_chamfer"):
+            raise ValueError(f"select_by must be 'f' or 'l1_chamfer', got {self.select_by!r}")
 
 
 def _derived_seed(*parts: int) -> int:
@@ -82,18 +90,48 @@ def _loader(ds: PatchDataset, batches, num_workers: int):
     return torch.utils.data.DataLoader(ds, batch_sampler=batches, num_workers=num_workers)
 
 
+F_THRESHOLD = 0.2   # [m] of the F-score that validation reports and selects by
+
+
 @torch.no_grad()
 def evaluate_l1_chamfer(model: MilliPCD, ds: PatchDataset, batch_size: int, device) -> float:
     """Mean L1-Chamfer [m] of the model's dense output over all patches of ``ds`` (eval mode)."""
+    return evaluate_patches(model, ds, batch_size, device)["l1_chamfer"]
+
+
+@torch.no_grad()
+def evaluate_patches(model: MilliPCD, ds: PatchDataset, batch_size: int, device, limit: int | None = None) -> dict:
+    """Means over the first ``limit`` (default all) patches of ``ds``, eval mode: ``l1_chamfer`` [m] of the
+    fixed-size dense output, and ``precision``, ``recall``, ``f`` at F_THRESHOLD of what
+    ``model.reconstruct`` returns (for the local decoder: the children of the confident points)."""
     was = model.training
     model.eval()
-    total, count = 0.0, 0
-    for batch in _loader(ds, [list(range(i, min(i + batch_size, len(ds)))) for i in range(0, len(ds), batch_size)], 0):
-        dense = model(batch["input"].to(device))["dense"]
-        total += l1_chamfer(dense, batch["gt"].to(device)).sum().item()
-        count += len(dense)
+    n = len(ds) if limit is None else min(limit, len(ds))
+    sums, count = {"l1_chamfer": 0.0, "precision": 0.0, "recall": 0.0, "f": 0.0}, 0
+    for batch in _loader(ds, [list(range(i, min(i + batch_size, n))) for i in range(0, n, batch_size)], 0):
+        x, gt, inten = batch["input"].to(device), batch["gt"].to(device), batch["intensity"].to(device)
+        sums["l1_chamfer"] += l1_chamfer(model(x, inten)["dense"], gt).sum().item()
+        for pred, g in zip(model.reconstruct(x, intensity=inten), gt):
+            prf = precision_recall_f(pred.cpu().numpy(), g.cpu().numpy(), F_THRESHOLD)
+            for key, v in zip(("precision", "recall", "f"), prf):
+                sums[key] += v
+        count += len(x)
     model.train(was)
-    return total / max(count, 1)
+    return {k: v / max(count, 1) for k, v in sums.items()}
+
+
+def _validation_row(model, val_ds, train_eval_ds, batch_size, device) -> dict:
+    """The validation entries of a metrics row: ``val_l1_chamfer``, ``val_precision/recall/f`` and the same
+    ``train_...`` on up to 32 unaugmented training patches (the fit, for the learning curves)."""
+    row = {f"val_{k}": v for k, v in evaluate_patches(model, val_ds, batch_size, device).items()}
+    row.update({f"train_{k}": v for k, v in evaluate_patches(model, train_eval_ds, batch_size, device, 32).items()})
+    return row
+
+
+def _better(cfg, row: dict, best: float) -> tuple[bool, float]:
+    """Whether this validation beats ``best`` (a score where higher is better), and its score."""
+    score = row["val_f"] if cfg.select_by == "f" else -row["val_l1_chamfer"]
+    return score > best, score
 
 
 def _apply_freeze(model: MilliPCD, freeze) -> None:
@@ -119,15 +157,25 @@ def _plot_curves(metrics: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, (ax, ax_f) = plt.subplots(1, 2, figsize=(10, 4))
     tr = [m for m in metrics if "train" in m]
-    for key in ("total", "chamfer", "emd", "seed", "score"):
-        ax.plot([m["epoch"] for m in tr], [m["train"][key] for m in tr], label=f"train {key}")
+    for key in (tr[0]["train"] if tr else {}):
+        ax.plot([m["epoch"] for m in tr], [m["train"][key] for m in tr], ".-", ms=3, label=f"train {key}")
     va = [m for m in metrics if "val_l1_chamfer" in m]
     ax.plot([m["epoch"] for m in va], [m["val_l1_chamfer"] for m in va], "k.-", label="val L1-Chamfer [m]")
     ax.set_yscale("log")
     ax.set_xlabel("epoch")
+    ax.set_title("losses (training batches) and validation L1-Chamfer", fontsize=9)
     ax.legend(fontsize=7)
+    for key, style, label in (("val_f", "o-", "validation"), ("train_f", "s--", "training (unaugmented)")):
+        rows = [m for m in va if key in m]
+        ax_f.plot([m["epoch"] for m in rows], [m[key] for m in rows], style, ms=4, label=label)
+    ax_f.set_xlabel("epoch")
+    ax_f.set_ylabel(f"F-score at {F_THRESHOLD:g} m")
+    ax_f.set_ylim(0, 1)
+    ax_f.grid(alpha=0.3)
+    ax_f.legend(fontsize=8)
+    ax_f.set_title(f"F@{F_THRESHOLD:g} m of the patches (higher is better)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -144,8 +192,9 @@ def _read_metrics(path: Path, up_to_epoch: int) -> list[dict]:
 def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, batch_size: int | None = None,
           device: str = "cpu", resume: bool = False, init=None, freeze=(), progress: bool = True,
           **options) -> dict:
-    """Train (or resume) a run; returns a summary dict (``run_dir``, ``epoch``, ``best_val_l1_chamfer``,
-    ``best_epoch``, ``last``, ``best``, ``final_val_l1_chamfer``).
+    """Train (or resume) a run; returns a summary dict (``run_dir``, ``epoch``, ``best_epoch`` and that
+    epoch's ``best_val_l1_chamfer`` and ``best_val_f``, ``final_val_l1_chamfer``, ``final_val_f``, ``last``,
+    ``best``).
 
     ``data_dir``: a patch dataset (docs/CONTRACTS.md); may be None on resume (the stored one is used).
     ``epochs``: total epochs of the run (default 700 for ``paper``, 100 for ``small``); on resume a larger
@@ -193,8 +242,9 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
 
     train_ds = PatchDataset(data_dir, "train", cfg.augment, cfg.seed, cfg.max_translation)
     val_ds = PatchDataset(data_dir, "val")
+    train_eval_ds = PatchDataset(data_dir, "train")   # unaugmented: the fit, for the learning curves
     if len(val_ds) == 0:  # no validation split: report the fit of the (unaugmented) training patches
-        val_ds = PatchDataset(data_dir, "train")
+        val_ds = train_eval_ds
     if len(train_ds) < world:
         raise ValueError(f"{data_dir / 'dataset.json'}: {len(train_ds)} training patches for {world} processes")
 
@@ -218,13 +268,16 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=cfg.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
-    start_epoch, step, best_val, best_epoch = 0, 0, float("inf"), -1
+    start_epoch, step, best_score, best_epoch = 0, 0, -float("inf"), -1
+    best_val = {"l1_chamfer": float("inf"), "f": 0.0}
     if state is not None:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         scheduler.load_state_dict(state["scheduler"])
         start_epoch, step = state["epoch"], state["global_step"]
-        best_val, best_epoch = state["best_val_l1_chamfer"], state["best_epoch"]
+        best_epoch = state["best_epoch"]
+        best_val = {"l1_chamfer": state["best_val_l1_chamfer"], "f": state.get("best_val_f", 0.0)}
+        best_score = best_val["f"] if cfg.select_by == "f" else -best_val["l1_chamfer"]
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
@@ -234,7 +287,8 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     def checkpoint(path: Path, epoch: int) -> None:
         save_checkpoint(path, model, optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(),
                         epoch=epoch, global_step=step, train_config=dataclasses.asdict(cfg),
-                        data_dir=str(data_dir), dataset_hash=dataset_hash, best_val_l1_chamfer=best_val,
+                        data_dir=str(data_dir), dataset_hash=dataset_hash,
+                        best_val_l1_chamfer=best_val["l1_chamfer"], best_val_f=best_val["f"],
                         best_epoch=best_epoch)
 
     metrics = []
@@ -243,7 +297,7 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
         metrics = _read_metrics(metrics_path, start_epoch)
         metrics_path.write_text("".join(json.dumps(m) + "\n" for m in metrics))
         if state is None:  # epoch 0: the starting point of the curves
-            metrics.append({"epoch": 0, "step": 0, "val_l1_chamfer": evaluate_l1_chamfer(model, val_ds, cfg.batch_size, device)})
+            metrics.append({"epoch": 0, "step": 0, **_validation_row(model, val_ds, train_eval_ds, cfg.batch_size, device)})
             with metrics_path.open("a") as f:
                 f.write(json.dumps(metrics[-1]) + "\n")
 
@@ -261,7 +315,7 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
                              cfg.num_workers):
             x, gt = batch["input"].to(device), batch["gt"].to(device)
             gen = torch.Generator().manual_seed(_derived_seed(cfg.seed, step, rank))
-            parts = total_loss(net(x), x, gt, weights, gen)
+            parts = total_loss(net(x, batch["intensity"].to(device)), x, gt, weights, gen, model_cfg)
             optimizer.zero_grad(set_to_none=True)
             parts["total"].backward()
             optimizer.step()
@@ -284,10 +338,11 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
                    "train": {k: v / n_samples for k, v in sums.items()},
                    "samples_per_s": n_samples / elapsed, "epoch_s": elapsed}
             if done % cfg.val_every == 0 or done == cfg.epochs:
-                val = evaluate_l1_chamfer(model, val_ds, cfg.batch_size, device)
-                row["val_l1_chamfer"] = val
-                if val < best_val:
-                    best_val, best_epoch = val, done
+                row.update(_validation_row(model, val_ds, train_eval_ds, cfg.batch_size, device))
+                val = {"l1_chamfer": row["val_l1_chamfer"], "f": row["val_f"]}
+                better, score = _better(cfg, row, best_score)
+                if better:
+                    best_score, best_val, best_epoch = score, val, done
                     checkpoint(best_path, done)
             checkpoint(last_path, done)
             metrics.append(row)
@@ -300,5 +355,8 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     bar.close()
     if own_group:
         torch.distributed.destroy_process_group()
-    return {"run_dir": str(run_dir), "epoch": max(cfg.epochs, start_epoch), "best_val_l1_chamfer": best_val,
-            "best_epoch": best_epoch, "final_val_l1_chamfer": val, "last": str(last_path), "best": str(best_path)}
+    return {"run_dir": str(run_dir), "epoch": max(cfg.epochs, start_epoch),
+            "best_val_l1_chamfer": best_val["l1_chamfer"], "best_val_f": best_val["f"], "best_epoch": best_epoch,
+            "final_val_l1_chamfer": None if val is None else val["l1_chamfer"],
+            "final_val_f": None if val is None else val["f"], "select_by": cfg.select_by,
+            "last": str(last_path), "best": str(best_path)}

@@ -11,6 +11,8 @@ def _patch_args(p, poses_default=750):
     p.add_argument("--min-input-points", type=int, default=64)
     p.add_argument("--gt-max-range", type=float, default=5.0,
                    help="ground truth only within this distance of a patch pose [m] (default 5)")
+    p.add_argument("--input-max-range", type=float, default=None,
+                   help="coarse points only within this distance of a patch pose [m] (default: all)")
     p.add_argument("--seed", type=int, default=0)
 
 
@@ -40,8 +42,15 @@ def register(sub):
     d.add_argument("--input-points", type=int, help="(default: SOURCE's)")
     d.add_argument("--output-points", type=int, help="ground-truth points per patch (default: SOURCE's)")
     d.add_argument("--gt-max-range", type=float, dest="max_range", help="[m] (default: SOURCE's)")
+    d.add_argument("--input-max-range", type=float, help="coarse points within this distance of a pose [m] "
+                   "(default: SOURCE's)")
     d.add_argument("--workers", type=int, default=1, help="local processes (one room per task)")
     d.set_defaults(func=run_derive)
+
+    m = dsub.add_parser("merge", help="one dataset of the patches of several (e.g. styles A and B), linked, not copied")
+    m.add_argument("sources", nargs="+", help="dataset folders with the same point counts and patch settings")
+    m.add_argument("-o", "--output", required=True, help="new dataset folder")
+    m.set_defaults(func=run_merge)
 
     c = dsub.add_parser("from-captures", help="patches of captures that have ground truth (e.g. hw import --cloud)")
     c.add_argument("captures", nargs="+")
@@ -56,7 +65,7 @@ def _patch_config(args):
 
     return PatchConfig(poses=args.poses, stride=args.stride, input_points=args.input_points,
                        output_points=args.output_points, min_input_points=args.min_input_points,
-                       max_range=args.gt_max_range)
+                       max_range=args.gt_max_range, input_max_range=args.input_max_range)
 
 
 def run_build(args):
@@ -83,7 +92,8 @@ def run_build(args):
 def run_derive(args):
     from millipcd.workflows.dataset import derive_dataset
 
-    patch = {k: getattr(args, k) for k in ("poses", "stride", "input_points", "output_points", "max_range")
+    patch = {k: getattr(args, k) for k in ("poses", "stride", "input_points", "output_points", "max_range",
+                                         "input_max_range")
              if getattr(args, k) is not None}
     m = derive_dataset(args.source, args.output, workers=args.workers, **patch)
     print(f"{args.output}/dataset.json: {len(m['rooms'])} rooms, {len(m['patches'])} patches "
@@ -91,6 +101,14 @@ def run_derive(args):
     for e in m["_errors"]:
         print(f"  failed: {e}")
     return 1 if m["_errors"] else 0
+
+
+def run_merge(args):
+    from millipcd.workflows.dataset import merge_datasets
+
+    m = merge_datasets(args.sources, args.output)
+    print(f"{args.output}/dataset.json: {len(m['rooms'])} rooms, {len(m['patches'])} patches ({m['counts']})")
+    return 0
 
 
 def run_from_captures(args):

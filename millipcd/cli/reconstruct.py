@@ -20,14 +20,16 @@ def run(args):
     from millipcd.capture import Capture
     from millipcd.model import load_checkpoint
     from millipcd.reconstruct import reconstruct_capture
-    from millipcd.weights import default_checkpoint, patch_poses
+    from millipcd.weights import default_checkpoint, patch_settings
 
     ckpt = args.checkpoint or default_checkpoint()
     model, cfg = load_checkpoint(ckpt, device=args.device)
-    poses = args.poses or patch_poses(ckpt)
+    settings = patch_settings(ckpt)
+    poses = args.poses or settings["poses"]
     t0 = time.perf_counter()
     with Capture.open(args.capture) as cap:
-        cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed)
+        cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed,
+                                          input_max_range=settings["input_max_range"])
     cloud.save(args.output)
     print(f"{args.output}: {info['dense_points']} points from {info['patches']} patches of {info['patch_poses']} "
           f"frames ({info['coarse_points']} coarse points) in {time.perf_counter() - t0:.1f} s")

@@ -15,7 +15,8 @@ def register(sub) -> None:
     p.add_argument("--data", help="patch dataset directory (optional with --resume)")
     p.add_argument("-o", "--output", metavar="RUN", help="run directory to create")
     p.add_argument("--resume", metavar="RUN", help="continue the run in RUN from its last.pt")
-    p.add_argument("--preset", choices=["paper", "small"], default="small", help="model size (default small)")
+    p.add_argument("--preset", choices=["paper", "small", "surface"], default="small",
+                   help="network: paper, small (the paper's decoder) or surface (the local decoder); default small")
     p.add_argument("--epochs", type=int, help="total epochs (default: paper 700, small 100)")
     p.add_argument("--batch-size", type=int, help="samples per step and process (default 16)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu, cuda, cuda:1 (default cpu)")

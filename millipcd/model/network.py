@@ -12,11 +12,13 @@ from torch import nn
 
 from millipcd.model.extractor import FeatureExtractor
 from millipcd.model.generator import SeedGenerator, UpsamplingBlock
+from millipcd.model.local import ChildOffsets, children_of, select_parents
 from millipcd.model.ops import farthest_point_sample, index_points
 from millipcd.model.score import ScorePredictor
 
 
 FRAMES = ("sensor", "centroid")   # the network input frames of normalise()
+DECODERS = ("global", "local")    # the paper's seeds-and-upsampling decoder; the local surface decoder
 
 
 @dataclass
@@ -53,8 +55,34 @@ class ModelConfig:
     # (weights version 0.1.0; it learned a blob around the input centroid, MODEL_CARD.md).
     frame: str = "sensor"
     frame_scale: float = 3.0             # [m] per normalised unit in the "sensor" frame
+    # "global": the paper's decoder (a shape code -> seeds -> upsampling blocks). "local": millipcd.model.local:
+    # each coarse point scores itself and grows `children` points within `child_offset` [m]; the output is
+    # the children of the confident points (score >= keep_threshold at inference; the output_points //
+    # children highest-scoring ones in training). sa, code, seed and up fields are unused there.
+    decoder: str = "global"
+    children: int = 8
+    child_offset: float = 0.3            # [m] bound of each horizontal offset coordinate
+    child_reach_z: float = 0.3           # [m] bound of the vertical offset coordinate
+    surface_distance: float = 0.2        # [m] a point "on a surface" for the local decoder's score target
+    keep_threshold: float = 0.5
+    dynamic_graph: bool = True           # False: every EdgeConv layer on the xyz neighbours (static graph)
+    # The score predictor also sees each point's log intensity relative to its cloud's median (multipath
+    # ghosts are weaker than the surface returns they mirror); the intensity goes in beside the points.
+    use_intensity: bool = False
 
     def __post_init__(self):
+        if self.decoder not in DECODERS:
+            raise ValueError(f"model config: decoder {self.decoder!r} is not one of {list(DECODERS)}")
+        if self.decoder == "local":
+            if not self.use_score:
+                raise ValueError("model config: the local decoder needs the score predictor (use_score)")
+            if self.children < 1 or self.output_points % self.children:
+                raise ValueError(f"model config: output_points {self.output_points} is not a multiple of "
+                                 f"children {self.children}")
+            if not (self.child_offset > 0 and self.child_reach_z > 0 and self.surface_distance > 0
+                    and 0 < self.keep_threshold < 1):
+                raise ValueError("model config: child_offset, child_reach_z and surface_distance must be "
+                                 "> 0 m and keep_threshold in (0, 1)")
         if self.frame not in FRAMES:
             raise ValueError(f"model config: frame {self.frame!r} is not one of {list(FRAMES)}")
         if not self.frame_scale > 0:
@@ -62,7 +90,7 @@ class ModelConfig:
         if not 0 <= self.input_seeds < self.num_seeds:
             raise ValueError(f"model config: input_seeds {self.input_seeds} must be in [0, num_seeds "
                              f"{self.num_seeds})")
-        if self.num_seeds * math.prod(self.ratios) != self.output_points:
+        if self.decoder == "global" and self.num_seeds * math.prod(self.ratios) != self.output_points:
             raise ValueError(f"model config: num_seeds {self.num_seeds} x ratios {list(self.ratios)} "
                              f"!= output_points {self.output_points}")
 
@@ -78,6 +106,8 @@ class ModelConfig:
         if unknown:
             raise ValueError(f"model config: unknown fields {sorted(unknown)}")
         d = {"frame": "centroid", **d}   # configs saved before the field existed used the centroid frame
+        if d.get("decoder", "global") == "local":   # the paper decoder's ratios do not apply
+            d.setdefault("ratios", cls.ratios)
         return cls(**{k: tup(v) for k, v in d.items()})
 
 
@@ -104,6 +134,13 @@ PRESETS: dict[str, ModelConfig] = {
         score_edge_channels=(32, 32, 64), score_embed=128, score_head=(64,),
         sa=((128, 0.25, 16, (32, 32, 64)), (32, 0.5, 16, (64, 64, 128))), sa_global=(128,),
         code_dim=128, num_seeds=32, input_seeds=16, seed_channels=32, ratios=(2, 2, 4), up_channels=48),
+    # The local surface decoder (millipcd.model.local): the score predictor's EdgeConv features (on a
+    # static xyz graph) grow 16 children within 0.3 m horizontally and 1 m vertically of every confident
+    # coarse point. The shipped default since weights 0.3.0.
+    "surface": ModelConfig(
+        input_points=1024, output_points=4096, k=16, score_edge_channels=(64, 64, 128), score_embed=256,
+        score_head=(128,), up_channels=128, decoder="local", children=16, child_offset=0.3, child_reach_z=1.0,
+        dynamic_graph=False),
 }
 
 
@@ -144,6 +181,13 @@ def normalise(points: torch.Tensor, frame: str = "centroid", frame_scale: float 
     return (points - centre) / scale, centre, scale
 
 
+def relative_log_intensity(intensity: torch.Tensor) -> torch.Tensor:
+    """``[B, N]`` → ``log10(intensity / median of its cloud)`` ``[B, N]`` (0 for the median point; a factor
+    of 10 is ±1), so the network sees reflectivity contrasts, not the capture's absolute scale."""
+    i = intensity.clamp_min(1e-30)
+    return torch.log10(i / i.median(dim=1, keepdim=True).values)
+
+
 def as_point_batch(points) -> tuple[torch.Tensor, bool, bool]:
     """``points [B, N, 3]`` or ``[N, 3]`` (numpy or torch) -> (tensor [B, N, 3], was it [N, 3], was it numpy);
     a one-line ValueError for other shapes or N = 0. Shared by the models' ``reconstruct``."""
@@ -178,8 +222,15 @@ class MilliPCD(nn.Module):
     def __init__(self, config: ModelConfig):
         super().__init__()
         self.config = c = config
-        self.score = (ScorePredictor(c.score_edge_channels, c.score_embed, c.score_head, c.k, c.norm)
-                      if c.use_score else None)
+        self.score = (ScorePredictor(c.score_edge_channels, c.score_embed, c.score_head, c.k, c.norm,
+                                     c.dynamic_graph, 1 if c.use_intensity else 0) if c.use_score else None)
+        if c.decoder == "local":
+            unit = c.frame_scale if c.frame == "sensor" else 1.0
+            self.offsets = ChildOffsets(sum(c.score_edge_channels), c.score_embed, c.up_channels, c.children,
+                                        [c.child_offset / unit, c.child_offset / unit, c.child_reach_z / unit])
+            self.extractor = self.seed = None
+            self.ups = nn.ModuleList()
+            return
         self.extractor = FeatureExtractor(c.sa, c.sa_global, c.code_dim, 1 if c.use_score else 0, c.norm)
         self.seed = SeedGenerator(c.code_dim, c.num_seeds - c.input_seeds, c.seed_channels, c.norm)
         self.ups = nn.ModuleList()
@@ -189,11 +240,20 @@ class MilliPCD(nn.Module):
                                             c.offset_scale / 2 ** i, c.norm))
             prev = c.up_channels
 
-    def forward(self, points: torch.Tensor) -> dict:
+    def forward(self, points: torch.Tensor, intensity: torch.Tensor | None = None) -> dict:
+        """``points [B, N, 3]`` m; ``intensity [B, N]`` (linear, any scale: only ratios within a cloud count),
+        used when ``config.use_intensity`` (then required) and ignored otherwise."""
         if points.dim() != 3 or points.shape[-1] != 3:
             raise ValueError(f"points must be [B, N, 3], got {list(points.shape)}")
+        extra = None
+        if self.config.use_intensity:
+            if intensity is None or intensity.shape != points.shape[:2]:
+                raise ValueError(f"this model needs the points' intensity [B, N] = {list(points.shape[:2])}")
+            extra = relative_log_intensity(intensity)[..., None]
         x, centre, scale = normalise(points, self.config.frame, self.config.frame_scale)
-        score = self.score(x) if self.score is not None else None
+        if self.config.decoder == "local":
+            return self._forward_local(x, centre, scale, extra)
+        score = self.score(x, extra) if self.score is not None else None
         code = self.extractor(x, score)
         xyz, feats = self.seed(code)
         if self.config.input_seeds:
@@ -206,27 +266,68 @@ class MilliPCD(nn.Module):
             stages.append(xyz * scale + centre)
         return {"score": score, "seeds": seeds * scale + centre, "stages": stages, "dense": stages[-1]}
 
+    def _forward_local(self, x, centre, scale, extra=None) -> dict:
+        """The local decoder; adds ``children [B, N, r, 3]`` m (every input point's children) to the dict."""
+        local, glob = self.score.features(x, extra)
+        score = self.score.head_score(local, glob)
+        children = x[:, :, None, :] + self.offsets(local, glob)
+        idx = select_parents(score, self.config.output_points // self.config.children)
+        dense = children_of(children, idx) * scale + centre
+        return {"score": score, "seeds": index_points(x, idx) * scale + centre, "stages": [dense],
+                "dense": dense, "children": children * scale[..., None] + centre[:, :, None, :]}
+
     @torch.no_grad()
-    def reconstruct(self, points, seed: int = 0):
+    def surface_points(self, points: torch.Tensor, threshold: float | None = None,
+                       intensity: torch.Tensor | None = None) -> list[torch.Tensor]:
+        """Local decoder, inference: for each cloud of ``points [B, N, 3]`` (m) the children of its distinct
+        input points whose score is at least ``threshold`` (default ``config.keep_threshold``), ``[n_b, 3]``
+        m each (a cloud can keep none). Eval mode is the caller's business."""
+        out = self(points, intensity)
+        thr = self.config.keep_threshold if threshold is None else threshold
+        clouds = []
+        for b in range(points.shape[0]):
+            keep = out["score"][b] >= thr
+            # an input sampled with replacement repeats points: their children are the same, keep one copy
+            _, first = np.unique(points[b].cpu().numpy(), axis=0, return_index=True)
+            distinct = torch.zeros_like(keep)
+            distinct[torch.as_tensor(first, device=keep.device)] = True
+            clouds.append(out["children"][b][keep & distinct].reshape(-1, 3))
+        return clouds
+
+    @torch.no_grad()
+    def reconstruct(self, points, seed: int = 0, intensity=None):
         """Inference: coarse ``points [B, N, 3]`` or ``[N, 3]`` (m, torch or numpy) → dense
         ``[B, N_out, 3]`` or ``[N_out, 3]``, same type as the input (numpy comes back float32).
 
         Clouds whose N differs from ``config.input_points`` are resampled to it (without replacement
         when N is larger, with replacement when smaller), seeded by ``seed``. Runs in eval mode on the
-        model's device and restores the previous mode.
+        model's device and restores the previous mode. The local decoder's output has a size of its own
+        per cloud (:meth:`surface_points`): it returns a list of ``[n_b, 3]`` (a one-element list's item
+        for an ``[N, 3]`` input).
         """
         pts, single, is_numpy = as_point_batch(points)
+        inten = None
+        if intensity is not None:
+            inten = torch.as_tensor(np.asarray(intensity, np.float32) if isinstance(intensity, np.ndarray)
+                                    else intensity).reshape(pts.shape[:2])
         n, want = pts.shape[1], self.config.input_points
         if n != want:
             g = torch.Generator().manual_seed(seed)
             idx = torch.randperm(n, generator=g)[:want] if n > want else torch.randint(n, (want,), generator=g)
             pts = pts[:, idx]
+            inten = None if inten is None else inten[:, idx]
         device = next(self.parameters()).device
         was_training = self.training
         self.eval()
         try:
-            dense = self(pts.to(device=device, dtype=torch.float32))["dense"]
+            x = pts.to(device=device, dtype=torch.float32)
+            inten = None if inten is None else inten.to(device=device, dtype=torch.float32)
+            dense = (self.surface_points(x, intensity=inten) if self.config.decoder == "local"
+                     else self(x, inten)["dense"])
         finally:
             self.train(was_training)
+        if self.config.decoder == "local":
+            dense = [d.cpu().numpy() if is_numpy else d.to(points.device) for d in dense]
+            return dense[0] if single else dense
         out = dense[0] if single else dense
         return out.cpu().numpy() if is_numpy else out.to(points.device)

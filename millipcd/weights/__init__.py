@@ -17,11 +17,20 @@ def default_checkpoint() -> Path:
     return path
 
 
-def patch_poses(checkpoint, default: int = 750) -> int:
-    """Frames per patch of the data a checkpoint was trained on (``pack`` records it), else ``default``."""
+def patch_settings(checkpoint) -> dict:
+    """How a checkpoint's training patches were cut, for inference on a whole scan: ``poses`` (frames per
+    patch, default 750) and ``input_max_range`` ([m] or None: coarse points within that distance of a
+    pose). From the packed ``dataset`` entry, or for a training checkpoint from its dataset folder."""
+    import json
+
     from millipcd.model.checkpoint import read_checkpoint
 
-    return (read_checkpoint(checkpoint).get("dataset") or {}).get("poses") or default
+    state = read_checkpoint(checkpoint)
+    d = dict(state.get("dataset") or {})
+    if not d and state.get("data_dir") and (Path(state["data_dir"]) / "dataset.json").is_file():
+        m = json.loads((Path(state["data_dir"]) / "dataset.json").read_text())
+        d = {"poses": m.get("poses"), "input_max_range": ((m.get("build") or {}).get("patch") or {}).get("input_max_range")}
+    return {"poses": d.get("poses") or 750, "input_max_range": d.get("input_max_range")}
 
 
 def pack(src, dst, data_dir=None, **card) -> Path:
@@ -36,12 +45,14 @@ def pack(src, dst, data_dir=None, **card) -> Path:
 
     state = read_checkpoint(src)
     keep = {k: state[k] for k in ("format", "version", "model_config", "model", "epoch", "train_config",
-                                  "dataset_hash", "best_val_l1_chamfer", "best_epoch") if k in state}
+                                  "dataset_hash", "best_val_l1_chamfer", "best_val_f", "best_epoch") if k in state}
     if data_dir is not None:
         m = json.loads((Path(data_dir) / "dataset.json").read_text())
         keep["dataset"] = {"poses": m.get("poses"), "input_points": m.get("input_points"),
                            "output_points": m.get("output_points"), "style": (m.get("build") or {}).get("style"),
-                           "rooms": len(m.get("rooms", [])), "counts": m.get("counts")}
+                           "rooms": len(m.get("rooms", [])), "counts": m.get("counts"),
+                           "input_max_range": ((m.get("build") or {}).get("patch") or {}).get("input_max_range"),
+                           "max_range": ((m.get("build") or {}).get("patch") or {}).get("max_range")}
     keep.update(card)
     dst = Path(dst)
     dst.parent.mkdir(parents=True, exist_ok=True)

@@ -95,7 +95,7 @@ def _write_patches(out: Path, name: str, capture_path: Path, cap, visible, cfg: 
     for k, patch in make_patches(coarse, cap.world_T_radar, cap.ground_truth, visible, cfg, seed, skipped):
         final = pdir / f"{k:05d}.npz"
         tmp = pdir / f".{k:05d}.{os.getpid()}.tmp.npz"
-        write_patch(tmp, patch.input, patch.gt, patch.origin, patch.input_intensity)
+        write_patch(tmp, patch.input, patch.gt, patch.origin, patch.input_intensity, patch.positions)
         os.replace(tmp, final)
         entries.append({"file": str(final.relative_to(out)), "split": split, "room": name,
                         "capture": str(capture_path.relative_to(out)) if capture_path.is_relative_to(out)
@@ -331,3 +331,50 @@ def dataset_from_captures(captures, out, patch: PatchConfig = PatchConfig(), spl
                                             "patch": asdict(patch), "split": split, "seed": seed})
     assemble_manifest(out, BuildConfig(patch=patch))
     return json.loads((out / "dataset.json").read_text())
+
+
+def merge_datasets(sources, out) -> dict:
+    """One patch dataset ``out`` whose patches are those of every folder in ``sources`` (e.g. a style-A and
+    a style-B build), each kept in its split; ``out/patches/<i>`` links to source i's ``patches``, nothing
+    is copied. The sources must share their point counts, poses and ground-truth range (the patch
+    settings a model and its evaluation read from the manifest). Returns the manifest."""
+    out = Path(out)
+    sources = [Path(s).resolve() for s in sources]
+    manifests = []
+    for src in sources:
+        path = src / "dataset.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no dataset manifest")
+        manifests.append(json.loads(path.read_text()))
+    keys = ("input_points", "output_points", "poses")
+    for src, m in zip(sources[1:], manifests[1:]):
+        for k in keys:
+            if m.get(k) != manifests[0].get(k):
+                raise ValueError(f"{src / 'dataset.json'}: {k} {m.get(k)} differs from {sources[0]}'s {manifests[0].get(k)}")
+        a, b = ((x.get("build") or {}).get("patch") or {} for x in (manifests[0], m))
+        for k in ("max_range", "input_max_range", "fov"):
+            if a.get(k) != b.get(k):
+                raise ValueError(f"{src / 'dataset.json'}: patch setting {k} {b.get(k)} differs from "
+                                 f"{sources[0]}'s {a.get(k)}")
+    (out / "patches").mkdir(parents=True, exist_ok=True)
+    patches, rooms = [], []
+    for i, (src, m) in enumerate(zip(sources, manifests)):
+        link = out / "patches" / str(i)
+        if not link.exists():
+            link.symlink_to(src / "patches", target_is_directory=True)
+        elif link.resolve() != (src / "patches").resolve():
+            raise ValueError(f"{link}: exists and is not {src / 'patches'}; use another output folder")
+        style = (m.get("build") or {}).get("style")
+        for p in m["patches"]:
+            rel = Path(p["file"]).relative_to("patches")
+            patches.append({**p, "file": f"patches/{i}/{rel}", "room": f"{i}/{p.get('room', '')}",
+                            "source": str(src), "style": p.get("style", style)})
+        rooms += [{**r, "room": f"{i}/{r['room']}"} for r in m.get("rooms", [])]
+    build = dict(manifests[0].get("build") or {})
+    build["style"] = "+".join(sorted({str((m.get("build") or {}).get("style")) for m in manifests}))
+    build["merged_from"] = [str(s) for s in sources]
+    manifest = {"format_version": FORMAT_VERSION, **{k: manifests[0].get(k) for k in keys}, "build": build,
+                "rooms": rooms, "counts": {s: sum(1 for q in patches if q["split"] == s) for s in ("train", "val", "test")},
+                "skipped": [], "patches": patches}
+    _write_json_atomic(out / "dataset.json", manifest)
+    return manifest

@@ -11,7 +11,7 @@ import json
 import time
 from pathlib import Path
 
-from millipcd.metrics import emd, l1_chamfer, resample_to
+from millipcd.metrics import cloud_metrics, gate_to_range
 from millipcd.pointcloud import write_ply
 
 
@@ -37,12 +37,6 @@ class _Stages:
         return _Stage()
 
 
-def cloud_metrics(xyz, gt, n: int = 2048, seed: int = 0) -> dict:
-    """L1 Chamfer (all points) and exact EMD (both clouds resampled to n points, seeded) [m]."""
-    return {"l1_chamfer": round(l1_chamfer(xyz, gt), 4),
-            "emd": round(emd(resample_to(gt, n, seed), resample_to(xyz, n, seed + 1)), 4), "points": int(len(xyz))}
-
-
 def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 0, checkpoint=None,
              progress: bool = True, echo=print) -> dict:
     """Run the demo into folder ``out``; returns the metrics dict that is also written to metrics.json."""
@@ -52,7 +46,7 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
     from millipcd.model import load_checkpoint
     from millipcd.reconstruct import reconstruct_capture
     from millipcd.viz import render_clouds
-    from millipcd.weights import default_checkpoint, patch_poses
+    from millipcd.weights import default_checkpoint, patch_settings
     from sim.simulate import SimConfig, simulate
 
     out = Path(out)
@@ -89,22 +83,29 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
             coarse = image_capture(cap, mode="frame", progress=progress)
         with stage("network"):
             model, _ = load_checkpoint(ckpt)
-            poses = patch_poses(ckpt)
-            dense, info = reconstruct_capture(cap, model, poses=poses, seed=seed, progress=progress)
+            settings = patch_settings(ckpt)
+            dense, info = reconstruct_capture(cap, model, poses=settings["poses"], seed=seed, progress=progress,
+                                              input_max_range=settings["input_max_range"], coarse=coarse)
     if len(coarse) == 0 or len(dense) == 0:
         raise RuntimeError(f"{scan}: imaging or the network produced no points")
     with stage("outputs"):
         coarse.save(out / "coarse.ply")
         dense.save(out / "dense.ply")
         write_ply(out / "ground_truth.ply", gt)
+        # the coarse cloud as a user would crop it: within the ground truth's range of the radar's path
+        gated = coarse.xyz[gate_to_range(coarse.xyz, traj, gt_range)]
         metrics = {"room": room, "frames": frames, "seconds": seconds, "checkpoint": str(ckpt),
-                   "coarse": cloud_metrics(coarse.xyz, gt, seed=seed),
+                   "coarse": cloud_metrics(gated, gt, seed=seed),
+                   "coarse_ungated": cloud_metrics(coarse.xyz, gt, seed=seed),
                    "dense": cloud_metrics(dense.xyz, gt, seed=seed),
-                   "ground_truth_points": int(len(gt)), "ground_truth_max_range_m": gt_range, "network": info}
-        clouds = {"ground truth": gt, "traditional (backprojection)": coarse.xyz, "MilliPCD": dense.xyz}
+                   "ground_truth_points": int(len(gt)), "ground_truth_max_range_m": gt_range,
+                   "coarse_gate_m": gt_range, "network": info}
+        c, d = metrics["coarse"], metrics["dense"]
+        clouds = {"ground truth": gt, "traditional (backprojection)": gated, "MilliPCD": dense.xyz}
         render_clouds(clouds, out / "demo.png", trajectory=traj,
-                      title=f"{room}: {frames} frames ({seconds:g} s) - L1-ChD traditional "
-                            f"{metrics['coarse']['l1_chamfer']:.3f} m, MilliPCD {metrics['dense']['l1_chamfer']:.3f} m")
+                      title=f"{room}: {frames} frames ({seconds:g} s) - F@0.2 m traditional {c['f_0.2']:.2f} "
+                            f"(P {c['precision_0.2']:.2f}, R {c['recall_0.2']:.2f}), MilliPCD {d['f_0.2']:.2f} "
+                            f"(P {d['precision_0.2']:.2f}, R {d['recall_0.2']:.2f})")
         try:
             from millipcd.viewer import write_viewer_html
 

@@ -252,7 +252,7 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
 
 
 def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = "") -> str:
-    from millipcd.evaluate import LABELS, table6
+    from millipcd.evaluate import LABELS, prf_table, table6
 
     res = {k: json.loads((out / f"eval_{k}" / "results.json").read_text()) for k in ("A", "B")}
     dirs = dict(zip("AB", data_dirs(out, cfg)))
@@ -273,7 +273,11 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
     for key, title in (("A", "A-test (building seen in training), Table 6 layout"),
                        ("B", "B (unseen building, models trained on A), Section 6.2.3")):
         r = res[key]
-        lines += [f"## {title}", "", f"{r['patches']} patches; metres, lower is better.", "", table6(r["methods"]), ""]
+        lines += [f"## {title}", "", f"{r['patches']} patches; metres, lower is better.", "", table6(r["methods"]), "",
+                  "Precision / recall / F at 0.1, 0.2, 0.3 m (higher is better; Traditional "
+                  + (f"gated to {r['traditional_gate_m']:g} m of the patch's radar positions" if r.get("traditional_gate_m")
+                     else "not range-gated: the patches hold no radar positions") + "):", "",
+                  prf_table(r["methods"]), ""]
         for name, bar in (("traditional", 0.56), ("deeppoint", 0.78)):
             v = r["ratios"].get(f"millipcd_over_{name}_median_l1_chamfer")
             if v is not None:
@@ -291,7 +295,8 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
                   "fewer, longer ones), so those are scored on their own test patches, with the traditional "
                   "cloud of the same patches beside them.", "",
                   "| variant | train patches | test patches | Traditional median L1-ChD | median L1-ChD | "
-                  "90th pct L1-ChD | median EMD | 90th pct EMD |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+                  "90th pct L1-ChD | median EMD | 90th pct EMD | Traditional median F@0.2 | median P@0.2 | "
+                  "median R@0.2 | median F@0.2 |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         variants = [("main (exp score)", out / "eval_A", dirs["A"])] + [
             (v, out / f"eval_A_{v}", ablation_data(out, cfg, v)) for v in cfg.ablations]
         for name, path, data in variants:
@@ -299,7 +304,9 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
             st, trad = r["methods"]["millipcd"], r["methods"]["traditional"]["l1_chamfer"]["median"]
             n_train = json.loads((data / "dataset.json").read_text())["counts"]["train"]
             lines.append(f"| {name} | {n_train} | {r['patches']} | {trad:.3f} | " + " | ".join(
-                f"{st[k][q]:.3f}" for k in ("l1_chamfer", "emd") for q in ("median", "p90")) + " |")
+                f"{st[k][q]:.3f}" for k in ("l1_chamfer", "emd") for q in ("median", "p90"))
+                + f" | {r['methods']['traditional']['f_0.2']['median']:.3f} | "
+                + " | ".join(f"{st[k]['median']:.3f}" for k in ("precision_0.2", "recall_0.2", "f_0.2")) + " |")
         lines.append("")
     lines += ["## Time per step (wall clock of the run that did it)", "", "| step | wall [s] |", "|---|---:|"]
     given = {"dataset_A": cfg.data_a, "dataset_B": cfg.data_b}

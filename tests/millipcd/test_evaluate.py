@@ -46,10 +46,15 @@ def _table(report: str) -> dict:
 def test_ground_truth_against_itself_scores_zero(tmp_path):
     data = _dataset(tmp_path / "ds")
     res = evaluate(data, tmp_path / "rep", gallery=0, progress=False)
-    assert res["patches"] == 3 and list(res["methods"]) == ["traditional"]
+    assert res["patches"] == 3 and list(res["methods"]) == ["traditional", "traditional_ungated"]
     for key in ("l1_chamfer", "emd"):
         assert res["methods"]["traditional"][key]["median"] == pytest.approx(0.0, abs=1e-9)
         assert res["methods"]["traditional"][key]["p90"] == pytest.approx(0.0, abs=1e-9)
+    for key in ("precision_0.1", "recall_0.1", "f_0.1", "f_0.3"):
+        assert res["methods"]["traditional"][key]["median"] == 1.0
+    report = (tmp_path / "rep" / "report.md").read_text()
+    assert "| Traditional (ungated) |" in report and "not range-gated" in report
+    assert (tmp_path / "rep" / "cdf_f_0.2.png").stat().st_size > 1000
 
 
 def test_a_shifted_copy_scores_the_shift(tmp_path):
@@ -71,7 +76,29 @@ def test_clouds_are_resampled_to_the_ground_truth_size():
     s = score_patch(gt[:25], gt, seed=0)
     assert s["l1_chamfer"] == pytest.approx(l1_chamfer(gt[:25], gt)) and s["l1_chamfer"] > 0
     assert s["emd"] == pytest.approx(emd(resample_to(gt[:25], 50, 0), gt))
-    assert score_patch(gt[::-1], gt, seed=0) == {"l1_chamfer": 0.0, "emd": pytest.approx(0.0, abs=1e-12)}
+    same = score_patch(gt[::-1], gt, seed=0)
+    assert (same["l1_chamfer"], same["emd"]) == (0.0, pytest.approx(0.0, abs=1e-12)) and same["f_0.1"] == 1.0
+    assert (s["precision_0.1"], s["recall_0.1"], s["points"]) == (1.0, 0.5, 25)   # half the gt is missing
+    empty = score_patch(np.zeros((0, 3)), gt, seed=0)
+    assert np.isnan(empty["l1_chamfer"]) and empty["f_0.2"] == 0.0 and empty["points"] == 0
+
+
+def test_traditional_is_gated_to_the_ground_truths_range(tmp_path):
+    """A patch with stored radar positions: coarse points beyond max_range of every position are not
+    Traditional's (they stay in the ungated row); precision counts what is left."""
+    from millipcd.data import write_patch
+
+    gt = np.random.default_rng(2).random((40, 3)).astype(np.float32)          # within 1 m of the origin
+    far = gt[:10] + np.float32([8.0, 0, 0])                                     # 8 m out: beyond 5 m
+    write_patch(tmp_path / "ds/patches/r/00000.npz", np.concatenate([gt, far]), gt,
+                positions=np.zeros((3, 3)))
+    write_manifest(tmp_path / "ds", [{"file": "patches/r/00000.npz", "split": "test", "room": "r"}], 50, 40,
+                   build={"style": "A", "patch": {"max_range": 5.0}})
+    res = evaluate(tmp_path / "ds", tmp_path / "rep", gallery=0, progress=False)
+    assert res["traditional_gate_m"] == 5.0
+    assert res["methods"]["traditional"]["precision_0.1"]["median"] == 1.0
+    assert res["methods"]["traditional_ungated"]["precision_0.1"]["median"] == pytest.approx(0.8)
+    assert "gated to 5 m" in (tmp_path / "rep" / "report.md").read_text()
 
 
 @pytest.fixture(scope="module")
@@ -169,7 +196,7 @@ def test_study_writes_both_tables_and_resumes_by_skipping(tmp_path, monkeypatch)
     assert summary.count("| Median L1-ChD |") == 2 and "unseen building" in summary.lower()
     assert "| train_millipcd |" in summary and "`millipcd study -o st`" in summary
     b = json.loads((tmp_path / "st" / "eval_B" / "results.json").read_text())
-    assert b["patches"] == 2 and set(b["methods"]) == set(METHODS)
+    assert b["patches"] == 2 and set(b["methods"]) == set(METHODS) | {"traditional_ungated"}
     again = run_study(tmp_path / "st", cfg, progress=False)
     assert all(v["skipped"] for k, v in again.items() if not k.startswith("_"))
     assert again["train_millipcd"]["wall_s"] == steps["train_millipcd"]["wall_s"]

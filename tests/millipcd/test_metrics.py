@@ -36,3 +36,46 @@ def test_resampling_is_seeded_and_sized():
 def test_empty_cloud_is_an_error():
     with pytest.raises(ValueError, match="empty"):
         l1_chamfer(np.zeros((0, 3)), np.zeros((3, 3)))
+
+
+def _plane(x0: float, n: int = 41) -> np.ndarray:
+    """A 2 m x 2 m plane at x = x0, sampled every 5 cm."""
+    u = np.linspace(-1.0, 1.0, n)
+    yy, zz = np.meshgrid(u, u)
+    return np.stack([np.full(yy.size, x0), yy.ravel(), zz.ravel()], 1)
+
+
+def test_precision_recall_f_of_two_parallel_planes():
+    """Planes 0.15 m apart: every point is 0.15 m from the other plane, so all within 0.2 m, none within 0.1 m."""
+    from millipcd.metrics import precision_recall_f
+
+    a, b = _plane(0.0), _plane(0.15)
+    assert precision_recall_f(a, b, 0.2) == pytest.approx((1.0, 1.0, 1.0))
+    assert precision_recall_f(a, b, 0.1) == (0.0, 0.0, 0.0)
+
+
+def test_precision_halves_with_as_many_far_points():
+    from millipcd.metrics import precision_recall_f
+
+    gt = _plane(0.0)
+    far = gt + np.array([5.0, 0.0, 0.0])
+    p, r, f = precision_recall_f(np.concatenate([gt, far]), gt, 0.2)
+    assert (p, r) == pytest.approx((0.5, 1.0))
+    assert f == pytest.approx(2 * 0.5 / 1.5)
+
+
+def test_precision_recall_f_of_an_empty_cloud_is_zero():
+    from millipcd.metrics import precision_recall_f
+
+    assert precision_recall_f(np.zeros((0, 3)), _plane(0.0), 0.2) == (0.0, 0.0, 0.0)
+    assert precision_recall_f(_plane(0.0), np.zeros((0, 3)), 0.2) == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="threshold"):
+        precision_recall_f(_plane(0.0), _plane(0.0), 0.0)
+
+
+def test_gate_to_range_keeps_points_near_any_position():
+    from millipcd.metrics import gate_to_range
+
+    pts = np.array([[1.0, 0, 0], [4.9, 0, 0], [5.1, 0, 0], [0, 9.0, 0]])
+    pos = np.array([[0.0, 0, 0], [0.0, 5.0, 0]])
+    assert gate_to_range(pts, pos, 5.0).tolist() == [True, True, False, True]

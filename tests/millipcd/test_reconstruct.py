@@ -33,12 +33,15 @@ def _distances(points, gt):
 
 
 def test_reconstruct_puts_an_overfit_networks_points_on_the_surfaces(office, tmp_path):
+    """A small local-decoder network trained on this scan's own patches: its fused reconstruction lies on
+    the room's surfaces (precision at 0.2 m at least the coarse cloud's) and covers more of them."""
     import torch
 
     import scenes
     from millipcd.capture import Capture
     from millipcd.data import write_manifest, write_patch
     from millipcd.imaging import image_capture
+    from millipcd.metrics import gate_to_range, precision_recall_f
     from millipcd.model import load_checkpoint
     from millipcd.patches import PatchConfig, make_patches
     from millipcd.reconstruct import reconstruct_capture
@@ -46,27 +49,30 @@ def test_reconstruct_puts_an_overfit_networks_points_on_the_surfaces(office, tmp
 
     d, room = office
     torch.set_num_threads(1)
-    cfg = PatchConfig(poses=50, stride=25, input_points=256, output_points=512, min_input_points=16)
+    cfg = PatchConfig(poses=50, stride=25, input_points=256, output_points=512, min_input_points=16,
+                      input_max_range=5.0)
     with Capture(d / "scan.capture.h5") as cap:
-        gt = cap.ground_truth
+        gt_all = cap.ground_truth
+        gt = gt_all[scenes.visible_points(room, cap.world_T_radar, max_range=5.0, points=gt_all)]
         coarse = image_capture(cap, progress=False)
         entries = []
-        for k, p in make_patches(coarse, cap.world_T_radar, gt,
-                                 lambda P: scenes.visible_points(room, P, points=gt), cfg, seed=0):
-            write_patch(tmp_path / "ds" / f"{k}.npz", p.input, p.gt, p.origin, p.input_intensity)
+        for k, p in make_patches(coarse, cap.world_T_radar, gt_all,
+                                 lambda P: scenes.visible_points(room, P, max_range=5.0, points=gt_all), cfg, seed=0):
+            write_patch(tmp_path / "ds" / f"{k}.npz", p.input, p.gt, p.origin, p.input_intensity, p.positions)
             entries.append({"file": f"{k}.npz", "split": "train"})
         write_manifest(tmp_path / "ds", entries, 256, 512, poses=50)
-        summary = train(tmp_path / "ds", tmp_path / "run", epochs=60, batch_size=8, lr=2e-3, augment=False,
-                        emd_points=128, val_every=60, progress=False)
+        summary = train(tmp_path / "ds", tmp_path / "run", preset="surface", epochs=40, batch_size=8, lr=3e-3,
+                        augment=False, val_every=40, progress=False,
+                        model_options={"score_edge_channels": [32, 32], "score_embed": 64, "up_channels": 64})
         model, _ = load_checkpoint(summary["last"])
-        dense, info = reconstruct_capture(cap, model, poses=50, progress=False)
+        dense, info = reconstruct_capture(cap, model, poses=50, progress=False, input_max_range=5.0, coarse=coarse)
+        positions = cap.world_T_radar[:, :3, 3]
     assert info["patches"] == len(entries) and len(dense) > 300
-    d_dense = _distances(dense.xyz, gt)
-    lo, hi = gt.min(0), gt.max(0)
-    random = np.random.default_rng(0).uniform(lo, hi, (2000, 3))
-    # on the surfaces: far closer than points scattered in the room, and spread over what the scan saw
-    assert np.median(d_dense) < 0.5 * np.median(_distances(random, gt))
-    assert np.all((dense.xyz > lo - 0.3) & (dense.xyz < hi + 0.3), axis=1).mean() > 0.8
+    p_dense, r_dense, _ = precision_recall_f(dense.xyz, gt, 0.2)
+    p_coarse, r_coarse, _ = precision_recall_f(coarse.xyz[gate_to_range(coarse.xyz, positions, 5.0)], gt, 0.2)
+    # on the surfaces (a wrong frame transform or fusion would put them beside them), and more of them
+    assert p_dense >= max(0.7, p_coarse - 0.05), (p_dense, p_coarse)
+    assert r_dense > r_coarse + 0.05, (r_dense, r_coarse)
     assert np.ptp(dense.xyz[:, 0]) > 2.0 and np.ptp(dense.xyz[:, 1]) > 2.0      # not collapsed
 
 
