@@ -12,7 +12,8 @@ preload. The price: the process holds its peak (2.0 GB for that step, against a 
 between steps without).
 
 It changes the whole process's malloc from then on (the heap keeps its peak), so it is for processes
-that do heavy numerical work: :func:`millipcd.train.train` calls it; call it yourself for other loops.
+that do heavy numerical work: the ``millipcd train`` command (``millipcd/cli/train.py``) calls it at its
+entry point; library code never does, so call it yourself for other loops.
 """
 
 from __future__ import annotations

@@ -25,7 +25,6 @@ import numpy as np
 import torch
 
 from millipcd.data import PatchDataset, manifest_hash
-from millipcd.heap import retain_freed_memory
 from millipcd.losses import LossWeights, l1_chamfer, total_loss
 from millipcd.model import MilliPCD, preset as model_preset, read_checkpoint, save_checkpoint
 from millipcd.model.network import ModelConfig
@@ -153,12 +152,12 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     ``freeze``: blocks of ``init`` kept fixed (``score``, ``extractor``, ``seed``). ``options``: other
     :class:`TrainConfig` fields (``lr``, ``alpha``, ``beta``, ``emd_points``, ``val_every``, ``seed``, ...).
     Under ``torchrun`` (WORLD_SIZE > 1) trains with DistributedDataParallel (gloo on CPU, NCCL on CUDA);
-    only rank 0 writes the run directory. The process keeps freed memory for reuse from then on
-    (:func:`millipcd.heap.retain_freed_memory`: 7-10 % of a paper-preset step on CPU).
+    only rank 0 writes the run directory. ``millipcd train`` also keeps freed memory in its process
+    (:func:`millipcd.heap.retain_freed_memory`: 7-10 % of a paper-preset step on CPU); this function leaves
+    the process's malloc alone.
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise ValueError(f"device {device!r}: CUDA is not available on this machine")
-    retain_freed_memory()
     world, rank, local_rank = _dist_info()
     own_group = False
     if world > 1 and not torch.distributed.is_initialized():
@@ -180,7 +179,7 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
             raise ValueError(f"{data_dir / 'dataset.json'}: differs from the dataset {last_path} was trained on")
         model_cfg = ModelConfig.from_dict(state["model_config"])
     else:
-        if (last_path.exists() or best_path.exists()) and rank == 0:
+        if last_path.exists() or best_path.exists():  # every rank: one raising alone leaves the others hanging
             raise FileExistsError(f"{run_dir}: already holds a run (use resume to continue it)")
         cfg = TrainConfig(preset=preset, epochs=epochs or DEFAULT_EPOCHS.get(preset, 100),
                           freeze=tuple(freeze), init=None if init is None else str(init), **options)

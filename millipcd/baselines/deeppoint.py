@@ -316,7 +316,3 @@ def train_deeppoint(data_dir, run_dir, epochs: int | None = None, batch_size: in
     bar.close()
     return {"run_dir": str(run_dir), "epoch": max(cfg.epochs, start_epoch), "best_val_l1_chamfer": best_val,
             "best_epoch": best_epoch, "final_val_l1_chamfer": val, "last": str(last_path), "best": str(best_path)}
-
-
-# The CLI helpers live in a torch-free module (parsers are built without heavy imports); re-exported here.
-from millipcd.baselines.deeppoint_cli import register_deeppoint_args, run_deeppoint  # noqa: E402,F401

@@ -26,11 +26,10 @@ def run_deeppoint(args) -> int:
     else:
         if not args.data or not args.output:
             raise ValueError("train: --data DIR and -o RUN are required (or --resume RUN)")
-        options = {k: getattr(args, k) for k in ("lr_d", "adv_weight", "val_every") if getattr(args, k, None) is not None}
-        # millipcd train's --lr defaults to MilliPCD's 1e-4; DeepPoint keeps its own default (1e-3) unless
-        # another value is given.
-        if getattr(args, "lr", None) not in (None, 1e-4):
-            options["lr"] = args.lr
+        # Only the options given: --lr's default is None, so DeepPoint keeps its own (1e-3) unless --lr is
+        # given, any value included (1e-4 too).
+        options = {k: getattr(args, k) for k in ("lr", "lr_d", "adv_weight", "val_every")
+                   if getattr(args, k, None) is not None}
         summary = train_deeppoint(args.data, args.output, epochs=args.epochs, batch_size=args.batch_size,
                                   seed=getattr(args, "seed", 0), device=getattr(args, "device", "cpu"),
                                   progress=not quiet, augment=not getattr(args, "no_augment", False), **options)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from millipcd.baselines.deeppoint_cli import register_deeppoint_args
+
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train the network on a patch dataset",
@@ -22,7 +24,8 @@ def register(sub) -> None:
     p.add_argument("--init", metavar="CKPT", help="start from this checkpoint's weights (fine-tuning)")
     p.add_argument("--freeze", nargs="+", choices=["score", "extractor", "seed"], default=[],
                    help="blocks of --init to keep fixed")
-    p.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (default 1e-4)")
+    p.add_argument("--lr", type=float, default=None,
+                   help="Adam learning rate (default: MilliPCD 1e-4, DeepPoint 1e-3)")
     p.add_argument("--alpha", type=float, default=1.0, help="weight of the score loss (default 1)")
     p.add_argument("--beta", type=float, default=0.5, help="weight of the seed Chamfer loss (default 0.5)")
     p.add_argument("--emd-points", type=int, default=512, help="subsample size of the EMD matching (default 512)")
@@ -37,6 +40,7 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=0, help="data loader processes (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    register_deeppoint_args(p)
     p.set_defaults(func=run)
 
 
@@ -56,8 +60,13 @@ def parse_model_options(items: list[str]) -> dict:
 
 
 def run(args) -> int:
+    from millipcd.heap import retain_freed_memory
+
+    # The command owns its process: keep freed memory in the heap for the next step (millipcd.heap).
+    # Library callers of train() decide for their own process.
+    retain_freed_memory()
     if getattr(args, "model", "millipcd") == "deeppoint":
-        from millipcd.baselines.deeppoint import run_deeppoint
+        from millipcd.baselines.deeppoint_cli import run_deeppoint
 
         return run_deeppoint(args)
     from millipcd.train import train
@@ -70,7 +79,7 @@ def run(args) -> int:
             raise ValueError("train: --data DIR and -o RUN are required (or --resume RUN)")
         summary = train(args.data, args.output, preset=args.preset, epochs=args.epochs,
                         batch_size=args.batch_size, device=args.device, init=args.init, freeze=args.freeze,
-                        progress=not args.quiet, lr=args.lr, alpha=args.alpha, beta=args.beta,
+                        progress=not args.quiet, lr=1e-4 if args.lr is None else args.lr, alpha=args.alpha, beta=args.beta,
                         emd_points=args.emd_points, score_target=args.score_target,
                         use_score=not args.no_score_predictor, augment=not args.no_augment,
                         val_every=args.val_every, seed=args.seed, num_workers=args.workers,

@@ -1,6 +1,5 @@
 """DeepPoint baseline: shapes, a training loss that falls on a toy set, exact resume, checkpoints, CLI hook."""
 
-import argparse
 import json
 
 import numpy as np
@@ -8,7 +7,7 @@ import pytest
 import torch
 
 from millipcd.baselines.deeppoint import DeepPoint, DeepPointConfig, load_deeppoint, train_deeppoint
-from millipcd.baselines.deeppoint_cli import register_deeppoint_args, run_deeppoint
+from millipcd.baselines.deeppoint_cli import run_deeppoint
 from millipcd.data import write_toy_dataset
 
 TINY = dict(encoder=(32, 64), decoder=(64,), disc_encoder=(32, 64), disc_head=(32,))
@@ -83,24 +82,37 @@ def test_checkpoint_loader_and_foreign_files(tiny_data, tmp_path):
         load_deeppoint(tmp_path / "missing.pt")
 
 
-def test_cli_hook_on_the_train_parser(tiny_data, tmp_path, capsys):
-    """The parser of `millipcd train` plus register_deeppoint_args drives run_deeppoint."""
-    from millipcd.cli import train as train_cli
+def _train_args(argv):
+    """``millipcd train ARGV`` through the real command-line parser (millipcd.cli.main)."""
+    from millipcd.cli.main import build_parser
 
-    sub = argparse.ArgumentParser().add_subparsers(dest="command")
-    train_cli.register(sub)
-    parser = sub.choices["train"]
-    if "--lr-d" not in parser._option_string_actions:   # until cli/train.py registers them itself
-        register_deeppoint_args(parser)
-    args = parser.parse_args(["--data", str(tiny_data), "-o", str(tmp_path / "run"), "--epochs", "1",
-                              "--batch-size", "2", "--adv-weight", "0.1", "--quiet"])
-    assert run_deeppoint(args) == 0
+    return build_parser().parse_args(["train", *argv])
+
+
+def test_cli_train_deeppoint_through_the_real_parser(tiny_data, tmp_path, capsys):
+    """`millipcd train --model deeppoint` takes the DeepPoint options; an explicit --lr is used (1e-4 too)."""
+    from millipcd.cli.main import main
+
+    run = tmp_path / "run"
+    assert main(["train", "--model", "deeppoint", "--data", str(tiny_data), "-o", str(run), "--epochs", "1",
+                 "--batch-size", "2", "--adv-weight", "0.1", "--lr-d", "3e-4", "--lr", "1e-4", "--quiet"]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["epoch"] == 1
-    state = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
-    assert state["train_config"]["adv_weight"] == 0.1 and state["train_config"]["lr"] == 1e-3
-    assert state["train_config"]["lr_d"] == 1e-4
-    assert run_deeppoint(parser.parse_args(["--resume", str(tmp_path / "run"), "--epochs", "2", "--quiet"])) == 0
+    state = torch.load(run / "last.pt", weights_only=True)
+    assert state["train_config"]["adv_weight"] == 0.1 and state["train_config"]["lr_d"] == 3e-4
+    assert state["train_config"]["lr"] == 1e-4          # given explicitly, though it is MilliPCD's default
+    assert main(["train", "--model", "deeppoint", "--resume", str(run), "--epochs", "2", "--quiet"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["epoch"] == 2
     with pytest.raises(ValueError, match="--data DIR and -o RUN are required"):
-        run_deeppoint(parser.parse_args(["--data", str(tiny_data)]))
+        run_deeppoint(_train_args(["--model", "deeppoint", "--data", str(tiny_data)]))
+
+
+def test_cli_train_deeppoint_defaults(tiny_data, tmp_path, capsys):
+    """Without --lr/--lr-d/--adv-weight DeepPoint keeps its own defaults (DeepPointTrainConfig)."""
+    args = _train_args(["--model", "deeppoint", "--data", str(tiny_data), "-o", str(tmp_path / "run"),
+                        "--epochs", "1", "--batch-size", "2", "--quiet"])
+    assert (args.lr, args.lr_d, args.adv_weight) == (None, None, None)
+    assert run_deeppoint(args) == 0
+    capsys.readouterr()
+    cfg = torch.load(tmp_path / "run" / "last.pt", weights_only=True)["train_config"]
+    assert (cfg["lr"], cfg["lr_d"], cfg["adv_weight"]) == (1e-3, 1e-4, 0.01)

@@ -91,6 +91,7 @@ def test_cli_train_and_errors(tiny_data, tmp_path, capsys):
     assert summary["epoch"] == 1
     _, cfg = load_checkpoint(summary["last"])
     assert cfg.use_score is False
+    assert torch.load(summary["last"], weights_only=True)["train_config"]["lr"] == 1e-4   # --lr's MilliPCD default
     assert main(["train", "--model", "deeppoint", "--data", str(tiny_data), "-o", str(tmp_path / "dp"),
                  "--epochs", "1", "--batch-size", "2", "--quiet"]) == 0
     assert "deeppoint" in json.dumps(torch.load(tmp_path / "dp" / "last.pt", weights_only=True)["format"])

@@ -52,3 +52,29 @@ def test_two_process_ddp_equals_one_process_with_the_global_batch(tmp_path):
     rows = [json.loads(l) for l in (tmp_path / "ddp" / "metrics.jsonl").read_text().splitlines()]
     srows = [json.loads(l) for l in (tmp_path / "single" / "metrics.jsonl").read_text().splitlines()]
     assert rows[-1]["train"]["total"] == pytest.approx(srows[-1]["train"]["total"], rel=1e-4)
+
+
+@pytest.mark.slow
+def test_every_rank_refuses_an_existing_run_folder(tmp_path):
+    # Before the fix only rank 0 raised; rank 1 went on to the DDP constructor and waited there for ever
+    # (the subprocess timeout is the guard against that hang, not a timed assertion).
+    data = write_toy_dataset(tmp_path / "ds", n_train=4, n_val=0, input_points=64, output_points=128, seed=4)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "last.pt").write_bytes(b"")
+    script = tmp_path / "ddp_train.py"
+    script.write_text(textwrap.dedent("""
+        import sys
+        from millipcd.train import train
+        try:
+            train(sys.argv[1], sys.argv[2], epochs=1, batch_size=2, progress=False)
+        except FileExistsError as e:
+            print("REFUSED", e)
+            raise SystemExit(3)
+    """))
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+           str(script), str(data), str(run)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert proc.returncode != 0
+    assert proc.stdout.count("REFUSED") == 2, (proc.stdout, proc.stderr[-3000:])
+    assert "already holds a run" in proc.stdout
