@@ -3,6 +3,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.ci import pytest_make_collect_report, pytest_runtest_makereport  # noqa: F401 (hooks: CI fails on a skip)
+
 # torch's sparse-CSR beta warning is noise for us; everything else stays visible.
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta state")
 warnings.filterwarnings("ignore", message="Sparse invariant checks are implicitly disabled")

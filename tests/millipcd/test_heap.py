@@ -8,7 +8,7 @@ import sys
 import pytest
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc",
-                                reason="glibc only")
+                                reason="not applicable: glibc only (mallopt)")
 
 # In a subprocess: the setting is for the whole process, and the test process should not depend on it.
 _PROBE = r"""

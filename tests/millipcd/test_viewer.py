@@ -1,7 +1,7 @@
 """Pictures (render_clouds), the self-contained WebGL viewer page, and ``millipcd view``.
 
 The browser tests load the page in headless Chromium (Debian package ``chromium``) and are skipped when it
-is not on PATH; they check that the page drew every embedded point, that pixels other than the background
+is not on PATH (a failure under CI=true, tests/ci.py); they check that the page drew every embedded point, that pixels other than the background
 reached the canvas and the screenshot, and that no script error happened -- and, as a control, that the
 same check does catch a page whose script fails.
 """
