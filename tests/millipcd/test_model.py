@@ -81,8 +81,17 @@ def test_full_model_output_shapes_and_metre_frame():
     assert [s.shape[1] for s in out["stages"]] == [32, 64, 128]
     assert out["dense"].shape == (2, 128, 3)
     # outputs come back in the input's frame (normalisation is internal): in the centroid frame an untrained
-    # network's output sits near the input's centre
-    assert torch.allclose(out["dense"].mean(1), x.mean(1), atol=2.0)
+    # network's output sits near the input's centre. Tolerance: the input's RMS radius (0.5 * sqrt(3) =
+    # 0.87 m; measured 0.27-0.34 m over five seeds); without the centre put back it would be 10.5 m off.
+    rms = ((x - x.mean(1, keepdim=True)) ** 2).sum(-1).mean(1).sqrt()
+    assert ((out["dense"].mean(1) - x.mean(1)).norm(dim=-1) < rms).all()
+    # the centroid frame makes the network exactly equivariant to translation and scaling about the centre;
+    # 1e-5 m: float32 rounding at 10 m coordinates (measured 1.9e-6)
+    shift, c = torch.tensor([5.0, -2.0, 0.5]), x.mean(1, keepdim=True)
+    with torch.no_grad():
+        dense = net(x)["dense"]
+        torch.testing.assert_close(net(x + shift)["dense"], dense + shift, atol=1e-5, rtol=0)
+        torch.testing.assert_close(net(c + 2 * (x - c))["dense"], c + 2 * (dense - c), atol=1e-5, rtol=0)
 
 
 def test_model_and_losses_run_off_the_cpu(monkeypatch):
@@ -117,7 +126,7 @@ def test_model_without_score_predictor():
 def test_presets_sizes():
     paper = MilliPCD(PRESETS["paper"])
     n = sum(p.numel() for p in paper.parameters())
-    assert 4e6 < n < 8e6  # the paper: ~5.7 M
+    assert n == 6_084_813  # this implementation's paper preset, counted (the paper: ~5.7 M)
     assert (PRESETS["paper"].input_points, PRESETS["paper"].output_points) == (1024, 2048)
     small = sum(p.numel() for p in MilliPCD(PRESETS["small"]).parameters())
     assert small * 4 * 3 < 5e6  # weights + two Adam moments under 5 MB

@@ -18,6 +18,18 @@ def test_iwr6843isk_preset_matches_design():
     np.testing.assert_allclose(r.virtual_positions, far * half / 2)
 
 
+def test_preset_known_figures():
+    """The IWR6843ISK preset's figures, worked out by hand: 100 MHz/us slope, 256 samples at 7.2 Msps ->
+    35.56 us sampled, 3.556 GHz sampled bandwidth; c / 2B = 4.216 cm range resolution; complex sampling's
+    maximum beat frequency fs = 7.2 MHz -> c fs / 2S = 10.79 m maximum range."""
+    r = IWR6843ISK
+    assert (r.slope, r.sample_rate, r.num_samples) == (100e12, 7.2e6, 256)
+    assert r.bandwidth == pytest.approx(3.5556e9, rel=1e-4)
+    assert r.range_resolution == pytest.approx(0.04216, rel=1e-4)
+    assert r.max_range == pytest.approx(10.793, rel=1e-4)
+    assert r.beat_frequency(2.0) == pytest.approx(1.3343e6, rel=1e-4)       # 2 * 2 m * 1e14 / c
+
+
 def test_derived_quantities():
     r = IWR6843ISK
     assert r.bandwidth == pytest.approx(r.slope * r.num_samples / r.sample_rate)
