@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from millipcd.imaging import range_fft
-from millipcd.radar import IWR6843ISK
+from millipcd.radar import C, IWR6843ISK
 from sim.fmcw import DIFFUSE, ReturnPaths, Synthesizer
 from sim.raytrace import RoomTracer, TraceOptions
 from sim.room import load_room
@@ -35,6 +35,31 @@ def test_plate_range_peak(plate_room, R):
     prof, ranges = range_fft(adc, RADAR, pad=1)
     k = int(np.argmax(np.abs(prof[0, 0, 0])))
     assert abs(k - RADAR.beat_frequency(R) / RADAR.sample_rate * RADAR.num_samples) <= 1.0
+
+
+@pytest.mark.parametrize("R", [1.0, 2.5, 4.0])
+def test_metal_plate_returns_the_radar_equation_power(plate_room, R):
+    """Sionna's one-bounce return from a 2 x 1 m metal plate at normal incidence, against the radar equation
+    Pr/Pt = G^2 lambda^2 sigma / ((4 pi)^3 R^4) with isotropic antennas (G = 1). The plate sits deep in its
+    near field (far field beyond 2 D^2 / lambda = 1.6 km), where physical optics integrates to the mirror
+    image: sigma = pi R^2 |Gamma|^2, i.e. |a|^2 = |Gamma|^2 (lambda / (4 pi 2R))^2. (The far-field PO RCS
+    4 pi A^2 / lambda^2 applies to a plate smaller than a Fresnel zone, sqrt(lambda R) ~ 11 cm here,
+    which ray tracing does not resolve: it returns the mirror answer for any plate holding the specular
+    point.) Gamma: the normal-incidence reflection coefficient of ITU metal (sigma = 1e7 S/m)."""
+    from scenes.materials import permittivity
+
+    f = RADAR.center_frequency
+    paths = RoomTracer(load_room(plate_room(R)), f, SPECULAR_ONLY).trace((0, 0, 0))
+    assert len(paths) == 1 and paths.depth[0] == 1
+    assert paths.tau[0] * C / 2 == pytest.approx(R, abs=1e-6)
+    eps, sig = permittivity("metal", f)
+    eta = np.sqrt(eps - 1j * sig / (2 * np.pi * f * 8.8541878128e-12))
+    gamma2 = abs((1 - eta) / (1 + eta)) ** 2                         # 0.9983
+    lam = C / f
+    sigma = np.pi * R ** 2 * gamma2
+    expected = lam ** 2 * sigma / ((4 * np.pi) ** 3 * R ** 4)
+    # 1e-4: float32 amplitudes (measured 3e-7 relative)
+    assert np.abs(paths.a[0]) ** 2 == pytest.approx(expected, rel=1e-4)
 
 
 @pytest.mark.parametrize("yaw", [-15.0, 10.0, 25.0])
@@ -70,8 +95,10 @@ def test_oblique_wall_returns_only_with_diffuse_scattering(plate_room):
     assert e_both > 0 and e_spec < 1e-3 * e_both
     # the diffuse energy comes from the wall: its range profile peaks between the wall's nearest and
     # farthest points in view
+    # The 2 x 1 m plate's face, turned 50 deg about its centre 2.5 m ahead, spans 1.85 m (its near edge)
+    # to 3.37 m (its far corners); one range bin either way for the peak's width.
     prof, ranges, k = peak(syn.clean_frame(both, pose()).numpy())
-    assert 1.5 < ranges[k] < 5.0
+    assert 1.85 - RADAR.range_bin <= ranges[k] <= 3.37 + RADAR.range_bin
 
 
 def test_paths_carried_by_geometry_match_retracing(box_room):
