@@ -5,7 +5,7 @@
     dca1000_udp  live DCA1000 capture from its UDP data port, with a loss report
     tlv          out-of-box demo UART TLV stream -> frames of points (robust to byte loss)
     iwr6843      Board: the demo's CLI and data serial ports; record()
-    fake_board   a stand-in board on pseudo-terminals (tests, trying things without hardware)
+    (the stand-in board on pseudo-terminals for tests: millipcd.testing.fake_board)
     poses        phone poses (TUM, ARCore CSV) -> world_T_radar at radar frame times
     clocksync    phone-to-radar clock offset from motion
     importer     all of it -> a *.capture.h5 (``millipcd hw import``)

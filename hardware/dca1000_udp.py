@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import socket
 import struct
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -94,9 +95,17 @@ class UdpRecorder:
                           f"set to {HOST_IP}, and is no other capture (mmWave Studio) running?") from None
         self.port = self.sock.getsockname()[1]
         self._stop = False
+        self.datagrams = 0                      # every datagram taken off the socket (runts, duplicates too)
+        self._progress = threading.Condition()
 
     def stop(self):
         self._stop = True
+
+    def wait_for_datagrams(self, n: int, timeout: float | None = None) -> bool:
+        """Block until ``run`` has taken ``n`` datagrams off the socket (or ``timeout`` s passed: False).
+        Lets a sender pace itself on what was received instead of on the clock."""
+        with self._progress:
+            return self._progress.wait_for(lambda: self.datagrams >= n, timeout)
 
     def run(self, idle_timeout: float | None = 2.0, max_bytes: int | None = None,
             duration: float | None = None) -> LossReport:
@@ -123,6 +132,9 @@ class UdpRecorder:
                 except socket.timeout:
                     continue
                 last = time.monotonic()
+                with self._progress:
+                    self.datagrams += 1
+                    self._progress.notify_all()
                 try:
                     seq, offset, data = unpack_packet(datagram)
                 except ValueError:

@@ -159,10 +159,11 @@ class Board:
 
 
 def record(board: Board, out, seconds: float | None = None, frames: int | None = None,
-           idle_timeout: float | None = None, log=print) -> dict:
+           idle_timeout: float | None = None, log=print, max_bytes: int | None = None) -> dict:
     """Record the data port byte for byte to ``out`` and an index ``out.times.csv`` (end offset, host time
     [s] of each read). Stops after ``seconds``, after ``frames`` packets, after ``idle_timeout`` s without
-    data, or on Ctrl-C. Returns the parser summary plus bytes and duration."""
+    data, once ``max_bytes`` bytes are in (a read may take a few more), or on Ctrl-C. Returns the parser
+    summary plus bytes and duration."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     parser = TlvParser()
@@ -177,6 +178,8 @@ def record(board: Board, out, seconds: float | None = None, frames: int | None =
                 if seconds is not None and time.time() - t_start >= seconds:
                     break
                 if frames is not None and parser.frames >= frames:
+                    break
+                if max_bytes is not None and n_bytes >= max_bytes:
                     break
                 if idle_timeout is not None and now - last_data >= idle_timeout:
                     break

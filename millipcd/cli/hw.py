@@ -48,6 +48,7 @@ def register(sub):
     q.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     q.add_argument("--frames", type=int, help="stop after this many frames")
     q.add_argument("--idle-stop", type=float, default=5.0, help="stop after this long without data [s]")
+    q.add_argument("--max-bytes", type=int, help="stop once this many bytes are recorded")
     q.add_argument("-o", "--output", required=True, help="raw dump; timestamps go to OUT.times.csv")
     q.add_argument("--adc-out", help="also record raw ADC from a DCA1000 to this .bin (the cfg must stream "
                    "LVDS: lvdsStreamCfg -1 0 1 0); its loss report goes to ADC_OUT.loss.json")
@@ -119,7 +120,7 @@ def run_record(args):
             board.configure(cfg)
             board.start()
             s = record(board, args.output, seconds=args.seconds, frames=args.frames, idle_timeout=args.idle_stop,
-                       log=log)
+                       log=log, max_bytes=args.max_bytes)
     finally:
         if dca is not None:
             s_adc = _stop_dca(*dca)

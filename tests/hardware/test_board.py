@@ -1,16 +1,19 @@
-"""Serial control against a fake board on pseudo-terminals that replays the real UART recording."""
+"""Serial control against a fake board on pseudo-terminals that replays the real UART recording.
+
+Recordings stop on a byte count (the stream's length), not after a time without data: nothing here
+depends on how fast the machine is. Timeouts only bound a failure."""
 
 import json
 
 import numpy as np
 import pytest
 
-from hardware.fake_board import FakeBoard
 from hardware.iwr6843 import Board, BoardError, record
 from hardware.ticfg import TiCfg, radar_to_cfg
 from hardware.tlv import container_to_stream, encode_packet, load_dump, parse_stream, read_debug_container
 from millipcd.cli.main import main
 from millipcd.radar import IWR6843ISK
+from millipcd.testing.fake_board import FakeBoard
 
 
 @pytest.fixture(scope="module")
@@ -21,11 +24,11 @@ def real_stream(uart_dir):
 def test_configure_and_record_byte_for_byte(uart_dir, real_stream, tmp_path):
     cfg = TiCfg.read(uart_dir / "user_profile_at_commit.cfg")
     with FakeBoard(real_stream, chunk=333) as fake:
-        with Board(fake.cli_port, fake.data_port, timeout=2.0) as board:
+        with Board(fake.cli_port, fake.data_port, timeout=60.0) as board:
             assert any("03.06.02.00" in ln for ln in board.version_lines)
             board.configure(cfg)
             board.start()
-            summary = record(board, tmp_path / "dump.bin", idle_timeout=0.5, log=lambda m: None)
+            summary = record(board, tmp_path / "dump.bin", max_bytes=len(real_stream), log=lambda m: None)
         sent = [ln for ln in cfg.lines_to_send() if ln != "sensorStart"]
         assert fake.received == ["version"] + sent + ["sensorStart", "sensorStop"]
     assert (tmp_path / "dump.bin").read_bytes() == real_stream
@@ -37,10 +40,10 @@ def test_configure_and_record_byte_for_byte(uart_dir, real_stream, tmp_path):
 
 def test_read_frame_in_order():
     stream = b"".join(encode_packet(k, np.full((k, 4), 0.5)) for k in range(1, 6))
-    with FakeBoard(stream) as fake, Board(fake.cli_port, fake.data_port) as board:
+    with FakeBoard(stream) as fake, Board(fake.cli_port, fake.data_port, timeout=60.0) as board:
         board.configure(radar_to_cfg(IWR6843ISK))
         board.start()
-        frames = [board.read_frame(timeout=2.0) for _ in range(4)]
+        frames = [board.read_frame() for _ in range(4)]
     assert [f.frame_number for f in frames] == [1, 2, 3, 4] and not any(f.damaged for f in frames)
     assert [len(f.points) for f in frames] == [1, 2, 3, 4]
 
@@ -60,7 +63,7 @@ def test_silent_data_port_is_named(tmp_path):
     with FakeBoard(b"") as fake, Board(fake.cli_port, fake.data_port) as board:
         board.start()
         logs = []
-        s = record(board, tmp_path / "d.bin", idle_timeout=0.2, seconds=0.5, log=logs.append)
+        s = record(board, tmp_path / "d.bin", seconds=0.0, log=logs.append)   # nothing comes: stop at once
     assert s["bytes"] == 0 and any(f"{fake.data_port}: no data at 921600 baud" in m for m in logs)
 
 
@@ -78,7 +81,7 @@ def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys):
     with FakeBoard(real_stream) as fake:
         rc = main(["hw", "record", "--cli-port", fake.cli_port, "--data-port", fake.data_port,
                    "--cfg", str(uart_dir / "user_profile_at_commit.cfg"), "-o", str(tmp_path / "r.bin"),
-                   "--idle-stop", "0.5"])
+                   "--max-bytes", str(len(real_stream)), "--idle-stop", "inf"])
     assert rc == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["bytes"] == len(real_stream)
     assert main(["hw", "parse-uart", str(tmp_path / "r.bin"), "--json"]) == 0
@@ -90,23 +93,35 @@ def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys):
     np.testing.assert_allclose(first["points"][0], [0.21303, -0.1572, 0, 0], atol=1e-4)
 
 
-def test_cli_record_with_dca1000(dca_dir, uart_dir, real_stream, tmp_path, capsys):
-    import socket
+def test_cli_record_with_dca1000(dca_dir, uart_dir, real_stream, tmp_path, capsys, monkeypatch):
+    from hardware import dca1000_udp
+    from millipcd.testing.fake_dca1000 import STALL_S, FakeFpga
 
-    from tests.hardware.test_dca1000_udp import FakeFpga
+    # The recorder binds port 0 and the fake board sends to the port it got (no port found free, closed
+    # and handed on: another process could take it in between). The fake streams everything before it
+    # answers record_start, paced on what the recorder took, so the control waits up to STALL_S.
+    recorders = []
 
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    data_port = s.getsockname()[1]
-    s.close()
+    class Recorder(dca1000_udp.UdpRecorder):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            recorders.append(self)
+
+    class Control(dca1000_udp.Dca1000Control):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **{**kw, "timeout": STALL_S})
+
+    monkeypatch.setattr(dca1000_udp, "UdpRecorder", Recorder)
+    monkeypatch.setattr(dca1000_udp, "Dca1000Control", Control)
     adc = (dca_dir / "adc_data.bin").read_bytes()
-    fpga = FakeFpga(data_port, adc)
+    fpga = FakeFpga(lambda: recorders[-1], adc)
     try:
         with FakeBoard(real_stream) as fake:
             rc = main(["hw", "record", "--cli-port", fake.cli_port, "--data-port", fake.data_port,
                        "--cfg", str(uart_dir / "user_profile_at_commit.cfg"), "-o", str(tmp_path / "r.bin"),
-                       "--idle-stop", "1.0", "--adc-out", str(tmp_path / "adc.bin"), "--dca-host", "127.0.0.1",
-                       "--dca-board", f"127.0.0.1:{fpga.addr[1]}", "--dca-data-port", str(data_port),
+                       "--max-bytes", str(len(real_stream)), "--idle-stop", "inf",
+                       "--adc-out", str(tmp_path / "adc.bin"), "--dca-host", "127.0.0.1",
+                       "--dca-board", f"127.0.0.1:{fpga.addr[1]}", "--dca-data-port", "0",
                        "--dca-config-port", "0"])
     finally:
         fpga.close()

@@ -1,8 +1,8 @@
 """Live DCA1000 UDP capture on loopback (127.0.0.1 only): the real capture replayed with drops,
-reordering and duplicates injected, then read back with the file reader."""
+reordering and duplicates injected, then read back with the file reader. Senders pace themselves on
+what the recorder took (millipcd.testing.fake_dca1000), never on the clock."""
 
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -10,17 +10,15 @@ import pytest
 from hardware.dca1000 import AdcRecording
 from hardware.dca1000_udp import CMD, MAX_DATA, Dca1000Control, UdpRecorder, pack_packet
 from hardware.ticfg import read_mmwave_json
+from millipcd.testing.fake_dca1000 import STALL_S, FakeFpga, send_paced
 
 
-def send(port, packets, pace_every=16):
-    import socket
-
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    for k, p in enumerate(packets):
-        s.sendto(p, ("127.0.0.1", port))
-        if k % pace_every == 0:
-            time.sleep(0.002)  # loopback drops a burst that outruns the receiver; the board paces too (25 us)
-    s.close()
+def start(rec):
+    """``rec.run`` in a thread until ``rec.stop()``; returns (thread, dict that gets the report)."""
+    out = {}
+    t = threading.Thread(target=lambda: out.setdefault("report", rec.run(idle_timeout=None)))
+    t.start()
+    return t, out
 
 
 def test_replay_with_loss_and_reordering(dca_dir, tmp_path):
@@ -36,11 +34,12 @@ def test_replay_with_loss_and_reordering(dca_dir, tmp_path):
     stream = [packets[k] for k in order] + [packets[100], packets[2000], b"short"]  # 2 duplicates, 1 runt
 
     rec = UdpRecorder(tmp_path / "adc_data.bin", host="127.0.0.1", port=0)
-    out = {}
-    t = threading.Thread(target=lambda: out.setdefault("report", rec.run(idle_timeout=1.0)))
-    t.start()
-    send(rec.port, stream)
-    t.join(timeout=60)
+    t, out = start(rec)
+    try:
+        send_paced(rec.port, stream, rec)      # returns once the recorder has taken every datagram
+    finally:
+        rec.stop()
+        t.join()
     r = out["report"]
     assert r.lost_sequence_numbers == sorted(dropped) and r.packets_lost == len(dropped)
     assert r.packets_received == n - len(dropped) and r.duplicates == 2 and r.malformed == 1
@@ -67,61 +66,21 @@ def test_bind_error_names_address():
         UdpRecorder("x.bin", host="192.0.2.1", port=4098)  # TEST-NET address: never local
 
 
-class FakeFpga:
-    """A DCA1000 configuration port on loopback: answers commands; on record_start streams ``data``."""
-
-    def __init__(self, data_port, data=b"", fail=()):
-        import socket
-
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
-        self.addr = self.sock.getsockname()
-        self.data_port, self.data, self.fail = data_port, data, set(fail)
-        self.commands = []
-        self.done = threading.Event()
-        self.thread = threading.Thread(target=self._serve, daemon=True)
-        self.thread.start()
-
-    def _serve(self):
-        import socket
-        import struct
-
-        while not self.done.is_set():
-            try:
-                msg, peer = self.sock.recvfrom(256)
-            except socket.timeout:
-                continue
-            head, code, size = struct.unpack_from("<3H", msg)
-            self.commands.append((code, msg[6:6 + size]))
-            status = 1 if code in self.fail else 0
-            self.sock.sendto(struct.pack("<4H", 0xA55A, code, status, 0xEEAA), peer)
-            if code == CMD["record_start"]:
-                chunks = [self.data[a:a + MAX_DATA] for a in range(0, len(self.data), MAX_DATA)]
-                send(self.data_port, [pack_packet(k + 1, k * MAX_DATA, c) for k, c in enumerate(chunks)])
-
-    def close(self):
-        self.done.set()
-        self.thread.join(timeout=5)
-        self.sock.close()
-
-
 def test_control_port_drives_a_live_capture(dca_dir, tmp_path):
     data = (dca_dir / "adc_data.bin").read_bytes()
     rec = UdpRecorder(tmp_path / "live.bin", host="127.0.0.1", port=0)
-    out = {}
-    t = threading.Thread(target=lambda: out.setdefault("report", rec.run(idle_timeout=1.0)))
-    t.start()
-    fpga = FakeFpga(rec.port, data)
+    t, out = start(rec)
+    fpga = FakeFpga(rec, data)
     try:
-        with Dca1000Control(host="127.0.0.1", board=fpga.addr, port=0) as ctl:
+        with Dca1000Control(host="127.0.0.1", board=fpga.addr, port=0, timeout=STALL_S) as ctl:
             ctl.connect()
             ctl.configure(lanes=2)
-            ctl.start()
-            t.join(timeout=60)
+            ctl.start()                        # the fake's reply comes after the whole stream was taken
             ctl.stop()
     finally:
         fpga.close()
+        rec.stop()
+        t.join()
     codes = [c for c, _ in fpga.commands]
     assert codes == [CMD["system_connect"], CMD["config_fpga"], CMD["config_packet"], CMD["record_start"],
                      CMD["record_stop"]]
@@ -131,9 +90,9 @@ def test_control_port_drives_a_live_capture(dca_dir, tmp_path):
 
 
 def test_control_errors_name_the_board():
-    fpga = FakeFpga(9, fail={CMD["config_fpga"]})
-    try:
-        with Dca1000Control(host="127.0.0.1", board=fpga.addr, port=0, timeout=0.3) as ctl:
+    fpga = FakeFpga(fail={CMD["config_fpga"]})
+    try:   # the fake replies at once; the timeout only bounds a failure
+        with Dca1000Control(host="127.0.0.1", board=fpga.addr, port=0, timeout=STALL_S) as ctl:
             ctl.connect()
             with pytest.raises(OSError, match=rf"DCA1000 at 127.0.0.1:{fpga.addr[1]}: config_fpga failed with status 0x0001"):
                 ctl.configure()
