@@ -64,7 +64,7 @@ def main():
     import scenes
     from sim.fmcw import ReturnPaths, Synthesizer
     from sim.hidden import HiddenScatterers
-    from sim.room import load_room
+    from scenes import load as load_room
     from sim.simulate import SimConfig, radar_for, simulate
     from sim.raytrace import TraceOptions
     from sim.trajectory import handheld_trajectory

@@ -19,71 +19,15 @@ import trimesh
 
 from scenes.geometry import Obj, Part, check_rectilinear
 from scenes.materials import Material
+from scenes.ply import read_point_ply, write_ply  # noqa: F401  (re-exported: scenes.io.write_ply)
 from scenes.room import FORMAT_VERSION, Room
 
 REQUIRED_KEYS = ("format_version", "name", "materials", "meshes", "objects", "floor_polygon", "dimensions")
 
 
-def write_ply(path, vertices: np.ndarray, faces: np.ndarray | None = None, normals: np.ndarray | None = None) -> None:
-    """Binary PLY: ``vertices`` float32 [V, 3] [m], optional ``normals`` float32 [V, 3], optional triangle
-    ``faces`` int [F, 3] (stored as ``list uchar int vertex_indices``)."""
-    v = np.asarray(vertices, "<f4").reshape(-1, 3)
-    cols = [v]
-    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(v)}",
-              "property float x", "property float y", "property float z"]
-    if normals is not None:
-        cols.append(np.asarray(normals, "<f4").reshape(-1, 3))
-        header += ["property float nx", "property float ny", "property float nz"]
-    if faces is not None:
-        header += [f"element face {len(faces)}", "property list uchar int vertex_indices"]
-    header.append("end_header")
-    with open(path, "wb") as f:
-        f.write(("\n".join(header) + "\n").encode("ascii"))
-        f.write(np.ascontiguousarray(np.concatenate(cols, axis=1), "<f4").tobytes())
-        if faces is not None:
-            rec = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<i4", (3,))])
-            rec["n"], rec["i"] = 3, np.asarray(faces)
-            f.write(rec.tobytes())
-
-
-def read_point_ply(path) -> tuple[np.ndarray, np.ndarray]:
-    """(points float32 [M, 3], normals float32 [M, 3]) from a binary PLY written by :func:`write_ply`."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: missing")
-    data = path.read_bytes()
-    end = data.find(b"end_header\n")
-    if not data.startswith(b"ply\n") or end < 0:
-        raise ValueError(f"{path}: not a PLY file")
-    lines = data[:end].decode("ascii", "replace").splitlines()
-    if "format binary_little_endian 1.0" not in lines:
-        raise ValueError(f"{path}: expected binary_little_endian PLY")
-    props = [ln.split()[-1] for ln in lines if ln.startswith("property float")]
-    counts = [int(ln.split()[-1]) for ln in lines if ln.startswith("element vertex")]
-    if props[:6] != ["x", "y", "z", "nx", "ny", "nz"] or len(counts) != 1:
-        raise ValueError(f"{path}: expected float x y z nx ny nz vertex properties, got {props}")
-    n, width = counts[0], len(props)
-    body = data[end + len(b"end_header\n"):]
-    if len(body) < n * width * 4:
-        raise ValueError(f"{path}: truncated ({len(body)} bytes for {n} points)")
-    a = np.frombuffer(body, "<f4", count=n * width).reshape(n, width)
-    return a[:, :3].astype(np.float32), a[:, 3:6].astype(np.float32)
-
-
 def save_room(room: Room, out_dir, preview: bool = True) -> Path:
-    """Write the scene folder; returns its path. Overwrites the files it writes, removes nothing else."""
-    out = Path(out_dir)
-    (out / "meshes").mkdir(parents=True, exist_ok=True)
-    for group, mesh in room.meshes.items():
-        write_ply(out / "meshes" / f"{group}.ply", mesh.vertices, mesh.faces)
-    pts, nrm = room.ground_truth
-    write_ply(out / "ground_truth.ply", pts, normals=nrm)
-    (out / "room.json").write_text(json.dumps(room.to_json(), indent=1) + "\n")
-    if preview:
-        from scenes.preview import render_preview
-
-        render_preview(room, out / "preview.png")
-    return out
+    """Write the scene folder; returns its path (:meth:`scenes.Room.save`)."""
+    return room.save(out_dir, preview=preview)
 
 
 def _part(d: dict, obj: str = "") -> Part:
@@ -133,5 +77,6 @@ def load(room_dir) -> Room:
     room = Room(str(meta["name"]), poly, height, structure, objects, air, meta.get("seed"), meta.get("style"),
                 float(meta.get("gt_spacing_m", 0.02)))
     room._materials, room._meshes = materials, meshes
+    room._mesh_files = {entry.get("material"): root / str(entry.get("file")) for entry in meta["meshes"]}
     room._ground_truth = read_point_ply(root / "ground_truth.ply")
     return room

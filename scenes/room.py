@@ -13,14 +13,17 @@ in the room could observe. The issue's 1 cm² per point would give ~10^6 points 
 
 from __future__ import annotations
 
+import json
 import zlib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import trimesh
 
 from scenes.geometry import Obj, Part, distance_to_rect, distance_to_segments, points_in_polygon
 from scenes.materials import MATERIALS, Material
+from scenes.ply import write_ply
 
 GT_SPACING = 0.02  # [m] default ground-truth sample spacing (1 point per 4 cm²)
 FORMAT_VERSION = 1
@@ -44,6 +47,7 @@ class Room:
     _meshes: dict | None = field(default=None, repr=False)
     _ground_truth: tuple | None = field(default=None, repr=False)
     _materials: dict | None = field(default=None, repr=False)
+    _mesh_files: dict | None = field(default=None, repr=False)
 
     # ---- derived geometry -------------------------------------------------------------------------
     @property
@@ -70,6 +74,12 @@ class Room:
                 by_group[p.material].append(p.mesh())
             self._meshes = {g: _concatenate(ms) for g, ms in by_group.items()}
         return self._meshes
+
+    @property
+    def mesh_files(self) -> dict[str, Path] | None:
+        """Material group -> its ``meshes/GROUP.ply`` in the scene folder this room was read from
+        (:func:`scenes.load`) or last saved to; None for a room only in memory."""
+        return self._mesh_files
 
     def mesh(self) -> trimesh.Trimesh:
         """All groups in one mesh (for ray casting)."""
@@ -124,10 +134,22 @@ class Room:
                 "structure": [p.to_json() | {"object": p.object} for p in self.structure],
                 "air": [p.to_json() for p in self.air]}
 
-    def save(self, out_dir, preview: bool = True) -> None:
-        from scenes.io import save_room
+    def save(self, out_dir, preview: bool = True) -> Path:
+        """Write the scene folder (docs/CONTRACTS.md); returns its path. Overwrites the files it writes,
+        removes nothing else."""
+        out = Path(out_dir)
+        (out / "meshes").mkdir(parents=True, exist_ok=True)
+        for group, mesh in self.meshes.items():
+            write_ply(out / "meshes" / f"{group}.ply", mesh.vertices, mesh.faces)
+        pts, nrm = self.ground_truth
+        write_ply(out / "ground_truth.ply", pts, normals=nrm)
+        (out / "room.json").write_text(json.dumps(self.to_json(), indent=1) + "\n")
+        self._mesh_files = {g: out / "meshes" / f"{g}.ply" for g in self.meshes}
+        if preview:
+            from scenes.preview import render_preview
 
-        save_room(self, out_dir, preview=preview)
+            render_preview(self, out / "preview.png")
+        return out
 
 
 def _concatenate(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:

@@ -5,8 +5,8 @@ working libLLVM (>= 17) before anything imports it.
 
 Modules: ``sim.fmcw`` (paths -> IF samples, torch), ``sim.trajectory`` (handheld poses, numpy),
 ``sim.raytrace`` (Sionna RT, one pose per solver call), ``sim.hidden`` (scatter behind walls),
-``sim.room`` (scene folders),
-``sim.simulate`` (everything -> Capture).
+``sim.simulate`` (everything -> Capture). Rooms are ``scenes.Room`` (``scenes.load(DIR)`` reads a scene
+folder: there is one reader).
 """
 
 from sim import _llvm  # noqa: F401  (must precede any mitsuba/drjit import)

@@ -68,7 +68,7 @@ class HiddenScatterers:
         self.frequency = float(f[0] if hasattr(f, "__len__") else f)
         self.wavelength = C / self.frequency
         rng = np.random.default_rng([seed, 0x41DDE2])
-        groups = list(room.mesh_files)
+        groups = list(room.meshes)
         pts, nrm, grp, area = [], [], [], []
         for gi, g in enumerate(groups):
             mesh = room.meshes[g]

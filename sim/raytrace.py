@@ -16,11 +16,14 @@ the desired behaviour (TX->RX leakage is modelled in ``sim.fmcw``).
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 import sim  # noqa: F401  (sets DRJIT_LIBLLVM_PATH before mitsuba is imported)
+from scenes.ply import write_ply
 from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, ReturnPaths
 
 
@@ -58,7 +61,7 @@ def sionna_versions() -> dict[str, str]:
 
 
 class RoomTracer:
-    """A room loaded into Sionna RT with a monostatic radar that can be moved and traced.
+    """A room (``scenes.Room``: read from a scene folder, or built in memory) loaded into Sionna RT with a monostatic radar that can be moved and traced.
 
     >>> tracer = RoomTracer(room, frequency=radar.center_frequency)
     >>> paths = tracer.trace(position)     # ReturnPaths in the world frame
@@ -72,8 +75,15 @@ class RoomTracer:
         self.options = options
         self.scene = rt.Scene()
         self.scene.frequency = float(frequency)
+        mesh_files = room.mesh_files
+        if mesh_files is None:   # a room only in memory: Sionna reads meshes from files
+            self._mesh_dir = tempfile.TemporaryDirectory(prefix="millipcd-room-")
+            mesh_files = {}
+            for group, mesh in room.meshes.items():
+                mesh_files[group] = Path(self._mesh_dir.name) / f"{group}.ply"
+                write_ply(mesh_files[group], mesh.vertices, mesh.faces)
         objects = []
-        for group, path in room.mesh_files.items():
+        for group, path in mesh_files.items():
             m = room.materials[group]
             mat = rt.ITURadioMaterial(name=f"mat-{group}", itu_type=m.itu, thickness=m.thickness_m,
                                       scattering_coefficient=m.scattering_coefficient)

@@ -79,14 +79,9 @@ def visible_ground_truth(room, poses, fov, max_range) -> np.ndarray | None:
     if room.ground_truth is None:
         return None
     import scenes
-    import trimesh
 
     pts = room.ground_truth[0]
-    if room._room is not None:
-        mask = scenes.visible_points(room._room, poses, fov=fov, max_range=max_range)
-    else:  # a minimal scene folder: occluders are its meshes
-        mesh = trimesh.util.concatenate(list(room.meshes.values()))
-        mask = scenes.visible_points(mesh, poses, fov=fov, max_range=max_range, points=pts)
+    mask = scenes.visible_points(room, poses, fov=fov, max_range=max_range)
     return pts[mask].astype(np.float32) if mask.any() else None
 
 
@@ -102,10 +97,10 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     from millipcd.capture import Capture, CaptureWriter
     from sim.hidden import HiddenScatterers
     from sim.raytrace import RoomTracer, sionna_versions
-    from sim.room import load_room
+    import scenes
 
     out_path = Path(out_path)
-    room = load_room(room_dir)
+    room = scenes.load(room_dir)
     radar = radar_for(config)
     provenance = {"generator": "millipcd simulate", "seed": config.seed, "room": str(Path(room_dir).resolve()),
                   "room_name": room.name, "config": config.to_dict(), "versions": sionna_versions()}

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from sim.room import write_room_folder
+from millipcd.testing.rooms import write_room_folder
 
 METAL = {"itu": "metal", "thickness_m": 0.01, "scattering_coefficient": 0.0}
 PLASTER = {"itu": "plasterboard", "thickness_m": 0.0125, "scattering_coefficient": 0.3}

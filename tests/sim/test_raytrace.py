@@ -7,7 +7,7 @@ from millipcd.imaging import range_fft
 from millipcd.radar import C, IWR6843ISK
 from sim.fmcw import DIFFUSE, ReturnPaths, Synthesizer
 from sim.raytrace import RoomTracer, TraceOptions
-from sim.room import load_room
+from scenes import load as load_room
 
 from .conftest import PLASTER
 
@@ -119,3 +119,17 @@ def test_paths_carried_by_geometry_match_retracing(box_room):
     stale.last = stale.last + (p1 - p0)
     s = syn.clean_frame(stale, T1).numpy()
     assert np.abs(np.vdot(s, traced)) / (np.linalg.norm(s) * np.linalg.norm(traced)) < 0.8
+
+
+def test_a_room_in_memory_traces_like_its_scene_folder(box_room):
+    """scenes.Room is the simulator's one room type: read from a folder (Sionna reads its PLYs) or only in
+    memory (the tracer writes its meshes first); same geometry, same paths."""
+    room, in_memory = load_room(box_room), load_room(box_room)
+    in_memory._mesh_files = None                       # as a room built by scenes.generate, never saved
+    assert room.mesh_files is not None and in_memory.mesh_files is None
+    p = (-0.5, 0.3, 1.2)
+    a = RoomTracer(room, RADAR.center_frequency, SPECULAR_ONLY).trace(p)
+    b = RoomTracer(in_memory, RADAR.center_frequency, SPECULAR_ONLY).trace(p)
+    assert len(a) > 0
+    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.a, b.a)

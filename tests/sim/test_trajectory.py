@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from millipcd.capture import check_pose
-from sim.room import load_room
+from scenes import load as load_room
 from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory, rotation_zyx
 
 
