@@ -3,7 +3,7 @@
 Prints frames/s and voxel-channel updates/s of (a) the Backprojector core (range FFT + sparse
 backprojection + detection) on frames in memory, (b) ``image_capture`` end to end from a capture file
 (HDF5 reads, detection, world transform), and (c) a straightforward NumPy implementation of Algorithm 1
-(millipcd.imaging.reference) on a subset of the same frames; then the ratio. Last line: JSON figures.
+(millipcd.testing.reference_imaging) on a subset of the same frames; then the ratio. Last line: JSON figures.
 
     .venv/bin/python benchmarks/bench_imaging.py [--frames 750] [--device cpu]
 """
@@ -25,9 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import machine  # noqa: E402
 
 from millipcd.imaging import Backprojector, ImagingConfig, image_capture  # noqa: E402
-from millipcd.imaging.reference import backproject_reference  # noqa: E402
+from millipcd.testing.reference_imaging import backproject_reference  # noqa: E402
 from millipcd.radar import IWR6843ISK  # noqa: E402
-from millipcd.synthetic import box_room_reflectors, look_at, point_target_adc  # noqa: E402
+from millipcd.testing.synthetic import box_room_reflectors, look_at, point_target_adc  # noqa: E402
 
 warnings.filterwarnings("ignore")
 

@@ -13,22 +13,20 @@ import numpy as np
 
 from hardware.dca1000 import AdcFormat, AdcRecording
 from hardware.ticfg import load_setup
+from millipcd.radar import FIELD_OF_VIEW_DEG, in_field_of_view
 
-DEFAULT_FOV_DEG = (60.0, 30.0)  # half-angles (azimuth, elevation) of the IWR6843ISK's useful field of view
+DEFAULT_FOV_DEG = FIELD_OF_VIEW_DEG  # half-angles (azimuth, elevation) of the IWR6843ISK's useful field of view
 
 
 def visible_points(points, world_T_radar, fov_deg=DEFAULT_FOV_DEG, max_range: float = 10.0,
                    every: int = 5) -> np.ndarray:
-    """bool [M]: points (float [M, 3], world [m]) inside the radar's field of view and range from at
-    least one pose (float [F, 4, 4]; every ``every``-th pose is used). No occlusion test."""
+    """bool [M]: points (float [M, 3], world [m]) inside the radar's field of view and range
+    (:func:`millipcd.radar.in_field_of_view`, the one shared with simulated ground truth) from at least
+    one pose (float [F, 4, 4]; every ``every``-th pose is used). No occlusion test."""
     pts = np.asarray(points, dtype=np.float64)
     seen = np.zeros(len(pts), dtype=bool)
-    tan_az, tan_el = np.tan(np.radians(fov_deg[0])), np.tan(np.radians(fov_deg[1]))
     for T in np.asarray(world_T_radar)[::max(1, every)]:
-        local = (pts - T[:3, 3]) @ T[:3, :3]  # world -> radar frame (+x boresight)
-        x = local[:, 0]
-        seen |= ((x > 0) & (np.abs(local[:, 1]) <= tan_az * x) & (np.abs(local[:, 2]) <= tan_el * x)
-                 & (np.einsum("ij,ij->i", local, local) <= max_range ** 2))
+        seen |= in_field_of_view(pts, T, fov_deg, max_range)
     return seen
 
 

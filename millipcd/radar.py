@@ -234,3 +234,35 @@ def _iwr6843isk() -> RadarConfig:
 
 IWR6843ISK: RadarConfig = _iwr6843isk()
 """The TI IWR6843ISK (3 TX x 4 RX, 60-64 GHz) with a 50 frames/s indoor profile."""
+
+FIELD_OF_VIEW_DEG = (60.0, 30.0)
+"""Half-angles (azimuth, elevation) [deg] of the IWR6843ISK's useful field of view."""
+
+
+def in_field_of_view(points: np.ndarray, world_T_radar: np.ndarray, fov=FIELD_OF_VIEW_DEG,
+                     max_range: float = 10.0) -> np.ndarray:
+    """bool [M]: ``points [M, 3]`` (world [m]) within +-fov[0] deg azimuth, +-fov[1] deg elevation and
+    ``max_range`` [m] of a radar at ``world_T_radar [4, 4]`` (radar frame: +x boresight, +y left, +z up).
+
+    The one field-of-view test of the project (simulated ground truth in ``scenes.visibility``, the real
+    importer's ground truth in ``hardware.importer``). In the radar frame (x, y, z): azimuth
+    atan2(y, x), elevation atan2(z, hypot(x, y)) -- the angle above the radar's horizontal plane, as
+    ``arcsin(z / r)``; a point behind the radar (x <= 0) is outside any field of view narrower than 90 deg.
+    Computed in the points' dtype (float32 points stay float32).
+    """
+    R, t = world_T_radar[:3, :3], world_T_radar[:3, 3]
+    # radar-frame coordinates q = R^T (p - t), column by column: (N,3)@(3,3) matmul is ~5x slower here
+    d = [points[:, i] - points.dtype.type(t[i]) for i in range(3)]
+    x, y, z = (d[0] * R[0, k].astype(points.dtype) + d[1] * R[1, k].astype(points.dtype)
+               + d[2] * R[2, k].astype(points.dtype) for k in range(3))
+    # angle tests without trigonometry: |az| <= a  <=>  |y| <= x tan(a) (x > 0, a < 90 deg), and
+    # |el| <= e  <=>  z^2 <= tan(e)^2 (x^2 + y^2)
+    tan_az, tan_el = np.tan(np.deg2rad(fov[0])), np.tan(np.deg2rad(fov[1]))
+    if fov[0] < 90:
+        ok = (x > 0) & (np.abs(y) <= x * tan_az)
+    else:  # a half-angle of 90 deg or more: compare the angle itself
+        ok = np.abs(np.arctan2(y, x)) <= np.deg2rad(fov[0])
+    h2 = x * x + y * y
+    r2 = h2 + z * z
+    ok &= (z * z <= tan_el * tan_el * h2) & (r2 <= max_range * max_range) & (r2 > 1e-12)
+    return ok

@@ -18,6 +18,9 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+# The project's one field-of-view test (numpy only; hardware.importer uses it too). Re-exported here.
+from millipcd.radar import in_field_of_view  # noqa: F401
+
 
 def key_poses(poses: np.ndarray, position_tolerance: float = 0.05, angle_tolerance_deg: float = 2.0) -> np.ndarray:
     """Indices ``[K]`` of the key poses of ``poses float64 [F, 4, 4]`` (see the module docstring)."""
@@ -31,27 +34,6 @@ def key_poses(poses: np.ndarray, position_tolerance: float = 0.05, angle_toleran
         if moved or turned:
             keep.append(i)
     return np.asarray(keep)
-
-
-def in_field_of_view(points: np.ndarray, world_T_radar: np.ndarray, fov=(60.0, 30.0), max_range: float = 10.0) -> np.ndarray:
-    """bool [M]: ``points [M, 3]`` (world) within +-fov[0] deg azimuth, +-fov[1] deg elevation and ``max_range`` [m]
-    of a radar at ``world_T_radar [4, 4]`` (radar frame: +x boresight, +y left, +z up)."""
-    R, t = world_T_radar[:3, :3], world_T_radar[:3, 3]
-    # radar-frame coordinates q = R^T (p - t), column by column: (N,3)@(3,3) matmul is ~5x slower here
-    d = [points[:, i] - points.dtype.type(t[i]) for i in range(3)]
-    x, y, z = (d[0] * R[0, k].astype(points.dtype) + d[1] * R[1, k].astype(points.dtype)
-               + d[2] * R[2, k].astype(points.dtype) for k in range(3))
-    # angle tests without trigonometry: |az| <= a  <=>  |y| <= x tan(a) (x > 0, a < 90 deg), and
-    # |el| <= e  <=>  z^2 <= tan(e)^2 (x^2 + y^2)
-    tan_az, tan_el = np.tan(np.deg2rad(fov[0])), np.tan(np.deg2rad(fov[1]))
-    if fov[0] < 90:
-        ok = (x > 0) & (np.abs(y) <= x * tan_az)
-    else:  # a half-angle of 90 deg or more: compare the angle itself
-        ok = np.abs(np.arctan2(y, x)) <= np.deg2rad(fov[0])
-    h2 = x * x + y * y
-    r2 = h2 + z * z
-    ok &= (z * z <= tan_el * tan_el * h2) & (r2 <= max_range * max_range) & (r2 > 1e-12)
-    return ok
 
 
 def _intersector(mesh: trimesh.Trimesh):

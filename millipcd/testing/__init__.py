@@ -4,6 +4,10 @@
   ``millipcd hw record`` without a board).
 - :mod:`millipcd.testing.fake_dca1000`: a stand-in DCA1000 configuration port and a data-port sender
   paced on what the recorder received.
+- :mod:`millipcd.testing.synthetic`: analytic FMCW returns of point reflectors (numpy only).
+- :mod:`millipcd.testing.reference_imaging`: the paper's Algorithm 1 transcribed, the reference that
+  ``millipcd.imaging.Backprojector`` is tested and benchmarked against.
+- :mod:`millipcd.testing.rooms`: minimal scene folders from trimesh meshes (a lone plate, a box room).
 
 Like ``millipcd.cli`` and ``millipcd.workflows`` it may import scenes/, sim/ and hardware/; the library
 modules never import it (pyproject's import-linter contracts). Nothing is imported here.

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 from scenes.ply import write_ply
 from scenes.room import FORMAT_VERSION
@@ -38,3 +39,31 @@ def write_room_folder(room_dir, groups: dict, name: str = "test-room", ground_tr
     pts = np.zeros((0, 3), np.float32) if ground_truth is None else np.asarray(ground_truth, np.float32)
     write_ply(room_dir / "ground_truth.ply", pts, normals=np.zeros_like(pts))
     return room_dir
+
+
+METAL = {"itu": "metal", "thickness_m": 0.01, "scattering_coefficient": 0.0}
+PLASTER = {"itu": "plasterboard", "thickness_m": 0.0125, "scattering_coefficient": 0.3}
+
+
+def plate_mesh(distance, yaw_deg=0.0, width=2.0, height=1.0, z=0.0):
+    """A 2 cm thick plate whose front face is ``distance`` m along +x, turned by ``yaw_deg`` about z at
+    its face centre (so the specular point moves off-centre as the plate turns)."""
+    plate = trimesh.creation.box(extents=(0.02, width, height))
+    plate.apply_translation((distance + 0.01, 0, z))
+    rot = trimesh.transformations.rotation_matrix(np.radians(yaw_deg), [0, 0, 1], point=(distance, 0, z))
+    plate.apply_transform(rot)
+    return plate
+
+
+def box_room_groups(size=(5.0, 4.0, 2.7), cabinet=True):
+    """Walls/floor/ceiling of a closed box (inward faces) centred at the origin on the floor, plus an
+    optional metal cabinet in one corner."""
+    shell = trimesh.creation.box(extents=size)
+    shell.apply_translation((0, 0, size[2] / 2))
+    shell.invert()
+    groups = {"walls": (shell, PLASTER)}
+    if cabinet:
+        cab = trimesh.creation.box(extents=(0.5, 1.0, 1.8))
+        cab.apply_translation((size[0] / 2 - 0.5, size[1] / 2 - 0.8, 0.9))
+        groups["cabinet"] = (cab, {**METAL, "scattering_coefficient": 0.1})
+    return groups

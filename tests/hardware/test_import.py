@@ -11,8 +11,8 @@ from hardware.poses import make_pose, write_tum
 from hardware.ticfg import radar_to_cfg, read_mmwave_json
 from millipcd.capture import Capture
 from millipcd.cli.main import main
-from millipcd.radar import IWR6843ISK
-from tests.hardware.test_poses import trajectory
+from millipcd.radar import IWR6843ISK, in_field_of_view
+from tests.hardware.motion import trajectory
 
 
 def test_cli_import_real_capture_static(dca_dir, tmp_path, capsys):
@@ -70,7 +70,7 @@ def test_import_with_poses_and_cloud(tmp_path):
 
 
 def test_import_estimates_clock_offset_from_motion(tmp_path):
-    from tests.hardware.test_clocksync import position, simulate
+    from tests.hardware.motion import position, simulate
 
     radar = IWR6843ISK.replace(num_loops=1, num_samples=64, tx_order=(0,))
     radar_to_cfg(radar).write(tmp_path / "x.cfg")
@@ -93,8 +93,13 @@ def test_import_estimates_clock_offset_from_motion(tmp_path):
 
 def test_visible_points_fov():
     T = np.eye(4)[None]
-    pts = np.array([[2, 0, 0], [2, 3, 0], [2, 0, 1.5], [-2, 0, 0], [12, 0, 0], [2, -3.4, 0.5]])
-    np.testing.assert_array_equal(visible_points(pts, T), [True, True, False, False, False, True])
+    pts = np.array([[2, 0, 0], [2, 3, 0], [2, 0, 1.5], [-2, 0, 0], [12, 0, 0], [2, -3.4, 0.5], [2, 3, 1.5]])
+    # the last point: azimuth 56.3 deg, elevation atan(1.5 / hypot(2, 3)) = 22.6 deg (inside 30 deg); the
+    # importer once measured elevation in the x-z plane (atan(1.5 / 2) = 36.9 deg) and dropped it, unlike
+    # the simulator's ground truth
+    np.testing.assert_array_equal(visible_points(pts, T), [True, True, False, False, False, True, True])
+    from scenes.visibility import in_field_of_view as scenes_fov
+    assert scenes_fov is in_field_of_view          # one implementation for simulated and real ground truth
 
 
 def test_import_errors(tmp_path, dca_dir):

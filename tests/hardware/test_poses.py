@@ -4,17 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hardware.poses import (ARCORE_CAMERA_TO_BODY, ARCORE_WORLD_TO_WORLD, load_extrinsic, make_pose,
+from hardware.poses import (ARCORE_CAMERA_TO_BODY, ARCORE_WORLD_TO_WORLD, load_extrinsic,
                             read_poses, synchronise, write_tum)
-
-
-def trajectory(t):
-    """Analytic handheld motion: a 1 m circle with bobbing, yaw following the path plus pitch/roll sway.
-    Returns world_T_phone float64 [T, 4, 4]."""
-    t = np.asarray(t, float)
-    p = np.stack([np.cos(0.5 * t), np.sin(0.5 * t), 1.4 + 0.05 * np.sin(1.3 * t)], axis=-1)
-    euler = np.stack([0.1 * np.sin(0.9 * t), 0.2 * np.sin(0.7 * t), 0.5 * t + np.pi / 2], axis=-1)
-    return make_pose(Rotation.from_euler("xyz", euler).as_matrix(), p)
+from tests.hardware.motion import trajectory
 
 
 def errors(A, B):

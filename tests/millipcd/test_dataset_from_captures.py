@@ -4,7 +4,7 @@ import numpy as np
 
 from millipcd.cli.main import main
 from millipcd.radar import IWR6843ISK
-from millipcd.synthetic import look_at, write_point_target_capture
+from millipcd.testing.synthetic import look_at, write_point_target_capture
 
 
 def test_from_captures_cli(tmp_path, capsys):

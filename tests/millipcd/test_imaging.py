@@ -1,12 +1,12 @@
-"""Imaging against known answers: analytic point reflectors (millipcd.synthetic) and a real capture."""
+"""Imaging against known answers: analytic point reflectors (millipcd.testing.synthetic) and a real capture."""
 
 import numpy as np
 import pytest
 
 from millipcd.imaging import Backprojector, ImagingConfig, PointCloud, image_capture, range_fft
-from millipcd.imaging.reference import backproject_reference
+from millipcd.testing.reference_imaging import backproject_reference
 from millipcd.radar import C, IWR6843ISK
-from millipcd.synthetic import look_at, point_target_adc, write_point_target_capture
+from millipcd.testing.synthetic import look_at, point_target_adc, write_point_target_capture
 
 RADAR = IWR6843ISK.replace(num_loops=2)
 TARGETS = np.array([[3.0, 0.8, 0.3], [5.0, -1.5, -0.4], [1.5, 0.1, -0.2]])

@@ -7,7 +7,7 @@ from millipcd.imaging import image_capture
 from millipcd.patches import PatchConfig, make_patches, patch_windows, sample_indices
 from millipcd.radar import IWR6843ISK
 from millipcd.reconstruct import fuse_patches
-from millipcd.synthetic import look_at, write_point_target_capture
+from millipcd.testing.synthetic import look_at, write_point_target_capture
 
 RADAR = IWR6843ISK.replace(num_loops=1)
 
@@ -98,7 +98,7 @@ def test_fusion_averages_overlaps_and_drops_unconfirmed_points():
     a = plane + rng.normal(0, 0.005, plane.shape)
     b = plane + rng.normal(0, 0.005, plane.shape)
     ghost = np.array([[1.0, 1.0, 0.8]])                      # seen by both patches' poses, only in a
-    from millipcd.synthetic import look_at
+    from millipcd.testing.synthetic import look_at
 
     view = np.stack([look_at([1.0, 1.0, 3.0], [1.0, 1.01, 0.0])])     # both patches looked down on the plane
     fused = fuse_patches([np.r_[a, ghost], b], [view, view])
@@ -109,7 +109,7 @@ def test_fusion_averages_overlaps_and_drops_unconfirmed_points():
 
 
 def test_fusion_keeps_what_only_one_patch_could_see():
-    from millipcd.synthetic import look_at
+    from millipcd.testing.synthetic import look_at
 
     left = np.c_[np.random.default_rng(1).uniform(-3, -2, (300, 1)), np.zeros((300, 1)), np.zeros((300, 1))]
     right = -left

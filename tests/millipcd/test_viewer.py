@@ -153,7 +153,7 @@ def test_view_ply_writes_png_next_to_it_and_html(tmp_path, capsys):
 
 def test_view_capture_shows_ground_truth_coarse_cloud_and_trajectory(tmp_path):
     from millipcd.radar import IWR6843ISK
-    from millipcd.synthetic import look_at, write_point_target_capture
+    from millipcd.testing.synthetic import look_at, write_point_target_capture
 
     targets = np.array([[3.0, 0.3, 1.0], [3.0, -0.4, 1.2], [2.5, 0.0, 0.6]])
     poses = np.stack([look_at([0.0, 0.1 * k, 1.0], [3.0, 0.0, 1.0]) for k in range(4)])
@@ -169,7 +169,7 @@ def test_view_capture_shows_ground_truth_coarse_cloud_and_trajectory(tmp_path):
 
 def test_view_capture_without_imaging(tmp_path):
     from millipcd.radar import IWR6843ISK
-    from millipcd.synthetic import look_at, write_point_target_capture
+    from millipcd.testing.synthetic import look_at, write_point_target_capture
 
     poses = np.stack([look_at([0.0, 0.1 * k, 1.0], [3.0, 0.0, 1.0]) for k in range(3)])
     cap = write_point_target_capture(tmp_path / "s.capture.h5", IWR6843ISK, [[3.0, 0.0, 1.0]], poses)

@@ -9,10 +9,9 @@ from millipcd.radar import C, IWR6843ISK
 from sim.fmcw import DIFFUSE, Synthesizer
 from sim.hidden import HiddenScatterers, normal_incidence, permittivity
 from sim.raytrace import RoomTracer, TraceOptions
-from millipcd.testing.rooms import write_room_folder
+from millipcd.testing.rooms import METAL, PLASTER, plate_mesh, write_room_folder
 from scenes import load as load_room
 
-from .conftest import METAL, PLASTER, plate_mesh
 
 RADAR = IWR6843ISK.replace(num_loops=2)
 

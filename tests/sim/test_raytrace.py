@@ -7,9 +7,9 @@ from millipcd.imaging import range_fft
 from millipcd.radar import C, IWR6843ISK
 from sim.fmcw import DIFFUSE, ReturnPaths, Synthesizer
 from sim.raytrace import RoomTracer, TraceOptions
+from millipcd.testing.rooms import PLASTER
 from scenes import load as load_room
 
-from .conftest import PLASTER
 
 RADAR = IWR6843ISK.replace(num_loops=2)
 SPECULAR_ONLY = TraceOptions(rays=20_000, diffuse=False)

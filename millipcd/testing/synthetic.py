@@ -109,7 +109,7 @@ def write_point_target_capture(path, radar: RadarConfig, targets, world_T_radar,
 
     poses = np.asarray(world_T_radar, dtype=np.float64).reshape(-1, 4, 4)
     t = np.arange(len(poses)) * radar.frame_period if t is None else np.asarray(t, float)
-    prov = {"generator": "millipcd.synthetic.point_target_adc", "seed": seed, "num_targets": int(len(targets)),
+    prov = {"generator": "millipcd.testing.synthetic.point_target_adc", "seed": seed, "num_targets": int(len(targets)),
             "noise_std": noise_std}
     with CaptureWriter(path, radar=radar, source="synthetic", provenance=prov, overwrite=True) as w:
         chunk = 16
