@@ -35,6 +35,25 @@ def test_cli_import_real_capture_static(dca_dir, tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
 
 
+def test_real_dca1000_frame_through_import_and_image(dca_dir, tmp_path, capsys):
+    """`hw import` -> `image` on the real frame: the cloud's strongest detection sits at the recording's
+    known range-FFT peak, bin 40 = 1.57 m (its README: one static scene, peaks at bins 40, 27 and 3),
+    within one range bin (0.039 m)."""
+    from millipcd.pointcloud import read_ply
+
+    cap = tmp_path / "real.capture.h5"
+    assert main(["hw", "import", "--adc", str(dca_dir / "adc_data.bin"),
+                 "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(cap)]) == 0
+    assert main(["image", str(cap), "-o", str(tmp_path / "real.ply"), "--mode", "frame"]) == 0
+    capsys.readouterr()
+    pts, attrs = read_ply(tmp_path / "real.ply")
+    radar = read_mmwave_json(dca_dir / "mmwaveDevice.mmwave.json").radar
+    assert radar.range_bin == pytest.approx(0.03925, rel=1e-3)
+    strongest = pts[np.argmax(attrs["snr_db"])]
+    assert abs(np.linalg.norm(strongest) - 40 * radar.range_bin) <= radar.range_bin
+    assert strongest[0] > 0                                  # in front of the radar (identity pose)
+
+
 def test_import_with_poses_and_cloud(tmp_path):
     radar = IWR6843ISK.replace(num_loops=2, num_samples=32, frame_period=0.02)
     cfg = radar_to_cfg(radar)

@@ -144,3 +144,26 @@ def test_derive_cli_changes_only_what_it_is_given(built, tmp_path, capsys):
     assert "2 rooms" in capsys.readouterr().out
     build = json.loads((tmp_path / "d" / "build.json").read_text())
     assert build["patch"] == {**json.loads((src / "build.json").read_text())["patch"], "output_points": 256}
+
+
+def test_cli_build_on_a_tiny_configuration_matches_the_library(built, tmp_path, capsys):
+    """`millipcd dataset build` with CFG's settings for one room writes room 0 of the library's build:
+    the same manifest entries and ground truth (inputs to simulation rounding, see _same_dataset)."""
+    from millipcd.cli.main import main
+
+    out = tmp_path / "cli"
+    rc = main(["dataset", "build", "-o", str(out), "--style", "A", "--rooms", "1", "--seed", "1",
+               "--poses", "12", "--input-points", "64", "--output-points", "128", "--min-input-points", "4",
+               "--patches-per-room", "2", "--split", "1:0:1", "--loops", "1", "--rays", "2000"])
+    assert rc == 0, capsys.readouterr().err
+    assert "1 rooms" in capsys.readouterr().out
+    lib_dir, lib = built
+    cli = json.loads((out / "dataset.json").read_text())
+    lib_patches = [p for p in lib["patches"] if p["room"] == "room_00000"]
+    assert len(lib_patches) > 0
+    assert [{k: v for k, v in p.items() if k != "coarse_points"} for p in cli["patches"]] == \
+        [{k: v for k, v in p.items() if k != "coarse_points"} for p in lib_patches]
+    for p in cli["patches"]:
+        a, b = np.load(out / p["file"]), np.load(lib_dir / p["file"])
+        np.testing.assert_array_equal(a["gt"], b["gt"])
+        assert a["input"].shape == (64, 3)
