@@ -120,3 +120,25 @@ def test_tx_rx_leakage_lands_at_range_zero():
     assert ranges[k] <= RADAR.range_bin
     # -30 dB of full scale: amplitude 32767 * 10^(-30/20) ~ 1036 counts
     assert np.abs(adc[0, 0, 0]).mean() == pytest.approx(32767 * 10 ** (-1.5), rel=0.01)
+
+
+@pytest.mark.parametrize("exact, tolerance", [(True, 2e-7), (False, 1e-5)])
+def test_synthesiser_agrees_with_the_analytic_point_targets(exact, tolerance):
+    """sim.fmcw and millipcd.testing.synthetic (two implementations of the de-chirped IF) give the same
+    frame for the same point paths, once the synthesiser's antenna pattern and TX power are divided out of
+    the path amplitudes. Tolerances (max error / max sample): float32 rounding, measured 5.5e-8 for the
+    exact sum, 2.4e-6 for the fast one (256 float32 phasor products in its beat-tone tables)."""
+    from millipcd.testing.synthetic import look_at, point_target_adc
+    from sim.fmcw import antenna_amplitude
+
+    radar = IWR6843ISK.replace(num_loops=2)
+    rng = np.random.default_rng(0)
+    T = look_at([0.3, -0.2, 1.1], [3, 0.5, 0.8])
+    pts = T[:3, 3] + rng.uniform([1, -2, -1], [6, 2, 1], size=(20, 3))
+    amps = rng.normal(size=20) + 1j * rng.normal(size=20)
+    syn = Synthesizer(radar)
+    gain = antenna_amplitude(torch.as_tensor((pts - T[:3, 3]) @ T[:3, :3]), syn.fe).numpy() ** 2   # TX and RX
+    paths = ReturnPaths.point_scatterers(pts, np.conj(amps) / (gain * syn.amp_scale), origin=T[:3, 3])
+    ref = point_target_adc(radar, pts, T, amplitudes=amps, spreading=False)[0]
+    x = syn.clean_frame(paths, T, exact=exact).numpy()
+    assert np.abs(x - ref).max() / np.abs(ref).max() < tolerance
