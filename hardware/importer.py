@@ -57,6 +57,28 @@ def read_cloud(path) -> np.ndarray:
     return v
 
 
+def analytic_signal(chirps: np.ndarray) -> np.ndarray:
+    """Real-only ADC samples (complex64 [..., sample] with zero imaginary part, as
+    ``hardware.dca1000`` reads layout ``real``) -> complex64 [..., sample]: the analytic signal (FFT
+    Hilbert transform over the samples: negative beat frequencies zeroed, positive ones doubled).
+
+    A capture's range axis assumes complex sampling (bins over [0, fs) all positive ranges). Real samples
+    have a mirror-symmetric spectrum, so taken as they are every target also appears at the mirrored bin
+    (N - k, up to twice the range) with equal power. After this a target at bin k < N/2 stays there alone;
+    the unambiguous range is half the complex-sampling one, c fs / (4 S).
+    """
+    x = np.asarray(chirps).real
+    n = x.shape[-1]
+    h = np.zeros(n)
+    h[0] = 1.0
+    if n % 2 == 0:
+        h[n // 2] = 1.0
+        h[1:n // 2] = 2.0
+    else:
+        h[1:(n + 1) // 2] = 2.0
+    return np.fft.ifft(np.fft.fft(x, axis=-1) * h, axis=-1).astype(np.complex64)
+
+
 def _estimate_offset(rec: AdcRecording, t, track, log, min_correlation: float = 0.3) -> tuple[float, str]:
     """Clock offset from motion (hardware.clocksync), or the starts aligned when motion does not tell."""
     from hardware.clocksync import estimate_clock_offset, radar_motion
@@ -102,6 +124,10 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
     t = t0 + np.arange(rec.num_frames) * radar.frame_period
     report = {"output": str(output), "frames_in_adc": rec.num_frames, "dropped_bytes": rec.dropped_bytes,
               "layout": fmt.layout}
+    real = fmt.layout == "real"
+    if real:
+        log(f"{adc}: real-only ADC samples: stored as their analytic signal (complex); unambiguous range "
+            f"{radar.max_range / 2:.2f} m, half the {radar.max_range:.2f} m of complex sampling")
     frames = np.arange(rec.num_frames)
     if poses is None:
         world_T_radar = np.broadcast_to(np.eye(4), (rec.num_frames, 4, 4))
@@ -129,6 +155,8 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
                       dropped_after=sync.dropped_after)
     provenance = {"generator": f"millipcd {__version__} hw import", "adc": str(adc), "config": str(config),
                   "adc_layout": fmt.layout, "dropped_bytes": rec.dropped_bytes,
+                  **({"real_sampling": "analytic signal (FFT Hilbert transform over the samples); ranges "
+                                       "beyond max_range / 2 are not observable"} if real else {}),
                   "poses": None if poses is None else str(poses),
                   "frame_time": "t0 + i * frame_period (radar clock)",
                   **{k: report[k] for k in ("clock_offset", "clock_offset_method", "dropped_before", "dropped_after")
@@ -151,7 +179,8 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
         if gt is not None:
             w.set_ground_truth(gt)
         for k, i in enumerate(tqdm(frames, desc="frames", unit="frame", disable=len(frames) < 50, leave=False)):
-            w.append(rec[int(i)], t[i], world_T_radar[k])
+            frame = rec[int(i)]
+            w.append(analytic_signal(frame) if real else frame, t[i], world_T_radar[k])
     report["frames"] = int(len(frames))
     log(f"{output}: {len(frames)} frames written")
     return json.loads(json.dumps(report))

@@ -54,6 +54,29 @@ def test_real_dca1000_frame_through_import_and_image(dca_dir, tmp_path, capsys):
     assert strongest[0] > 0                                  # in front of the radar (identity pose)
 
 
+def test_real_only_adc_samples_image_one_target_not_two(tmp_path):
+    """Real-only sampling (adcCfg 2 0): a tone at bin 20 read as complex with zero imaginary part shows
+    equally at the mirror bin N - 20 (a ghost at 4.3x the range); the importer stores the analytic signal,
+    so the ghost is gone (what is left: the 16-bit rounding of the tone, ~1e-9 of the peak's power)."""
+    from millipcd.imaging import range_fft
+
+    radar = IWR6843ISK.replace(num_loops=1, num_samples=64)
+    radar_to_cfg(radar).write(tmp_path / "x.cfg")
+    n = np.arange(radar.num_samples)
+    tone = np.broadcast_to(np.round(3000 * np.cos(2 * np.pi * 20 * n / 64 + 0.3)), (2,) + radar.frame_shape)
+    (tmp_path / "adc.bin").write_bytes(encode_frames(tone.astype(np.complex64), "real"))
+    rep = import_capture(tmp_path / "adc.bin", tmp_path / "x.cfg", tmp_path / "r.capture.h5", layout="real",
+                         log=lambda m: None)
+    assert rep["layout"] == "real"
+    with Capture.open(tmp_path / "r.capture.h5") as cap:
+        assert "real_sampling" in cap.provenance
+        power = np.abs(range_fft(cap.adc[0], radar, window="rect")[0]) ** 2
+    assert np.all(np.argmax(power, axis=-1) == 20)
+    assert power[..., 64 - 20].max() < 1e-6 * power[..., 20].min()
+    naive = np.abs(range_fft(tone.astype(np.complex64)[0], radar, window="rect")[0]) ** 2
+    assert naive[..., 64 - 20] == pytest.approx(naive[..., 20])            # the ghost it removes
+
+
 def test_import_with_poses_and_cloud(tmp_path):
     radar = IWR6843ISK.replace(num_loops=2, num_samples=32, frame_period=0.02)
     cfg = radar_to_cfg(radar)
