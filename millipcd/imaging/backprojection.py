@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from millipcd.imaging.grid import ImagingConfig, PolarGrid
-from millipcd.imaging.range import range_axis, window as make_window
+from millipcd.imaging.range import make_window, range_axis
 from millipcd.radar import RadarConfig
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from millipcd.imaging.backprojection import array_taper
 from millipcd.imaging.grid import ImagingConfig, PolarGrid
-from millipcd.imaging.range import range_axis, window as make_window
+from millipcd.imaging.range import make_window, range_axis
 from millipcd.radar import RadarConfig
 
 

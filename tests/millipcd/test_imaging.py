@@ -147,6 +147,14 @@ def test_real_dca1000_range_peaks(real_captures):
     assert power[1:256].sum() / power[257:].sum() == pytest.approx(19.66, rel=0.01)
 
 
+def test_range_fft_needs_a_range_axis_in_metres():
+    # without fs and S there is no range axis: an error, not bin indices that read as metres
+    with pytest.raises(ValueError, match="sample_rate and slope"):
+        range_fft(np.ones(16, np.complex64))
+    _, ranges = range_fft(np.ones(16, np.complex64), sample_rate=4e6, slope=29.837e12, pad=2)
+    assert ranges[1] == pytest.approx(299_792_458.0 * 4e6 / (2 * 29.837e12 * 32))
+
+
 def test_sparse_local_maximum_equals_dense_max_pool():
     import torch
 
