@@ -120,20 +120,29 @@ def sim_config(cfg: BuildConfig, seed: int):
 
 
 def build_room(out, index: int, config: dict, progress: bool = False) -> dict:
-    """One task: scene -> simulated capture -> patches for room ``index``. Idempotent and resumable."""
+    """One task: scene -> simulated capture -> patches for room ``index``. Idempotent and resumable.
+    Without progress (a worker's task) torch runs on one thread meanwhile."""
     import torch
-
-    import scenes
-    from millipcd.capture import Capture
-    from sim.simulate import simulate
 
     out, cfg = Path(out), BuildConfig.from_dict(config)
     name = room_name(index)
     done = out / "patches" / name / "done.json"
     if done.exists():
         return json.loads(done.read_text())
+    threads = torch.get_num_threads()
     if progress is False:
         torch.set_num_threads(1)  # one task per core
+    try:
+        return _build_room(out, index, cfg, name, progress)
+    finally:
+        torch.set_num_threads(threads)   # an in-process caller gets its setting back
+
+
+def _build_room(out: Path, index: int, cfg: "BuildConfig", name: str, progress: bool) -> dict:
+    import scenes
+    from millipcd.capture import Capture
+    from sim.simulate import simulate
+
     seed = room_seed(cfg.seed, index)
     room_dir = out / "rooms" / name
     if not (room_dir / "room.json").exists():
@@ -209,9 +218,17 @@ def _check_build_json(out: Path, cfg: BuildConfig):
     _write_json_atomic(path, cfg.to_dict())
 
 
+# What a room's task may fail with and the build goes on without it (reported in the manifest's
+# ``_errors``), whichever way rooms run: bad data (ValueError), the simulator's or a dead worker's
+# RuntimeError (a broken process pool is one), files (OSError). Anything else is a bug: it stops the build.
+ROOM_ERRORS = (ValueError, RuntimeError, OSError)
+
+
 def build_dataset(out, config: BuildConfig, workers: int = 1, ray_address: str | None = None,
                   progress: bool = True) -> dict:
-    """Build (or resume) a simulated dataset of ``config.rooms`` rooms in ``out``; returns the manifest."""
+    """Build (or resume) a simulated dataset of ``config.rooms`` rooms in ``out``; returns the manifest.
+    A room whose task raises one of :data:`ROOM_ERRORS` is skipped and named in ``_errors``, with one
+    worker or several alike."""
     from tqdm.auto import tqdm
 
     out = Path(out)
@@ -237,14 +254,14 @@ def build_dataset(out, config: BuildConfig, workers: int = 1, ray_address: str |
             ready, pending = ray.wait(pending, num_returns=1)
             try:
                 ray.get(ready[0])
-            except Exception as e:  # noqa: BLE001 - a failed room is reported, the others go on
+            except ROOM_ERRORS as e:      # Ray's task error also derives from the task's exception type
                 errors.append(f"{room_name(refs[ready[0]])}: {e}")
             bar.update(1)
     elif workers <= 1:
         for i in todo:
             try:
                 build_room(out, i, cfg, progress=progress)
-            except (ValueError, RuntimeError, OSError) as e:
+            except ROOM_ERRORS as e:
                 errors.append(f"{room_name(i)}: {e}")
             bar.update(1)
     else:
@@ -255,7 +272,7 @@ def build_dataset(out, config: BuildConfig, workers: int = 1, ray_address: str |
             for fut in as_completed(futures):
                 try:
                     fut.result()
-                except Exception as e:  # noqa: BLE001
+                except ROOM_ERRORS as e:
                     errors.append(f"{room_name(futures[fut])}: {e}")
                 bar.update(1)
     bar.close()

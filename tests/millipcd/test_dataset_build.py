@@ -167,3 +167,27 @@ def test_cli_build_on_a_tiny_configuration_matches_the_library(built, tmp_path, 
         a, b = np.load(out / p["file"]), np.load(lib_dir / p["file"])
         np.testing.assert_array_equal(a["gt"], b["gt"])
         assert a["input"].shape == (64, 3)
+
+
+def test_a_failing_room_is_reported_and_a_bug_stops_the_build(tmp_path, monkeypatch):
+    """The same rule with one worker as with several (ROOM_ERRORS): a room's ValueError is reported and the
+    build goes on; a TypeError (a bug) stops it. The task leaves torch's thread count as it found it."""
+    import torch
+
+    from millipcd.workflows import dataset as wd
+
+    def failing(out, index, cfg, name, progress):
+        if index == 0:
+            raise ValueError("no walkable space")
+        raise TypeError("a bug")
+
+    monkeypatch.setattr(wd, "_build_room", failing)
+    threads = torch.get_num_threads()
+    with pytest.raises(ValueError, match="no walkable space"):
+        wd.build_room(tmp_path / "x", 0, CFG.to_dict(), progress=False)
+    assert torch.get_num_threads() == threads
+    cfg1 = BuildConfig.from_dict({**CFG.to_dict(), "rooms": 1})
+    m = build_dataset(tmp_path / "one", cfg1, progress=False)
+    assert m["_errors"] == ["room_00000: no walkable space"] and m["patches"] == []
+    with pytest.raises(TypeError, match="a bug"):
+        build_dataset(tmp_path / "two", CFG, progress=False)
