@@ -1,5 +1,7 @@
-"""A self-contained interactive point-cloud page (one HTML file, vanilla WebGL, no network), and the loading
-behind ``millipcd view``: any PLY or capture file -> named clouds (+ radar trajectory) -> PNG and/or HTML.
+"""A self-contained interactive point-cloud page (one HTML file, vanilla WebGL, no network).
+
+The loading behind ``millipcd view`` (PLY or capture files -> named clouds -> PNG and/or this page) is
+:mod:`millipcd.view`; the headless-Chromium check of a page is :mod:`millipcd.testing.browser`.
 
 The page embeds each cloud as a base64 little-endian Float32Array (xyz interleaved, metres, centred on the
 scene so float32 keeps millimetres) and draws it with a ~200-line WebGL renderer: orbit (drag), zoom (wheel),
@@ -23,7 +25,6 @@ from millipcd.viz import _subsample, inside, scene_bounds
 
 # Cloud colours for "colour by cloud" and the legend; red is left out because it marks the trajectory.
 PALETTE = ["#4c9be8", "#f5a623", "#5cc98a", "#c678dd", "#e5c07b", "#56b6c2", "#d19a66", "#98c379"]
-_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
 def _as_xyz(name, xyz) -> np.ndarray:
@@ -88,130 +89,6 @@ def write_viewer_html(clouds: dict, path, title: str = "", trajectory=None, colo
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(page, encoding="utf-8")
     return path
-
-
-# ---------------------------------------------------------------------------------------- millipcd view
-
-def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True):
-    """Named clouds and trajectory of a PLY or capture file, for viewing.
-
-    A PLY gives ``{stem: xyz}``. A capture gives its ground truth (if stored), its coarse backprojection
-    cloud (``image_capture``, frames ``frames``; skipped when ``image`` is False) and its trajectory.
-    Returns ``(clouds: dict[str, float32 [N, 3]], trajectory: float64 [F, 3] or None)`` [m].
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    if path.is_dir():
-        raise ValueError(f"{path}: is a directory, expected a .ply or .capture.h5 file")
-    with open(path, "rb") as f:
-        magic = f.read(8)
-    if magic.startswith(b"ply"):
-        from millipcd.pointcloud import read_ply
-
-        try:
-            xyz, _ = read_ply(path)
-        except (ValueError, OSError):
-            raise
-        except Exception as e:  # read_ply's trimesh fallback fails with KeyError etc. on malformed files
-            raise ValueError(f"{path}: unreadable PLY file ({type(e).__name__}: {e})") from None
-        return {_stem(path): xyz}, None
-    if magic != _HDF5_MAGIC:
-        raise ValueError(f"{path}: neither a PLY file nor an HDF5 capture (expected .ply or .capture.h5)")
-    from millipcd.capture import Capture
-
-    with Capture.open(path) as cap:
-        clouds = {} if cap.ground_truth is None else {"ground truth": cap.ground_truth}
-        if image and cap.num_frames:
-            from millipcd.imaging.pipeline import image_capture
-
-            clouds["coarse (backprojection)"] = image_capture(cap, frames=frames, progress=progress).xyz
-        trajectory = np.asarray(cap.world_T_radar[:, :3, 3], dtype=np.float64)
-    if not clouds:
-        clouds["radar positions"] = trajectory.astype(np.float32)  # nothing else to show: show the path
-    return clouds, trajectory
-
-
-def _stem(path: Path) -> str:
-    name = path.name
-    for suffix in (".capture.h5", ".h5", ".hdf5", ".ply"):
-        if name.endswith(suffix):
-            return name[: -len(suffix)]
-    return path.stem
-
-
-def view_files(paths, png=None, html_path=None, frames=None, image: bool = True, progress: bool = True):
-    """Render one or more PLY/capture files side by side: PNG (``render_clouds``) and, if ``html_path``,
-    the interactive page. PNG defaults to ``<first input without extension>.png`` next to it.
-    Returns ``(png path, html path or None, clouds dict)``."""
-    from millipcd.viz import render_clouds
-
-    paths = [Path(p) for p in paths]
-    clouds, trajectory = {}, None
-    for p in paths:
-        these, traj = clouds_of_file(p, frames=frames, image=image, progress=progress)
-        for name, xyz in these.items():
-            key = name if name not in clouds else f"{_stem(p)}: {name}"
-            clouds[key] = xyz
-        trajectory = traj if trajectory is None else trajectory
-    title = ", ".join(p.name for p in paths)
-    png = Path(png) if png else paths[0].with_name(_stem(paths[0]) + ".png")
-    render_clouds(clouds, png, title=title, trajectory=trajectory)
-    if html_path:
-        html_path = write_viewer_html(clouds, html_path, title=title, trajectory=trajectory)
-    return png, html_path, clouds
-
-
-# ---------------------------------------------------------------------------------------- headless check
-
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                  "--use-angle=swiftshader", "--enable-unsafe-swiftshader",  # software WebGL without a GPU
-                  "--hide-scrollbars", "--enable-logging=stderr", "--v=0", "--virtual-time-budget=5000"]
-_CONSOLE_ERROR_WORDS = ("Uncaught", "Error", "INVALID", "WebGL:")
-
-
-def browser_check(html_path, screenshot=None, size=(1400, 800), fragment: str = "", browser: str = "chromium",
-                  timeout: float = 120.0) -> dict:
-    """Load a viewer page in headless Chromium and report what it drew (for tests; needs ``browser`` on PATH).
-
-    Returns ``{"status", "points_drawn", "lit_pixels", "errors" (in-page count), "error_text",
-    "console_errors" (console lines that look like errors), "screenshot_lit_fraction" (share of the
-    screenshot's canvas area right of the panel that is not background; None without ``screenshot``),
-    "attributes" (every ``data-*`` attribute of ``<body>``, e.g. "camera")}``.
-    ``fragment``: start options after ``#`` in the URL ("overlay", "cloud", comma-separated).
-    """
-    import re
-    import shutil
-    import subprocess
-    import tempfile
-
-    exe = shutil.which(browser)
-    if exe is None:
-        raise FileNotFoundError(f"{browser}: not on PATH")
-    html_path = Path(html_path).resolve()
-    with tempfile.TemporaryDirectory(prefix="millipcd-chromium-") as profile:
-        cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}",
-               "--dump-dom"]
-        if screenshot is not None:
-            cmd.append(f"--screenshot={Path(screenshot).resolve()}")
-        proc = subprocess.run(cmd + [html_path.as_uri() + (f"#{fragment}" if fragment else "")], capture_output=True, text=True, timeout=timeout)
-    body = re.search(r"<body([^>]*)>", proc.stdout)
-    attrs = dict(re.findall(r'data-([a-z0-9-]+)="([^"]*)"', body.group(1))) if body else {}
-    console = [l for l in proc.stderr.splitlines() if ":CONSOLE" in l]
-    report = {"status": attrs.get("status"), "points_drawn": int(attrs.get("points-drawn", -1)),
-              "lit_pixels": int(attrs.get("lit-pixels", -1)), "errors": int(attrs.get("errors", -1)),
-              "error_text": html.unescape(attrs.get("error-text", "")),
-              "console_errors": [l for l in console if any(w in l for w in _CONSOLE_ERROR_WORDS)],
-              "screenshot_lit_fraction": None, "attributes": attrs}
-    if screenshot is not None and Path(screenshot).exists():
-        from matplotlib.image import imread
-
-        rgb = imread(screenshot)[..., :3]
-        area = rgb[:, int(0.3 * rgb.shape[1]):]  # right of the control panel
-        bg = area[-1, -1]  # the bottom-right corner is background
-        report["screenshot_lit_fraction"] = float((np.abs(area - bg).sum(-1) > 0.05).mean())
-    return report
 
 
 # ---------------------------------------------------------------------------------------- the page

@@ -18,7 +18,7 @@ def register(sub):
 
 
 def run(args):
-    from millipcd.viewer import view_files
+    from millipcd.view import view_files
 
     png, html, clouds = view_files(args.files, png=args.output, html_path=args.html, frames=args.frames,
                                    image=not args.no_image, progress=not args.no_progress)

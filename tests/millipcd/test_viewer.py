@@ -19,7 +19,9 @@ from matplotlib.image import imread
 
 from millipcd.cli.main import main
 from millipcd.pointcloud import write_ply
-from millipcd.viewer import browser_check, clouds_of_file, viewer_payload, write_viewer_html
+from millipcd.testing.browser import browser_check
+from millipcd.view import clouds_of_file
+from millipcd.viewer import viewer_payload, write_viewer_html
 from millipcd.viz import TRAJECTORY_COLOR, render_clouds, scene_bounds
 
 needs_chromium = pytest.mark.skipif(shutil.which("chromium") is None,
