@@ -100,16 +100,19 @@ def test_noise_level_and_quantisation():
     assert loud.real.max() == 32767 and loud.real.min() == -32768
 
 
-def test_snr_follows_radar_equation():
+def test_snr_of_a_mirror_at_two_metres_is_the_radar_equation_figure():
+    """Known answer, worked by hand from the front end's datasheet-like defaults (12 dBm TX, 6 dBi per
+    element, 12 dB noise figure, fs = 7.2 MHz) for a flat metal mirror 2 m ahead on boresight:
+    Pr = Pt G^2 lambda^2 sigma / ((4 pi)^3 R^4) with lambda = c / 62.07 GHz = 4.830 mm and the mirror's
+    sigma = pi R^2 (what Sionna traces for a plate, tests/sim/test_raytrace.py): Pr = 2.319e-9 W;
+    noise k T0 F fs = 1.381e-23 * 290 * 15.85 * 7.2e6 = 4.569e-13 W; SNR per IF sample 5076 (37.06 dB).
+    The path amplitude is the mirror image's, lambda / (4 pi 2R). Tolerance: float32 samples."""
+    R, lam = 2.0, C / RADAR.center_frequency
+    assert lam == pytest.approx(4.830e-3, rel=1e-3)
     syn = Synthesizer(RADAR, FrontEnd(adc_noise_rms=4.0))
-    amp = 1e-6
-    clean = syn.clean_frame(one_target((2.0, 0, 0), amp=amp), IDENTITY).numpy() * syn.counts_per_unit
-    fe = syn.fe
-    gain = 10 ** (fe.antenna_gain_dbi / 10)       # boresight power gain of each element
-    p_sig = 1e-3 * 10 ** (fe.tx_power_dbm / 10) * amp ** 2 * gain ** 2
-    p_noise = fe.noise_power * RADAR.sample_rate
-    snr_counts = np.mean(np.abs(clean) ** 2) / (2 * 4.0 ** 2)
-    assert snr_counts == pytest.approx(p_sig / p_noise, rel=1e-3)
+    clean = syn.clean_frame(one_target((R, 0, 0), amp=lam / (4 * np.pi * 2 * R)), IDENTITY).numpy()
+    snr = np.mean(np.abs(clean * syn.counts_per_unit) ** 2) / (2 * 4.0 ** 2)   # noise: 4 counts rms per I, Q
+    assert snr == pytest.approx(5076, rel=1e-3)
 
 
 def test_tx_rx_leakage_lands_at_range_zero():
