@@ -16,6 +16,19 @@ from millipcd.radar import IWR6843ISK
 from millipcd.testing.fake_board import FakeBoard
 
 
+@pytest.fixture
+def patient_board(monkeypatch):
+    """`hw record` builds its Board with the 2 s reply timeout meant for a real board; give the fake one,
+    a thread on a loaded machine, as long as it needs (the timeout only bounds a failure)."""
+    from hardware import iwr6843
+
+    class PatientBoard(iwr6843.Board):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **{**kw, "timeout": 60.0})
+
+    monkeypatch.setattr(iwr6843, "Board", PatientBoard)
+
+
 @pytest.fixture(scope="module")
 def real_stream(uart_dir):
     return container_to_stream(read_debug_container(uart_dir / "raw_radar_data_20250808_162518.bin")[1])
@@ -51,16 +64,16 @@ def test_read_frame_in_order():
 def test_error_reply_names_the_cfg_line(uart_dir):
     cfg = TiCfg.read(uart_dir / "user_profile_at_commit.cfg")
     line = next(c.line for c in cfg.commands if c.name == "cfarCfg")
-    with FakeBoard(reject=("cfarCfg",)) as fake, Board(fake.cli_port, fake.data_port) as board:
+    with FakeBoard(reject=("cfarCfg",)) as fake, Board(fake.cli_port, fake.data_port, timeout=60.0) as board:
         with pytest.raises(BoardError, match=rf"user_profile_at_commit.cfg:{line} 'cfarCfg .*' rejected by the board: Error -1"):
             board.configure(cfg)
-    with FakeBoard() as fake, Board(fake.cli_port, fake.data_port) as board:
+    with FakeBoard() as fake, Board(fake.cli_port, fake.data_port, timeout=60.0) as board:
         with pytest.raises(BoardError, match="'bogusCmd 1 2' rejected by the board: 'bogusCmd' is not recognized"):
             board.send("bogusCmd 1 2")
 
 
 def test_silent_data_port_is_named(tmp_path):
-    with FakeBoard(b"") as fake, Board(fake.cli_port, fake.data_port) as board:
+    with FakeBoard(b"") as fake, Board(fake.cli_port, fake.data_port, timeout=60.0) as board:
         board.start()
         logs = []
         s = record(board, tmp_path / "d.bin", seconds=0.0, log=logs.append)   # nothing comes: stop at once
@@ -77,7 +90,7 @@ def test_silent_or_missing_port_is_named():
         Board("/dev/no-such-port", "/dev/null").connect()
 
 
-def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys):
+def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys, patient_board):
     with FakeBoard(real_stream) as fake:
         rc = main(["hw", "record", "--cli-port", fake.cli_port, "--data-port", fake.data_port,
                    "--cfg", str(uart_dir / "user_profile_at_commit.cfg"), "-o", str(tmp_path / "r.bin"),
@@ -93,7 +106,7 @@ def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys):
     np.testing.assert_allclose(first["points"][0], [0.21303, -0.1572, 0, 0], atol=1e-4)
 
 
-def test_cli_record_with_dca1000(dca_dir, uart_dir, real_stream, tmp_path, capsys, monkeypatch):
+def test_cli_record_with_dca1000(dca_dir, uart_dir, real_stream, tmp_path, capsys, monkeypatch, patient_board):
     from hardware import dca1000_udp
     from millipcd.testing.fake_dca1000 import STALL_S, FakeFpga
 
