@@ -78,7 +78,7 @@ class Room:
     @property
     def mesh_files(self) -> dict[str, Path] | None:
         """Material group -> its ``meshes/GROUP.ply`` in the scene folder this room was read from
-        (:func:`scenes.load`) or last saved to; None for a room only in memory."""
+        (:func:`scenes.load`); None for a room built in memory (saved or not: a folder can move)."""
         return self._mesh_files
 
     def mesh(self) -> trimesh.Trimesh:
@@ -144,7 +144,6 @@ class Room:
         pts, nrm = self.ground_truth
         write_ply(out / "ground_truth.ply", pts, normals=nrm)
         (out / "room.json").write_text(json.dumps(self.to_json(), indent=1) + "\n")
-        self._mesh_files = {g: out / "meshes" / f"{g}.ply" for g in self.meshes}
         if preview:
             from scenes.preview import render_preview
 
