@@ -34,13 +34,14 @@ print(json.dumps(sorted(m for m in heavy if m in sys.modules)))
 """
 
 
-@pytest.mark.parametrize("modules", [
-    ["millipcd.radar", "millipcd.capture"],
-    ["hardware", "hardware.ticfg", "hardware.dca1000", "hardware.dca1000_udp", "hardware.tlv", "hardware.iwr6843",
-     "hardware.poses", "hardware.clocksync", "hardware.importer"],
-    ["millipcd.cli.main"],                     # building the parser is light too: commands import lazily
+@pytest.mark.parametrize("modules, allowed", [
+    (["millipcd.radar", "millipcd.capture"], []),
+    (["hardware", "hardware.ticfg", "hardware.dca1000", "hardware.dca1000_udp", "hardware.tlv", "hardware.iwr6843",
+      "hardware.poses", "hardware.clocksync", "hardware.importer"], []),
+    (["millipcd.cli.main"], []),                 # building the parser is light too: commands import lazily
+    (["scenes"], ["scenes", "trimesh"]),         # scenes: trimesh and numpy only
 ])
-def test_light_modules_import_no_torch_sionna_or_mitsuba(modules):
+def test_light_modules_import_no_torch_sionna_or_mitsuba(modules, allowed):
     out = subprocess.run([sys.executable, "-c", _PROBE, *modules], capture_output=True, text=True, check=True,
                          cwd=REPO)
-    assert json.loads(out.stdout) == []
+    assert json.loads(out.stdout) == allowed
