@@ -60,6 +60,9 @@ def parse_model_options(items: list[str]) -> dict:
 
 
 def run(args) -> int:
+    given = [f"--{k.replace('_', '-')}" for k in ("lr_d", "adv_weight") if getattr(args, k, None) is not None]
+    if given and getattr(args, "model", "millipcd") != "deeppoint":
+        raise ValueError(f"train: {' and '.join(given)} apply to --model deeppoint only")
     from millipcd.heap import retain_freed_memory
 
     # The command owns its process: keep freed memory in the heap for the next step (millipcd.heap).

@@ -116,3 +116,11 @@ def test_cli_train_deeppoint_defaults(tiny_data, tmp_path, capsys):
     capsys.readouterr()
     cfg = torch.load(tmp_path / "run" / "last.pt", weights_only=True)["train_config"]
     assert (cfg["lr"], cfg["lr_d"], cfg["adv_weight"]) == (1e-3, 1e-4, 0.01)
+
+
+def test_cli_deeppoint_options_with_the_millipcd_model_are_an_error(tiny_data, tmp_path, capsys):
+    from millipcd.cli.main import main
+
+    assert main(["train", "--data", str(tiny_data), "-o", str(tmp_path / "run"), "--adv-weight", "0.1"]) == 1
+    assert "--adv-weight apply to --model deeppoint only" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
