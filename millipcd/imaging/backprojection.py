@@ -7,6 +7,11 @@ radar frame and the antennas do not move in it, so d, the interpolation weights 
 the same for every frame: they form a sparse matrix A [voxel, channel*bin] with 2 non-zeros per voxel and
 channel (linear interpolation), and imaging a chunk of frames is one sparse-dense product A @ P.
 
+Repeatable output: the range FFT and the product run in float64 and the image is rounded to float32
+before detection. Threaded float32 sums (MKL's sparse product, its FFT) may add in an order that depends
+on the thread count and memory alignment, and a voxel at the detection threshold then flips between
+runs; in float64 such differences are ~1e-16 relative and vanish in the rounding to float32.
+
 Phase reference: the range FFT is taken over sample indices n = 0..N-1, which gives a tone at fractional
 bin f the phase ramp exp(-j 2 pi f (N-1)/2) across bins. Multiplying bin k by exp(+j 2 pi k (N-1) / (2M))
 (M = N*pad) makes the main lobe real-valued, so linear interpolation between bins is phase-coherent and
@@ -91,7 +96,7 @@ class Backprojector:
         def csr(x):
             with warnings.catch_warnings():   # "sparse CSR support is in beta": it is what we want, say it once here
                 warnings.simplefilter("ignore", UserWarning)
-                return torch.sparse_csr_tensor(crow, col, torch.as_tensor(x, dtype=torch.float32), size=size,
+                return torch.sparse_csr_tensor(crow, col, torch.as_tensor(x, dtype=torch.float64), size=size,
                                                device=self.device)
 
         self._a_re, self._a_im = csr(vals.real), csr(vals.imag)
@@ -104,16 +109,16 @@ class Backprojector:
         gain = (1 - frac) ** 2 + frac ** 2 + 2 * frac * (1 - frac) * rho                     # [P, V]
         self._row_norm = torch.as_tensor(np.sqrt((np.abs(corr) ** 2 * gain).sum(1)), dtype=torch.float32,
                                          device=self.device)
-        self._window = torch.as_tensor(w / w.sum(), dtype=torch.float32, device=self.device)
+        self._window = torch.as_tensor(w / w.sum(), dtype=torch.float64, device=self.device)
         k = np.arange(m)
         self._center_phase = torch.as_tensor(np.exp(1j * 2 * np.pi * k * (n - 1) / (2 * m)),
-                                             dtype=torch.complex64, device=self.device)
+                                             dtype=torch.complex128, device=self.device)
         self.nnz = int(len(vals))
 
     # ---- per-chunk processing ------------------------------------------------------------------
     def profiles(self, adc) -> torch.Tensor:
-        """complex64 [F, loop, tx, rx, sample] -> phase-centred range profiles complex64 [F, V, M]."""
-        x = torch.as_tensor(adc).to(self.device, torch.complex64)
+        """complex64 [F, loop, tx, rx, sample] -> phase-centred range profiles complex128 [F, V, M]."""
+        x = torch.as_tensor(adc).to(self.device, torch.complex128)
         x = x.mean(dim=1) if self.config.loops == "mean" else x[:, 0]          # [F, T, R, N]
         prof = torch.fft.fft(x * self._window, n=x.shape[-1] * self.config.pad, dim=-1)
         return (prof * self._center_phase).reshape(x.shape[0], -1, prof.shape[-1])
@@ -129,10 +134,10 @@ class Backprojector:
         pi = prof.imag.reshape(f, -1).T.contiguous()
         im_re = self._a_re @ pr - self._a_im @ pi                             # [P, F]
         im_im = self._a_re @ pi + self._a_im @ pr
-        mag = torch.sqrt(im_re ** 2 + im_im ** 2).T                            # [F, P]
-        snr = mag / (sigma[:, None] * self._row_norm[None] + 1e-30)
+        mag = torch.sqrt(im_re ** 2 + im_im ** 2).T                            # [F, P] float64
+        snr = mag / (sigma[:, None] * self._row_norm[None].double() + 1e-30)
         shape = (f,) + self.grid.shape
-        return mag.reshape(shape), snr.reshape(shape)
+        return mag.float().reshape(shape), snr.float().reshape(shape)
 
     def detect(self, mag: torch.Tensor, snr: torch.Tensor) -> torch.Tensor:
         """Boolean point mask [F, Nr, Na, Ne] from the rules of ImagingConfig."""
