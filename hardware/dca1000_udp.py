@@ -23,6 +23,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from millipcd.errors import DeviceError
+
 DATA_PORT = 4098
 CONFIG_PORT = 4096
 HOST_IP = "192.168.33.30"
@@ -90,7 +92,7 @@ class UdpRecorder:
             self.sock.bind((host, port))
         except OSError as e:
             self.sock.close()
-            raise OSError(f"cannot listen on {host}:{port} for DCA1000 data ({e}); is this host's interface "
+            raise DeviceError(f"cannot listen on {host}:{port} for DCA1000 data ({e}); is this host's interface "
                           f"set to {HOST_IP}, and is no other capture (mmWave Studio) running?") from None
         self.port = self.sock.getsockname()[1]
         self._stop = False
@@ -188,7 +190,7 @@ class Dca1000Control:
             self.sock.bind((host, port))
         except OSError as e:
             self.sock.close()
-            raise OSError(f"cannot listen on {host}:{port} for DCA1000 replies ({e})") from None
+            raise DeviceError(f"cannot listen on {host}:{port} for DCA1000 replies ({e})") from None
         self.sock.settimeout(timeout)
         self.timeout = timeout
 
@@ -207,10 +209,10 @@ class Dca1000Control:
                 if got == code:
                     break
         except (socket.timeout, ConnectionRefusedError):
-            raise OSError(f"{where}: no reply to {name} within {self.timeout} s (cable, host IP {HOST_IP}, "
+            raise DeviceError(f"{where}: no reply to {name} within {self.timeout} s (cable, host IP {HOST_IP}, "
                           "power, or the SW2 switch set to 'ethernet'?)") from None
         if status != 0 and name != "read_fpga_version":  # the version command returns the version here
-            raise OSError(f"{where}: {name} failed with status {status:#06x}")
+            raise DeviceError(f"{where}: {name} failed with status {status:#06x}")
         return status
 
     def connect(self) -> None:

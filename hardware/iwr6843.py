@@ -19,13 +19,15 @@ from pathlib import Path
 
 import serial
 
+from millipcd.errors import SetupError
+
 from hardware.tlv import TlvFrame, TlvParser, times_path
 from hardware.ticfg import TiCfg
 
 PROMPT = "mmwDemo:/>"
 
 
-class BoardError(RuntimeError):
+class BoardError(SetupError):
     """The board did not answer, or answered with an error; the message names the port."""
 
 

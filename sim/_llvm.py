@@ -52,8 +52,10 @@ def ensure_libllvm() -> str | None:
     if path is None:
         if have_cuda_gpu():
             return None
-        raise RuntimeError(f"sim: Dr.Jit's LLVM backend needs libLLVM >= {MIN_LLVM} and none was found "
-                           "(install it with `apt-get install libllvm19`, or set DRJIT_LIBLLVM_PATH)")
+        from millipcd.errors import SetupError
+
+        raise SetupError(f"sim: Dr.Jit's LLVM backend needs libLLVM >= {MIN_LLVM} and none was found "
+                         "(install it with `apt-get install libllvm19`, or set DRJIT_LIBLLVM_PATH)")
     os.environ["DRJIT_LIBLLVM_PATH"] = path
     return path
 

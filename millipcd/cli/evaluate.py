@@ -20,7 +20,6 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, default=1, help="processes for the exact EMD (default 1)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
 
 

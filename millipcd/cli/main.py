@@ -1,6 +1,12 @@
 """Entry point of ``millipcd``. Each subcommand lives in ``millipcd/cli/<module>.py`` and exposes
 ``register(subparsers)``, which adds its parser and sets ``func`` to a thin function over library code.
-Modules are imported only to build the parser; heavy imports (torch, Sionna) happen inside ``func``."""
+Modules are imported only to build the parser; heavy imports (torch, Sionna) happen inside ``func``.
+
+Errors: bad input is one line on stderr, ``millipcd SUBCOMMAND: error: MESSAGE``, exit status 1 (2 for
+a bad option, as argparse does). Bad input is the project's own errors (``millipcd.errors``), a
+ValueError (the library's messages name the file or option) and a file that is missing, exists already,
+is a folder or may not be written. Any other exception is a bug and keeps its traceback; ``--debug``
+(on every subcommand) shows the traceback of a one-line error too."""
 
 from __future__ import annotations
 
@@ -13,11 +19,38 @@ import sys
 COMMAND_MODULES = ["demo", "info", "image", "room", "simulate", "hw", "dataset", "train", "evaluate",
                    "reconstruct", "view", "study"]
 
+# Exceptions printed as one line (their messages name the file or option): see the module docstring.
+ONE_LINE_ERRORS = (ValueError, FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,
+                   PermissionError)
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line: ``PROG: error: MESSAGE (see PROG --help)``."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _subparsers(parser):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            yield from action.choices.values()
+
+
+def _add_common(parser) -> None:
+    """Every parser: ``--debug`` (unless it has one) and ``_prog`` (its full name, for error messages)."""
+    if "--debug" not in parser._option_string_actions:
+        parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                            help="show the traceback of an error")
+    parser.set_defaults(_prog=parser.prog)
+    for child in _subparsers(parser):
+        _add_common(child)
+
 
 def build_parser() -> argparse.ArgumentParser:
     from millipcd import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="millipcd",
         description="Dense indoor point clouds from a handheld 60 GHz radar: simulate, image, reconstruct.")
     parser.add_argument("--version", action="version", version=f"millipcd {__version__}")
@@ -26,10 +59,15 @@ def build_parser() -> argparse.ArgumentParser:
         if importlib.util.find_spec(f"millipcd.cli.{name}") is None:
             continue
         importlib.import_module(f"millipcd.cli.{name}").register(sub)
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    for child in _subparsers(parser):
+        _add_common(child)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from millipcd.errors import MillipcdError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
@@ -40,11 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    except (ValueError, FileNotFoundError, FileExistsError, RuntimeError, OSError) as e:
-        # Bad input is a one-line error naming the file and the problem (the library puts both in the message).
+    except (MillipcdError, *ONE_LINE_ERRORS) as e:
         if getattr(args, "debug", False):
             raise
-        print(f"millipcd {args.command}: error: {e}", file=sys.stderr)
+        message = " ".join(str(e).split()) or type(e).__name__
+        print(f"{getattr(args, '_prog', 'millipcd')}: error: {message}", file=sys.stderr)
         return 1
 
 

@@ -43,7 +43,6 @@ def register(sub) -> None:
                         f"{', '.join(ABLATIONS)}; outputs_* and poses_* re-cut A's captures into "
                         f"DIR/data_A_<variant>")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=run)
 
 
