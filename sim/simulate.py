@@ -60,6 +60,8 @@ class SimConfig:
         if self.keyframe_every < 1 or self.num_loops < 1:
             raise ValueError(f"SimConfig: keyframe_every and num_loops must be >= 1 "
                              f"(got {self.keyframe_every}, {self.num_loops})")
+        if not (self.fps > 0 and self.seconds > 0):
+            raise ValueError(f"SimConfig: fps and seconds must be > 0 (got {self.fps:g}, {self.seconds:g})")
 
     def to_dict(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))

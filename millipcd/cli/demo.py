@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from millipcd.cli.types import nonneg_int, positive_float
+
 
 def register(sub):
     p = sub.add_parser("demo", help="the main job: built-in room -> simulated scan -> imaging -> network -> pictures")
     p.add_argument("-o", "--output", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--room", default="small_office", help="built-in room (see `millipcd room list`)")
-    p.add_argument("--seconds", type=float, default=8.0, help="length of the simulated scan [s]")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seconds", type=positive_float, default=8.0, help="length of the simulated scan [s]")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="(default 0)")
     p.add_argument("--checkpoint", default=None, help="network checkpoint (default: the shipped weights)")
     p.set_defaults(func=run)
 

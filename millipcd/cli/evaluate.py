@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from millipcd.cli.types import nonneg_int, positive_int
+
 
 def register(sub) -> None:
     p = sub.add_parser("evaluate", help="Table 6 report: Traditional, DeepPoint, MilliPCD on a patch dataset",
@@ -13,12 +15,12 @@ def register(sub) -> None:
     p.add_argument("--checkpoint", help="MilliPCD checkpoint (default: the shipped weights)")
     p.add_argument("--checkpoint-deeppoint", metavar="CKPT", help="DeepPoint checkpoint (omitted: no DeepPoint column)")
     p.add_argument("-o", "--output", required=True, metavar="REPORT", help="report folder")
-    p.add_argument("--split", choices=["train", "val", "test"], default="test")
-    p.add_argument("--gallery", type=int, default=4, help="patches in gallery.png (0: none; default 4)")
-    p.add_argument("--max-patches", type=int, help="evaluate only the first N patches of the split")
-    p.add_argument("--seed", type=int, default=0, help="resampling seed")
-    p.add_argument("--workers", type=int, default=1, help="processes for the exact EMD (default 1)")
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--split", choices=["train", "val", "test"], default="test", help="split to evaluate (default test)")
+    p.add_argument("--gallery", type=nonneg_int, default=4, help="patches in gallery.png (0: none; default 4)")
+    p.add_argument("--max-patches", type=positive_int, help="evaluate only the first N patches of the split")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="resampling seed")
+    p.add_argument("--workers", type=positive_int, default=1, help="processes for the exact EMD (default 1)")
+    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 

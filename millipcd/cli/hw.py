@@ -10,6 +10,10 @@ from __future__ import annotations
 import json
 import sys
 
+from millipcd.cli.types import finite_float, int_in, positive_float, positive_int
+
+port = int_in(1, 65535)
+
 
 def register(sub):
     p = sub.add_parser("hw", help="real IWR6843ISK recordings: import, UART parsing, recording")
@@ -27,9 +31,10 @@ def register(sub):
                    "4x4 'phone_T_radar' matrix: the radar's pose in the phone's frame")
     q.add_argument("--clock-offset", default="auto", help="radar time = phone time + OFFSET [s]; 'auto' "
                    "(default): estimated from radar and phone motion; 'start': first pose at the first frame")
-    q.add_argument("--t0", type=float, default=0.0, help="time of the first radar frame on the radar clock [s]")
+    q.add_argument("--t0", type=finite_float, default=0.0, help="time of the first radar frame on the radar clock [s]")
     q.add_argument("--cloud", help="phone point cloud (PLY) -> ground truth visible along the trajectory")
-    q.add_argument("--gt-points", type=int, default=200_000, help="downsample the ground truth to this many")
+    q.add_argument("--gt-points", type=positive_int, default=200_000,
+                   help="downsample the ground truth to this many (default 200000)")
     q.add_argument("-o", "--output", required=True, help="output *.capture.h5")
     q.add_argument("--overwrite", action="store_true")
     q.set_defaults(func=run_import)
@@ -43,18 +48,18 @@ def register(sub):
     q.add_argument("--cli-port", required=True, help="CLI/user UART, e.g. /dev/ttyUSB0 (115200 baud)")
     q.add_argument("--data-port", required=True, help="data UART, e.g. /dev/ttyUSB1 (921600 baud)")
     q.add_argument("--cfg", required=True, help="TI .cfg sent line by line")
-    q.add_argument("--cli-baud", type=int, default=115200)
-    q.add_argument("--data-baud", type=int, default=921600)
-    q.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
-    q.add_argument("--frames", type=int, help="stop after this many frames")
-    q.add_argument("--idle-stop", type=float, default=5.0, help="stop after this long without data [s]")
+    q.add_argument("--cli-baud", type=positive_int, default=115200, help="(default 115200)")
+    q.add_argument("--data-baud", type=positive_int, default=921600, help="(default 921600)")
+    q.add_argument("--seconds", type=positive_float, help="stop after this long (default: until Ctrl-C)")
+    q.add_argument("--frames", type=positive_int, help="stop after this many frames")
+    q.add_argument("--idle-stop", type=positive_float, default=5.0, help="stop after this long without data [s] (default 5)")
     q.add_argument("-o", "--output", required=True, help="raw dump; timestamps go to OUT.times.csv")
     q.add_argument("--adc-out", help="also record raw ADC from a DCA1000 to this .bin (the cfg must stream "
                    "LVDS: lvdsStreamCfg -1 0 1 0); its loss report goes to ADC_OUT.loss.json")
     q.add_argument("--dca-host", default="192.168.33.30", help="this host's address on the DCA1000 link")
     q.add_argument("--dca-board", default="192.168.33.180:4096", help="the DCA1000's configuration address")
-    q.add_argument("--dca-data-port", type=int, default=4098, help="UDP port the DCA1000 sends data to")
-    q.add_argument("--dca-config-port", type=int, default=4096, help="UDP port its replies come to")
+    q.add_argument("--dca-data-port", type=port, default=4098, help="UDP port the DCA1000 sends data to")
+    q.add_argument("--dca-config-port", type=port, default=4096, help="UDP port its replies come to")
     q.set_defaults(func=run_record)
 
 

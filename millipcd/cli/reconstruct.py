@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+from millipcd.cli.types import nonneg_int, positive_int
+
 
 def register(sub):
     p = sub.add_parser("reconstruct", help="dense point cloud of a whole scan (shipped weights by default)")
-    p.add_argument("capture")
+    p.add_argument("capture", help="a *.capture.h5 file")
     p.add_argument("-o", "--output", required=True, help="output .ply")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped weights)")
-    p.add_argument("--poses", type=int, default=None, help="frames per patch (default: the checkpoint's dataset's)")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--poses", type=positive_int, default=None, help="frames per patch (default: the checkpoint's dataset's)")
+    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="(default 0)")
     p.set_defaults(func=run)
 
 
@@ -24,7 +26,7 @@ def run(args):
 
     ckpt = args.checkpoint or default_checkpoint()
     model, cfg = load_checkpoint(ckpt, device=args.device)
-    poses = args.poses or patch_poses(ckpt)
+    poses = args.poses if args.poses is not None else patch_poses(ckpt)
     t0 = time.perf_counter()
     with Capture.open(args.capture) as cap:
         cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed)

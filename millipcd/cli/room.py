@@ -3,6 +3,8 @@ write scene folders (docs/CONTRACTS.md) from the built-in rooms or the seeded ge
 
 from __future__ import annotations
 
+from millipcd.cli.types import nonneg_int
+
 
 def register(sub):
     p = sub.add_parser("room", help="synthetic indoor rooms (scene folders)")
@@ -11,13 +13,13 @@ def register(sub):
     ls.set_defaults(func=run_list)
     b = rs.add_parser("builtin", help="write a built-in room")
     b.add_argument("name", help="built-in room name (see `millipcd room list`)")
-    b.add_argument("-o", "--out", required=True, help="output scene folder")
+    b.add_argument("-o", "--output", "--out", dest="out", required=True, help="output scene folder")
     b.add_argument("--no-preview", action="store_true", help="skip preview.png")
     b.set_defaults(func=run_builtin)
     g = rs.add_parser("generate", help="write a random room from a seed")
-    g.add_argument("--seed", type=int, required=True, help="random seed (>= 0); the same seed gives the same room")
+    g.add_argument("--seed", type=nonneg_int, required=True, help="random seed (>= 0); the same seed gives the same room")
     g.add_argument("--style", choices=["A", "B"], default="A", help="A: modern office, B: older concrete building")
-    g.add_argument("-o", "--out", required=True, help="output scene folder")
+    g.add_argument("-o", "--output", "--out", dest="out", required=True, help="output scene folder")
     g.add_argument("--no-preview", action="store_true", help="skip preview.png")
     g.set_defaults(func=run_generate)
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from millipcd.cli.types import nonneg_int, positive_float, positive_int
+
 
 def register(sub):
     p = sub.add_parser("simulate", help="simulate a handheld radar scan of a room folder (Sionna RT)",
@@ -11,13 +13,13 @@ def register(sub):
                                    "write it as a capture. An existing output is resumed from its last frame.")
     p.add_argument("room", metavar="ROOM_DIR", help="scene folder (room.json + meshes/), e.g. from `millipcd room builtin`")
     p.add_argument("-o", "--output", required=True, help="output *.capture.h5")
-    p.add_argument("--seconds", type=float, default=15.0, help="scan duration [s] (default 15)")
-    p.add_argument("--fps", type=float, default=50.0, help="frames per second (default 50)")
-    p.add_argument("--seed", type=int, default=0, help="seed of trajectory, tracing and noise (default 0)")
-    p.add_argument("--loops", type=int, default=4, help="chirp loops per frame (default 4; the board's profile has 16)")
-    p.add_argument("--rays", type=int, default=20_000, help="rays per traced pose (default 20000)")
-    p.add_argument("--max-depth", type=int, default=2, help="interactions per path (default 2)")
-    p.add_argument("--keyframe-every", type=int, default=10,
+    p.add_argument("--seconds", type=positive_float, default=15.0, help="scan duration [s] (default 15)")
+    p.add_argument("--fps", type=positive_float, default=50.0, help="frames per second (default 50)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of trajectory, tracing and noise (default 0)")
+    p.add_argument("--loops", type=positive_int, default=4, help="chirp loops per frame (default 4; the board's profile has 16)")
+    p.add_argument("--rays", type=positive_int, default=20_000, help="rays per traced pose (default 20000)")
+    p.add_argument("--max-depth", type=positive_int, default=2, help="interactions per path (default 2)")
+    p.add_argument("--keyframe-every", type=positive_int, default=10,
                    help="trace one pose per this many frames and carry paths to the others (default 10; 1 = every frame)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--specular-only", action="store_true", help="keep only paths without diffuse scattering")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from millipcd.cli.types import nonneg_int, positive_float, positive_int, ratio
+
 from millipcd.workflows.study import ABLATIONS, StudyConfig
 
 D = StudyConfig()
@@ -16,27 +18,27 @@ def register(sub) -> None:
                                    "on B (unseen building); writes DIR/summary.md and the reports. Rerun the "
                                    "same command to resume; completed steps are skipped.")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="study folder")
-    p.add_argument("--rooms-a", type=int, default=D.rooms_a, help=f"style-A rooms (default {D.rooms_a})")
-    p.add_argument("--rooms-b", type=int, default=D.rooms_b, help=f"style-B rooms, all test (default {D.rooms_b})")
-    p.add_argument("--split-a", default=":".join(map(str, D.split_a)), help="A's train:val:test pattern (default 8:1:1)")
-    p.add_argument("--poses", type=int, default=D.poses, help=f"frames per patch (default {D.poses})")
-    p.add_argument("--stride", type=int, default=D.stride, help=f"frames between patch starts (default {D.stride})")
-    p.add_argument("--patches-per-room", type=int, default=D.patches_per_room,
+    p.add_argument("--rooms-a", type=positive_int, default=D.rooms_a, help=f"style-A rooms (default {D.rooms_a})")
+    p.add_argument("--rooms-b", type=positive_int, default=D.rooms_b, help=f"style-B rooms, all test (default {D.rooms_b})")
+    p.add_argument("--split-a", type=ratio(3), default=tuple(D.split_a), metavar="TRAIN:VAL:TEST", help="A's train:val:test pattern (default 8:1:1)")
+    p.add_argument("--poses", type=positive_int, default=D.poses, help=f"frames per patch (default {D.poses})")
+    p.add_argument("--stride", type=positive_int, default=D.stride, help=f"frames between patch starts (default {D.stride})")
+    p.add_argument("--patches-per-room", type=positive_int, default=D.patches_per_room,
                    help=f"scan length in patches of --poses frames (default {D.patches_per_room})")
-    p.add_argument("--loops", type=int, default=D.loops, help=f"chirp loops per frame (default {D.loops})")
-    p.add_argument("--rays", type=int, default=D.rays, help="rays per traced pose (default: the simulator's)")
-    p.add_argument("--seed-b", type=int, default=D.seed_b, help=f"seed of B's rooms (default {D.seed_b})")
-    p.add_argument("--input-points", type=int, default=D.input_points)
-    p.add_argument("--output-points", type=int, default=D.output_points)
+    p.add_argument("--loops", type=positive_int, default=D.loops, help=f"chirp loops per frame (default {D.loops})")
+    p.add_argument("--rays", type=positive_int, default=D.rays, help="rays per traced pose (default: the simulator's)")
+    p.add_argument("--seed-b", type=nonneg_int, default=D.seed_b, help=f"seed of B's rooms (default {D.seed_b})")
+    p.add_argument("--input-points", type=positive_int, default=D.input_points)
+    p.add_argument("--output-points", type=positive_int, default=D.output_points)
     p.add_argument("--data-a", metavar="DIR", help="use this style-A patch dataset (millipcd dataset build) "
                                                    "instead of building DIR/data_A (--rooms-a etc. then unused)")
     p.add_argument("--data-b", metavar="DIR", help="use this unseen-building dataset instead of building DIR/data_B")
-    p.add_argument("--lr", type=float, default=D.lr, help=f"MilliPCD learning rate (default {D.lr:g})")
-    p.add_argument("--epochs", type=int, default=D.epochs, help=f"MilliPCD epochs (default {D.epochs})")
-    p.add_argument("--epochs-deeppoint", type=int, default=D.epochs_deeppoint)
-    p.add_argument("--batch-size", type=int, default=D.batch_size)
-    p.add_argument("--workers", type=int, default=D.workers, help="dataset-building processes")
-    p.add_argument("--seed", type=int, default=D.seed)
+    p.add_argument("--lr", type=positive_float, default=D.lr, help=f"MilliPCD learning rate (default {D.lr:g})")
+    p.add_argument("--epochs", type=positive_int, default=D.epochs, help=f"MilliPCD epochs (default {D.epochs})")
+    p.add_argument("--epochs-deeppoint", type=positive_int, default=D.epochs_deeppoint)
+    p.add_argument("--batch-size", type=positive_int, default=D.batch_size)
+    p.add_argument("--workers", type=positive_int, default=D.workers, help="dataset-building processes")
+    p.add_argument("--seed", type=nonneg_int, default=D.seed)
     p.add_argument("--device", default=D.device)
     p.add_argument("--ablations", nargs="+", default=[], choices=list(ABLATIONS), metavar="VARIANT",
                    help=f"also train and evaluate these MilliPCD variants (Fig. 12, Tables 7-9): "
@@ -49,9 +51,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from millipcd.workflows.study import run_study
 
-    split = tuple(int(x) for x in args.split_a.split(":")) if args.split_a.count(":") == 2 else ()
-    if len(split) != 3 or min(split) < 0:
-        raise ValueError(f"--split-a {args.split_a!r}: expected train:val:test counts such as 8:1:1")
+    split = args.split_a
     cfg = StudyConfig(rooms_a=args.rooms_a, rooms_b=args.rooms_b, split_a=split, poses=args.poses,
                       stride=args.stride, patches_per_room=args.patches_per_room, loops=args.loops, rays=args.rays,
                       seed_b=args.seed_b,

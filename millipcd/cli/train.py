@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from millipcd.cli.types import nonneg_float, nonneg_int, positive_float, positive_int
+
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train the network on a patch dataset",
@@ -16,25 +18,26 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", metavar="RUN", help="run directory to create")
     p.add_argument("--resume", metavar="RUN", help="continue the run in RUN from its last.pt")
     p.add_argument("--preset", choices=["paper", "small"], default="small", help="model size (default small)")
-    p.add_argument("--epochs", type=int, help="total epochs (default: paper 700, small 100)")
-    p.add_argument("--batch-size", type=int, help="samples per step and process (default 16)")
+    p.add_argument("--epochs", type=positive_int, help="total epochs (default: paper 700, small 100)")
+    p.add_argument("--batch-size", type=positive_int, help="samples per step and process (default 16)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu, cuda, cuda:1 (default cpu)")
     p.add_argument("--init", metavar="CKPT", help="start from this checkpoint's weights (fine-tuning)")
     p.add_argument("--freeze", nargs="+", choices=["score", "extractor", "seed"], default=[],
                    help="blocks of --init to keep fixed")
-    p.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate (default 1e-4)")
-    p.add_argument("--alpha", type=float, default=1.0, help="weight of the score loss (default 1)")
-    p.add_argument("--beta", type=float, default=0.5, help="weight of the seed Chamfer loss (default 0.5)")
-    p.add_argument("--emd-points", type=int, default=512, help="subsample size of the EMD matching (default 512)")
-    p.add_argument("--score-target", choices=["exp", "fractional", "normalised"], default="exp")
+    p.add_argument("--lr", type=positive_float, default=1e-4, help="Adam learning rate (default 1e-4)")
+    p.add_argument("--alpha", type=nonneg_float, default=1.0, help="weight of the score loss (default 1)")
+    p.add_argument("--beta", type=nonneg_float, default=0.5, help="weight of the seed Chamfer loss (default 0.5)")
+    p.add_argument("--emd-points", type=positive_int, default=512, help="subsample size of the EMD matching (default 512)")
+    p.add_argument("--score-target", choices=["exp", "fractional", "normalised"], default="exp",
+                   help="score target of an input point at distance d from the ground truth (default exp: exp(-d))")
     p.add_argument("--no-score-predictor", action="store_true", help="ablation: drop the score predictor")
     p.add_argument("--model-option", action="append", default=[], metavar="FIELD=JSON",
                    help="override a model config field of the preset, e.g. input_seeds=16 or frame='\"centroid\"' "
                         "(repeatable; fields: millipcd.model.ModelConfig)")
     p.add_argument("--no-augment", action="store_true", help="no rotation/translation augmentation")
-    p.add_argument("--val-every", type=int, default=5, help="validate every N epochs (default 5)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=0, help="data loader processes (default 0)")
+    p.add_argument("--val-every", type=positive_int, default=5, help="validate every N epochs (default 5)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="(default 0)")
+    p.add_argument("--workers", type=nonneg_int, default=0, help="data loader processes (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -54,6 +57,29 @@ def parse_model_options(items: list[str]) -> dict:
     return out
 
 
+def _check_run_args(args) -> None:
+    """Errors that name the option: an unknown --model-option field, a RUN that already holds a run."""
+    import dataclasses
+    from pathlib import Path
+
+    from millipcd.errors import InputError
+
+    if args.model_option:
+        from millipcd.model.network import ModelConfig
+
+        names = [f.name for f in dataclasses.fields(ModelConfig)]
+        for key in parse_model_options(args.model_option):
+            if key not in names:
+                raise InputError(f"--model-option {key}=...: {key!r} is not a field of the model config "
+                                 f"(fields: {', '.join(names)})")
+    if args.resume:
+        if not (Path(args.resume) / "last.pt").is_file():
+            raise InputError(f"--resume {args.resume}: no last.pt there (start a run with --data DIR -o RUN)")
+    elif args.output and any((Path(args.output) / n).exists() for n in ("last.pt", "best.pt")):
+        raise InputError(f"-o {args.output}: already holds a run (use --resume {args.output} to continue it, "
+                         "or another -o)")
+
+
 def run(args) -> int:
     if getattr(args, "model", "millipcd") == "deeppoint":
         from millipcd.baselines.deeppoint import run_deeppoint
@@ -61,6 +87,7 @@ def run(args) -> int:
         return run_deeppoint(args)
     from millipcd.train import train
 
+    _check_run_args(args)
     if args.resume:
         summary = train(args.data, args.resume, epochs=args.epochs, device=args.device, resume=True,
                         progress=not args.quiet)

@@ -3,6 +3,8 @@ captures. A capture shows its ground truth (if stored), its coarse backprojectio
 
 from __future__ import annotations
 
+from millipcd.cli.types import frame_slice
+
 
 def register(sub):
     p = sub.add_parser("view", help="render PLY files or captures to a PNG (and a self-contained HTML viewer)")
@@ -11,7 +13,7 @@ def register(sub):
     p.add_argument("-o", "--output", default=None, metavar="OUT.png",
                    help="picture to write (default: next to the first FILE, extension replaced by .png)")
     p.add_argument("--html", default=None, metavar="OUT.html", help="also write an interactive WebGL page")
-    p.add_argument("--frames", default=None, metavar="A:B", help="captures: frames to image (Python slice)")
+    p.add_argument("--frames", type=frame_slice, default=None, metavar="A:B", help="captures: frames to image (Python slice)")
     p.add_argument("--no-image", action="store_true", help="captures: skip backprojection (ground truth + path)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)

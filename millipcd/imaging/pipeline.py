@@ -26,7 +26,10 @@ def _frame_range(num_frames: int, frames) -> range:
         return range(num_frames)
     if isinstance(frames, str):
         a, _, b = frames.partition(":")
-        frames = slice(int(a) if a else None, int(b) if b else None)
+        try:
+            frames = slice(int(a) if a.strip() else None, int(b) if b.strip() else None)
+        except ValueError:
+            raise ValueError(f"frames {frames!r}: expected A:B with integers (Python slice)") from None
     if isinstance(frames, slice):
         return range(*frames.indices(num_frames))
     raise TypeError("frames must be None, a slice or 'A:B'")
@@ -34,12 +37,15 @@ def _frame_range(num_frames: int, frames) -> range:
 
 def image_frames(adc_source, poses, radar, config: ImagingConfig | None = None, mode: str = "frame",
                  frame_indices=None, device="cpu", progress: bool = True,
-                 backprojector: Backprojector | None = None) -> PointCloud:
+                 backprojector: Backprojector | None = None, log=None) -> PointCloud:
     """Image frames given as an indexable ``adc_source`` (``adc_source[a:b]`` -> complex64 [F, L, T, R, N]).
 
     Args:
         poses: float64 [frame, 4, 4] world_T_radar of every frame of the source.
         frame_indices: range of frames to image (default: all).
+        log: called with one line naming the frames left out because their ADC samples are not finite
+            (NaN or inf; a frame with one such sample would image as NaN and detect nothing); default:
+            ``warnings.warn``.
     Returns:
         PointCloud in the world frame with attributes intensity float32, snr_db float32 and frame int32
         (frame mode) or hits int32 (world mode).
@@ -56,12 +62,18 @@ def image_frames(adc_source, poses, radar, config: ImagingConfig | None = None, 
     clouds = []
     bar = tqdm(total=len(idx), unit="frame", desc=f"imaging ({mode})", disable=not progress, leave=False)
     start = idx[0]
+    bad = []   # frames whose ADC samples are not all finite: imaged as nothing, named at the end
     while start < idx[-1] + 1:
         stop = min(start + cfg.chunk_frames, idx[-1] + 1)
         adc = adc_source[start:stop]
         T = torch.as_tensor(np.asarray(poses[start:stop]), dtype=torch.float32, device=bp.device)
+        finite = np.isfinite(np.asarray(adc)).reshape(len(adc), -1).all(axis=1)
+        if not finite.all():
+            bad += (np.flatnonzero(~finite) + start).tolist()
+            adc = np.where(finite.reshape((-1,) + (1,) * (np.ndim(adc) - 1)), adc, 0)
         mag, snr = bp.image(adc)
         keep = bp.detect(mag, snr)
+        keep[torch.as_tensor(~finite, device=keep.device)] = False
         f, voxel = torch.nonzero(keep.reshape(keep.shape[0], -1), as_tuple=True)
         if mode == "frame":
             p = pts_local[voxel]
@@ -72,11 +84,21 @@ def image_frames(adc_source, poses, radar, config: ImagingConfig | None = None, 
                 "intensity": m.cpu().numpy().astype(np.float32),
                 "snr_db": (20 * torch.log10(s)).cpu().numpy().astype(np.float32),
                 "frame": (f + start).cpu().numpy().astype(np.int32)}))
-        else:
-            acc.add(T, pts_local, snr.reshape(snr.shape[0], -1), keep.reshape(keep.shape[0], -1))
+        elif finite.any():
+            ok = torch.as_tensor(finite, device=bp.device)   # a left-out frame adds no observations
+            acc.add(T[ok], pts_local, snr.reshape(snr.shape[0], -1)[ok], keep.reshape(keep.shape[0], -1)[ok])
         bar.update(stop - start)
         start = stop
     bar.close()
+    if bad:
+        shown = ", ".join(map(str, bad[:10])) + (", ..." if len(bad) > 10 else "")
+        msg = (f"{len(bad)} of {len(idx)} frames left out: their ADC samples contain NaN or inf "
+               f"(frame{'s' if len(bad) > 1 else ''} {shown})")
+        if log is None:
+            import warnings
+            warnings.warn(msg, stacklevel=2)
+        else:
+            log(msg)
     return PointCloud.concatenate(clouds) if mode == "frame" else acc.points()
 
 
@@ -118,7 +140,7 @@ class _WorldAccumulator:
 
 
 def image_capture(cap, mode: str = "frame", frames=None, config: ImagingConfig | None = None,
-                  device="cpu", progress: bool = True) -> PointCloud:
+                  device="cpu", progress: bool = True, log=None) -> PointCloud:
     """Coarse point cloud of a Capture (or a capture path) in the world frame.
 
     ``frames``: None (all), a slice, or "A:B". See ``image_frames`` for the returned attributes.
@@ -133,7 +155,8 @@ def image_capture(cap, mode: str = "frame", frames=None, config: ImagingConfig |
         idx = _frame_range(cap.num_frames, frames)
         if len(idx) == 0:
             raise ValueError(f"{cap.path}: frame range {frames} selects no frames of {cap.num_frames}")
-        return image_frames(cap.adc, cap.world_T_radar, cap.radar, config, mode, idx, device, progress)
+        return image_frames(cap.adc, cap.world_T_radar, cap.radar, config, mode, idx, device, progress,
+                            log=None if log is None else (lambda m: log(f"{cap.path}: {m}")))
     finally:
         if own:
             cap.close()
