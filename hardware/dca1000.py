@@ -19,6 +19,13 @@ Layouts (``AdcFormat.layout``):
               smears targets), kept so that data written by such tools can be read back.
     ``real``  real-only ADC output (``adcCfg 2 0``): one int16 per sample; stored as complex64 with zero
               imaginary part.
+
+Misalignment: a byte lost or inserted (a broken copy, a bad tool) shifts every later int16 by one byte,
+so every later frame is garbage although the file still opens. The sample stream shows it: ADC samples
+are small against the int16 range, so the high byte of each little-endian int16 (odd offsets) stays
+near 0x00/0xFF while the low byte is spread evenly; after a one-byte shift the roles swap.
+``find_misalignment`` finds where (to within ``MISALIGN_BLOCK`` bytes); a file of odd size (every
+single-byte loss or insertion makes one) is checked on opening and warns with the offset and frame.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ import numpy as np
 from millipcd.radar import RadarConfig
 
 LAYOUTS = ("iiqq", "qqii", "iqiq", "real")
+MISALIGN_BLOCK = 512   # bytes per block of the misalignment scan
 
 
 @dataclass(frozen=True)
@@ -99,6 +107,7 @@ class AdcRecording:
         num_frames: complete frames in the file.
         frame_bytes: bytes per frame.
         dropped_bytes: trailing bytes that do not make a whole frame (ignored).
+        misaligned_at: byte offset where the sample stream slips by one byte (files of odd size), or None.
     """
 
     def __init__(self, path, radar: RadarConfig, fmt: AdcFormat | str = "iiqq", quiet: bool = False):
@@ -117,12 +126,17 @@ class AdcRecording:
                              f"{radar.num_loops} loops x {radar.num_tx} TX x {radar.num_rx} RX x "
                              f"{radar.num_samples} samples, layout {self.format.layout}); wrong config?")
         self._raw = np.memmap(self.path, dtype="<i2", mode="r", shape=(self.num_frames, per_frame))
-        if self.dropped_bytes and not quiet:
+        self.misaligned_at = find_misalignment(self.path) if size % 2 else None
+        if (self.dropped_bytes or self.misaligned_at is not None) and not quiet:
             warnings.warn(self.report(), stacklevel=2)
 
     def report(self) -> str:
         """One line: frames read and any partial frame dropped."""
-        s = f"{self.path}: {self.num_frames} frames of {self.frame_bytes} bytes"
+        s = f"{self.path}: {self.num_frames} frame{'s' if self.num_frames != 1 else ''} of {self.frame_bytes} bytes"
+        if self.misaligned_at is not None:
+            at = self.misaligned_at
+            s += (f"; the int16 sample stream slips by one byte at about byte {at} (frame {at // self.frame_bytes}): "
+                  f"a byte was lost or inserted there, so frames from {at // self.frame_bytes} on are garbage")
         if self.dropped_bytes:
             s += (f"; trailing partial frame of {self.dropped_bytes} bytes "
                   f"({self.dropped_bytes / self.frame_bytes:.1%} of a frame) dropped")
@@ -157,6 +171,40 @@ class AdcRecording:
         """Yield complex64 [loop, tx, rx, sample] frame by frame (constant memory)."""
         for i in range(self.num_frames):
             yield self[i]
+
+
+def _parity_scores(b: np.ndarray) -> np.ndarray:
+    """Per MISALIGN_BLOCK block of bytes uint8 [n]: mean |int8| of even-offset minus odd-offset bytes.
+    Aligned little-endian int16 samples give a large positive score (the odd, high bytes are small)."""
+    n = len(b) // MISALIGN_BLOCK * MISALIGN_BLOCK
+    blocks = b[:n].view(np.int8).reshape(-1, MISALIGN_BLOCK // 2, 2).astype(np.int16)
+    mag = np.abs(blocks).mean(axis=1)                      # [blocks, 2]: even, odd offsets
+    return mag[:, 0] - mag[:, 1]
+
+
+def find_misalignment(data, start: int = 0, margin: float = 16.0) -> int | None:
+    """Byte offset (to within MISALIGN_BLOCK) where the int16 stream ``data`` (a path or bytes) slips by one
+    byte, or None if it stays aligned. Blocks that tell nothing (zeros, full-scale noise) are skipped;
+    a slip is reported where two blocks in a row disagree with the alignment seen before them."""
+    b = np.memmap(data, dtype=np.uint8, mode="r") if isinstance(data, (str, Path)) else np.frombuffer(data, np.uint8)
+    chunk = MISALIGN_BLOCK * 8192
+    state = None          # +1: aligned (high bytes at odd offsets), -1: shifted by one byte
+    first, run = None, 0  # the first of the telling blocks in a row that disagree with ``state``
+    for a in range(start - start % MISALIGN_BLOCK, len(b), chunk):
+        score = _parity_scores(np.asarray(b[a:a + chunk]))
+        for k in np.flatnonzero(np.abs(score) > margin):
+            sign, at = (1 if score[k] > 0 else -1), a + int(k) * MISALIGN_BLOCK
+            if state is None:
+                state = sign
+                if sign < 0:
+                    return at      # shifted from the first telling block on (a stray byte at the start)
+            elif sign != state:
+                first, run = (at if run == 0 else first), run + 1
+                if run >= 2:
+                    return first
+            else:
+                run = 0
+    return None
 
 
 def read_adc(path, radar: RadarConfig, fmt: AdcFormat | str = "iiqq") -> AdcRecording:

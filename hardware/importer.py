@@ -98,7 +98,7 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
     setup = load_setup(config)
     fmt = setup.adc_format if layout is None else AdcFormat(layout, setup.adc_format.rx_interleaved)
     rec = AdcRecording(adc, setup.radar, fmt, quiet=True)
-    if rec.dropped_bytes:
+    if rec.dropped_bytes or rec.misaligned_at is not None:
         log(rec.report())
     radar = setup.radar
     t = t0 + np.arange(rec.num_frames) * radar.frame_period

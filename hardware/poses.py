@@ -17,6 +17,7 @@ camera's view direction and the two share an origin.
 from __future__ import annotations
 
 import csv
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,8 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
+
+from millipcd.errors import read_text
 
 # ARCore world (x right, y up, z towards the viewer) -> ours (z up): x' = x, y' = -z, z' = y.
 ARCORE_WORLD_TO_WORLD = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
@@ -79,7 +82,7 @@ def read_tum(path) -> PoseTrack:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such pose file")
     rows = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    for n, line in enumerate(read_text(path, "pose file").splitlines(), start=1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
@@ -109,7 +112,7 @@ def read_arcore_csv(path) -> PoseTrack:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such pose file")
-    with open(path, newline="") as f:
+    with io.StringIO(read_text(path, "pose file"), newline="") as f:
         reader = csv.reader(f)
         try:
             header = [h.strip().lower() for h in next(reader)]
@@ -146,7 +149,8 @@ def read_poses(path, fmt: str = "auto") -> PoseTrack:
     if fmt == "auto":
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such pose file")
-        first = next((ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")), "")
+        first = next((ln for ln in read_text(path, "pose file").splitlines() if ln.strip() and not ln.startswith("#")),
+                     "")
         fmt = "arcore" if any(c.isalpha() and c not in "eE" for c in first) else "tum"
     if fmt == "tum":
         return read_tum(path)
@@ -172,7 +176,7 @@ def load_extrinsic(spec) -> np.ndarray:
     else:
         d = spec
         if not isinstance(spec, dict):
-            text = Path(spec).read_text() if Path(spec).is_file() else str(spec)
+            text = read_text(spec, "extrinsic JSON file") if Path(spec).is_file() else str(spec)
             try:
                 d = json.loads(text)
             except json.JSONDecodeError:

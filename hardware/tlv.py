@@ -20,6 +20,15 @@ length disagrees with numDetectedObj, and keeps every TLV decoded before the dam
 still reported (``damaged`` set, ``problems`` saying why). Every step consumes at least one byte or waits
 for more input, so it never loops forever; any input at all parses without an exception.
 
+Plausibility: bytes lost inside the points TLV shift floats by a byte or two, which turns them into
+absurd values (y = -5.4e8 m, speeds of 1e23 m/s in the shared recording) while the TLV's length still
+agrees. A point beyond the radar's unambiguous range, faster than its unambiguous speed, with a
+non-zero value below 1e-20 (a denormal: float bytes out of place), or (with side info) with an SNR
+outside [0, 150] dB is therefore dropped, counted (``TlvFrame.dropped_points``, the
+parser's ``dropped_points``) and named in ``problems``; it is never passed on as a detection. The limits
+come from the radar's configuration (``TlvParser(radar=...)``, ``hw parse-uart --cfg``) or default to
+100 m and 100 m/s, beyond any IWR6843ISK profile.
+
 Points are converted once, here, from TI's frame (x right, y forward/boresight, z up) to the radar frame
 of DESIGN.md (+x boresight, +y left, +z up): ``x, y, z = y_ti, -x_ti, z_ti`` (``ti_to_radar_frame``).
 """
@@ -42,6 +51,10 @@ TLV_POINTS, TLV_RANGE_PROFILE, TLV_NOISE_PROFILE, TLV_STATS, TLV_SIDE_INFO = 1, 
 STATS_FIELDS = ("inter_frame_processing_time", "transmit_output_time", "inter_frame_processing_margin",
                 "inter_chirp_processing_margin", "active_frame_cpu_load", "inter_frame_cpu_load")
 MAX_TLVS = 32
+DEFAULT_MAX_RANGE = 100.0    # [m] without a configuration: beyond any IWR6843 profile's unambiguous range
+DEFAULT_MAX_SPEED = 100.0    # [m/s] likewise for the unambiguous radial speed
+SNR_LIMITS_DB = (0.0, 150.0)  # a detection is above its CFAR threshold, and below 16-bit ADC + FFT gains
+TINY = 1e-20                  # a non-zero coordinate or speed below this is not a measurement but shifted bytes
 
 
 def ti_to_radar_frame(xyz_ti: np.ndarray) -> np.ndarray:
@@ -63,6 +76,7 @@ class TlvFrame:
         stats: dict of STATS_FIELDS, or None.
         unknown_tlvs: types of TLVs skipped.
         damaged: True if any part of the packet was lost or corrupt; ``problems`` says what.
+        dropped_points: points dropped as implausible (module docstring, "Plausibility").
         t_host: host time [s] when its last byte arrived (recordings with a timestamp index), or None.
     """
 
@@ -78,6 +92,7 @@ class TlvFrame:
     unknown_tlvs: list[int] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     t_host: float | None = None
+    dropped_points: int = 0
 
     @property
     def frame_number(self) -> int:
@@ -102,7 +117,40 @@ class TlvFrame:
             d["unknown_tlvs"] = self.unknown_tlvs
         if self.problems:
             d["problems"] = self.problems
+        if self.dropped_points:
+            d["dropped_points"] = self.dropped_points
         return d
+
+
+def _drop_implausible(frame: TlvFrame, max_range: float, max_speed: float) -> None:
+    """Remove points (and their side info) beyond the unambiguous range or speed, or with absurd SNR."""
+    p = frame.points.astype(np.float64)
+    if not len(p):
+        return
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = np.sqrt(np.sum(p[:, :3] ** 2, axis=1))
+    bad_r = ~(r <= max_range)
+    bad_v = ~(np.abs(p[:, 3]) <= max_speed)
+    side = frame.snr_db is not None and len(frame.snr_db) == len(p)
+    bad_s = ~((frame.snr_db >= SNR_LIMITS_DB[0]) & (frame.snr_db <= SNR_LIMITS_DB[1])) if side else np.zeros(len(p), bool)
+    a = np.abs(p)
+    bad_t = np.any((a > 0) & (a < TINY), axis=1)
+    bad = bad_r | bad_v | bad_s | bad_t
+    if not bad.any():
+        return
+    why = [f"{n} beyond {what}" for n, what in ((int(bad_r.sum()), f"the unambiguous range {max_range:.4g} m"),
+                                               (int(bad_v.sum()), f"the unambiguous speed {max_speed:.4g} m/s"),
+                                               (int(bad_s.sum()), f"SNR {SNR_LIMITS_DB[0]:g}..{SNR_LIMITS_DB[1]:g} dB"))
+           if n]
+    if bad_t.any():
+        why.append(f"{int(bad_t.sum())} with values below {TINY:g} (shifted float bytes)")
+    n = int(bad.sum())
+    frame.problems.append(f"{n} of {len(p)} point{'s' if len(p) != 1 else ''} implausible, dropped "
+                          f"({', '.join(why)})")
+    frame.dropped_points = n
+    frame.points = frame.points[~bad]
+    if side:
+        frame.snr_db, frame.noise_db = frame.snr_db[~bad], frame.noise_db[~bad]
 
 
 def _header_problem(h: dict, max_packet_len: int) -> str | None:
@@ -164,14 +212,18 @@ class TlvParser:
     """Incremental parser: ``feed(bytes)`` returns the packets completed so far; ``close()`` the rest.
 
     Counters: ``frames`` (packets reported), ``damaged`` (of those, damaged ones), ``points``,
-    ``skipped_bytes`` (bytes outside any packet: noise before a magic word, rejected headers).
+    ``skipped_bytes`` (bytes outside any packet: noise before a magic word, rejected headers),
+    ``dropped_points`` (implausible points removed; module docstring). ``radar``: a RadarConfig whose
+    ``max_range`` and ``max_velocity`` bound the points (default: DEFAULT_MAX_RANGE, DEFAULT_MAX_SPEED).
     """
 
-    def __init__(self, max_packet_len: int = 1 << 20):
+    def __init__(self, max_packet_len: int = 1 << 20, radar=None):
         self.max_packet_len = max_packet_len
+        self.max_range = DEFAULT_MAX_RANGE if radar is None else float(radar.max_range)
+        self.max_speed = DEFAULT_MAX_SPEED if radar is None else float(radar.max_velocity)
         self._buf = bytearray()
         self._base = 0  # stream offset of _buf[0]
-        self.frames = self.damaged = self.points = self.skipped_bytes = 0
+        self.frames = self.damaged = self.points = self.skipped_bytes = self.dropped_points = 0
 
     def _skip(self, n: int):
         del self._buf[:n]
@@ -185,6 +237,8 @@ class TlvParser:
         if truncated_by:
             frame.problems.append(f"packet of {frame.header['total_packet_len']} bytes cut after {n} by {truncated_by}")
         _decode_tlvs(frame, buf[HEADER.size:])
+        _drop_implausible(frame, self.max_range, self.max_speed)
+        self.dropped_points += frame.dropped_points
         del self._buf[:n]
         self._base += n
         self.frames += 1
@@ -240,12 +294,12 @@ class TlvParser:
 
     def summary(self) -> dict:
         return {"frames": self.frames, "points": self.points, "damaged": self.damaged,
-                "skipped_bytes": self.skipped_bytes}
+                "skipped_bytes": self.skipped_bytes, "dropped_points": self.dropped_points}
 
 
-def parse_stream(data: bytes, chunk: int | None = None) -> tuple[list[TlvFrame], dict]:
+def parse_stream(data: bytes, chunk: int | None = None, radar=None) -> tuple[list[TlvFrame], dict]:
     """Parse a whole byte stream (optionally fed in ``chunk``-byte pieces): (frames, summary)."""
-    p = TlvParser()
+    p = TlvParser(radar=radar)
     frames = []
     step = chunk or max(1, len(data))
     for a in range(0, len(data), step):
@@ -275,36 +329,100 @@ def encode_packet(frame_number: int, points_ti=None, range_profile=None, stats=N
     return (head + body).ljust(total, b"\0")
 
 
-def read_debug_container(path) -> tuple[dict, list[tuple[dict, bytes]]]:
+def read_debug_container(path, notes: list | None = None) -> tuple[dict, list[tuple[dict, bytes]]]:
     """Read the juhasch/xwr68xxisk debug recording: (metadata, [(header dict, payload bytes), ...]).
 
     Format: a Python dict literal line, then records ``FRAME_START\\nHEADER: {dict}\\nPAYLOAD_LEN: N\\n``
     + N bytes + ``\\nFRAME_END\\n``; the payload is the packet after its 40-byte header.
+
+    A file whose first line is not a dict literal is not a container: ValueError naming the file. A
+    record that is malformed (a header that is not a dict of the 8 HEADER_FIELDS as integers in
+    [0, 2^32), a bad PAYLOAD_LEN, a missing FRAME_END) is dropped and the reader resyncs at the next
+    ``FRAME_START``; a record cut short by the end of the file is dropped. Every complete record is
+    kept, and one line per problem (naming the record and the byte offset) goes to ``notes``.
     """
     path = Path(path)
     b = path.read_bytes()
+    notes = [] if notes is None else notes
+    nl = b.find(b"\n")
     try:
-        nl = b.index(b"\n")
-        meta = ast.literal_eval(b[:nl].decode())
-        pos, records = nl + 1, []
-        while pos < len(b):
-            if not b.startswith(b"FRAME_START\n", pos):
-                raise ValueError(f"expected FRAME_START at byte {pos}")
-            pos += len(b"FRAME_START\n")
-            e = b.index(b"\n", pos)
-            header = ast.literal_eval(b[pos:e].decode().removeprefix("HEADER: "))
-            pos = e + 1
-            e = b.index(b"\n", pos)
-            n = int(b[pos:e].decode().removeprefix("PAYLOAD_LEN: "))
-            payload = b[e + 1: e + 1 + n]
-            pos = e + 1 + n
-            if len(payload) != n or not b.startswith(b"\nFRAME_END\n", pos):
-                raise ValueError(f"record {len(records) + 1} is cut short or lacks FRAME_END at byte {pos}")
-            pos += len(b"\nFRAME_END\n")
-            records.append((header, payload))
-    except (ValueError, SyntaxError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: not a debug container ({e})") from None
+        meta = ast.literal_eval(b[:nl if nl >= 0 else len(b)].decode())
+    except (ValueError, SyntaxError, UnicodeDecodeError, MemoryError, RecursionError) as e:
+        raise ValueError(f"{path}: not a debug container (its first line is not a dict literal: "
+                         f"{type(e).__name__})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: not a debug container (its first line is a {type(meta).__name__}, not a dict)")
+    start = b"FRAME_START\n"
+    records, pos, k = [], nl + 1 if nl >= 0 else len(b), 0
+    while pos < len(b):
+        k += 1
+        if not b.startswith(start, pos):
+            nxt = b.find(start, pos)
+            notes.append(f"{path}: {'skipped ' + str((nxt if nxt >= 0 else len(b)) - pos) + ' bytes'} at byte "
+                         f"{pos} that are no record")
+            if nxt < 0:
+                break
+            pos = nxt
+        try:
+            header, payload, end = _container_record(b, pos + len(start))
+        except _CutShort as e:
+            notes.append(f"{path}: record {k} at byte {pos} is cut short by the end of the file ({e}): dropped")
+            break
+        except ValueError as e:
+            nxt = b.find(start, pos + 1)
+            notes.append(f"{path}: record {k} at byte {pos} dropped: {e}")
+            if nxt < 0:
+                break
+            pos = nxt
+            continue
+        records.append((header, payload))
+        pos = end
     return meta, records
+
+
+class _CutShort(ValueError):
+    pass
+
+
+def _container_record(b: bytes, pos: int) -> tuple[dict, bytes, int]:
+    """One record's (header, payload, end offset) from just after its FRAME_START; ValueError if malformed."""
+    e = b.find(b"\n", pos)
+    if e < 0:
+        raise _CutShort("in its HEADER line")
+    line = b[pos:e]
+    if not line.startswith(b"HEADER: "):
+        raise ValueError("no HEADER line")
+    try:
+        header = ast.literal_eval(line[len(b"HEADER: "):].decode())
+    except (ValueError, SyntaxError, UnicodeDecodeError, MemoryError, RecursionError, TypeError):
+        raise ValueError("its HEADER is not a dict literal") from None
+    if not isinstance(header, dict):
+        raise ValueError(f"its HEADER is a {type(header).__name__}, not a dict")
+    for f in HEADER_FIELDS:
+        if f not in header:
+            raise ValueError(f"its HEADER lacks {f!r}")
+        v = header[f]
+        if type(v) is not int or not 0 <= v < 1 << 32:
+            raise ValueError(f"its HEADER's {f} is {v!r:.40}, not an integer in [0, 2^32)")
+    header = {f: header[f] for f in HEADER_FIELDS}
+    pos = e + 1
+    e = b.find(b"\n", pos)
+    if e < 0:
+        raise _CutShort("in its PAYLOAD_LEN line")
+    line = b[pos:e]
+    if not line.startswith(b"PAYLOAD_LEN: ") or not line[len(b"PAYLOAD_LEN: "):].strip().isdigit():
+        raise ValueError(f"bad PAYLOAD_LEN line {line[:40]!r}")
+    n = int(line[len(b"PAYLOAD_LEN: "):])
+    payload = b[e + 1: e + 1 + n]
+    end = e + 1 + n
+    if len(payload) != n:
+        raise _CutShort(f"{len(payload)} of {n} payload bytes")
+    tail = b"\nFRAME_END\n"
+    if not b.startswith(tail, end):
+        if tail.startswith(b[end:]):
+            raise _CutShort("before its FRAME_END")
+        raise ValueError(f"no FRAME_END after its {n} payload bytes")
+    return header, payload, end + len(tail)
 
 
 def container_to_stream(records) -> bytes:
@@ -321,19 +439,22 @@ def times_path(dump) -> Path:
     return Path(str(dump) + ".times.csv")
 
 
-def load_dump(path) -> tuple[bytes, np.ndarray | None]:
+def load_dump(path, notes: list | None = None) -> tuple[bytes, np.ndarray | None]:
     """A UART dump as the byte stream the board sent, and its timestamp index if there is one.
 
     ``path`` is a raw dump (as ``hw record`` writes) or a debug container (``read_debug_container``). The
     index is float64 [reads, 2]: stream offset after each read [bytes], host time of that read [s].
+    ``notes`` collects one line per damaged container record that was dropped.
     """
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a folder, expected a UART dump file")
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such UART dump")
     with open(path, "rb") as f:
         head = f.read(2)
     if is_debug_container(head):
-        return container_to_stream(read_debug_container(path)[1]), None
+        return container_to_stream(read_debug_container(path, notes)[1]), None
     index = None
     tp = times_path(path)
     if tp.is_file():
@@ -344,6 +465,37 @@ def load_dump(path) -> tuple[bytes, np.ndarray | None]:
         if index.shape[1:] != (2,) or np.any(np.diff(index[:, 0]) < 0):
             raise ValueError(f"{tp}: expected rows 'end_offset,t' with non-decreasing offsets")
     return path.read_bytes(), index
+
+
+def describe_bytes(data: bytes) -> str:
+    """A few words on what a byte string that holds no UART frame looks like (for error messages)."""
+    n = len(data)
+    if n == 0:
+        return "it is empty"
+    magic = data.count(MAGIC)
+    if magic:
+        return (f"it holds {magic} magic word{'s' if magic > 1 else ''} but no valid packet header after "
+                f"{'any' if magic > 1 else 'it'}")
+    a = np.frombuffer(data, np.uint8)
+    if not a.any():
+        return "it is all zero bytes"
+    try:
+        text = data[:4096].decode("utf-8")
+        if sum(c.isprintable() or c in "\r\n\t" for c in text) > 0.95 * len(text):
+            return f"it is text (starts {text[:30]!r})"
+    except UnicodeDecodeError:
+        pass
+    counts = np.bincount(a, minlength=256) / n
+    entropy = float(-(counts[counts > 0] * np.log2(counts[counts > 0])).sum())
+    if n >= 64 and n % 4 == 0:
+        hi = a[1::2]   # int16 little-endian: small samples have high bytes near 0x00 or 0xFF
+        near = np.mean((hi <= 0x0F) | (hi >= 0xF0))
+        if near > 0.8:
+            return (f"it looks like 16-bit samples ({near:.0%} of the high bytes of little-endian int16 "
+                    "are small), e.g. a DCA1000 adc_data.bin: import that with `millipcd hw import --adc`")
+    if entropy > 7.5:
+        return f"it looks like random or compressed data ({entropy:.2f} bits of entropy per byte)"
+    return f"no structure recognised ({entropy:.2f} bits of entropy per byte)"
 
 
 def stamp_frames(frames: list[TlvFrame], index: np.ndarray | None) -> None:

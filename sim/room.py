@@ -72,7 +72,7 @@ def load_room(room_dir) -> SimRoom:
         raise FileNotFoundError(f"{spec_path}: no room.json (not a scene folder; see docs/CONTRACTS.md)")
     try:
         spec = json.loads(spec_path.read_text())
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{spec_path}: not valid JSON ({e})") from None
     try:
         mesh_entries = spec["meshes"]

@@ -1,3 +1,4 @@
+import os
 import warnings
 from pathlib import Path
 
@@ -14,5 +15,7 @@ REAL_CAPTURES = REPO.parent / "shared" / "testdata" / "real_captures"
 @pytest.fixture
 def real_captures() -> Path:
     if not REAL_CAPTURES.is_dir():
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):   # CI must run them (DESIGN.md)
+            pytest.fail(f"real captures not found at {REAL_CAPTURES} (CI=true: they must be present)")
         pytest.skip(f"real captures not found at {REAL_CAPTURES} (shared/ must sit next to the checkout)")
     return REAL_CAPTURES

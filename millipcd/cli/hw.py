@@ -12,7 +12,7 @@ import sys
 
 from millipcd.cli.types import finite_float, int_in, positive_float, positive_int
 
-port = int_in(1, 65535)
+port = int_in(0, 65535)   # 0: any free port
 
 
 def register(sub):
@@ -37,11 +37,14 @@ def register(sub):
                    help="downsample the ground truth to this many (default 200000)")
     q.add_argument("-o", "--output", required=True, help="output *.capture.h5")
     q.add_argument("--overwrite", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the import report as JSON")
     q.set_defaults(func=run_import)
 
     q = hw.add_parser("parse-uart", help="decode a UART data-port dump (out-of-box demo TLVs)")
     q.add_argument("dump", help="raw dump (hw record) or an xwr68xxisk debug container")
     q.add_argument("--json", action="store_true", help="JSON Lines: one object per frame, then a summary")
+    q.add_argument("--cfg", help="the TI .cfg the board ran: points beyond its unambiguous range or speed are "
+                   "dropped (default limits: 100 m, 100 m/s)")
     q.set_defaults(func=run_parse_uart)
 
     q = hw.add_parser("record", help="configure a board over its CLI port and record the data port")
@@ -64,12 +67,32 @@ def register(sub):
 
 
 def run_parse_uart(args):
-    from hardware.tlv import TlvParser, load_dump, stamp_frames
+    from hardware.tlv import TlvParser, describe_bytes, load_dump, stamp_frames
+    from millipcd.errors import InputError
 
-    data, index = load_dump(args.dump)
-    parser = TlvParser()
+    radar = None
+    if args.cfg:
+        from hardware.ticfg import TiCfg
+
+        radar = TiCfg.read(args.cfg).setup().radar
+    notes = []
+    data, index = load_dump(args.dump, notes)
+    for note in notes:
+        print(f"{args._prog}: warning: {note}", file=sys.stderr)
+    parser = TlvParser(radar=radar)
     frames = parser.feed(data) + parser.close()
+    if not frames and notes and not data:
+        raise InputError(f"{args.dump}: no complete record in this debug container ({len(notes)} "
+                         f"problem{'s' if len(notes) > 1 else ''}, first: {notes[0].split(': ', 1)[-1]})")
+    if not frames:
+        raise InputError(f"{args.dump}: no UART frame found in {len(data)} bytes (no magic word "
+                         f"02 01 04 03 06 05 08 07 with a valid header); {describe_bytes(data)}")
     stamp_frames(frames, index)
+    if parser.dropped_points:
+        print(f"{args._prog}: warning: {args.dump}: {parser.dropped_points} of "
+              f"{parser.points + parser.dropped_points} points dropped as implausible (beyond "
+              f"{parser.max_range:.4g} m or {parser.max_speed:.4g} m/s, absurd SNR, or denormal values: byte loss shifts floats)",
+              file=sys.stderr)
     try:
         _print_frames(frames, parser.summary(), args.json, sys.stdout)
     except BrokenPipeError:  # e.g. piped into head: not an error
@@ -78,19 +101,22 @@ def run_parse_uart(args):
 
 
 def _print_frames(frames, s: dict, as_json: bool, out):
+    from millipcd.errors import plural
+
     for f in frames:
         if as_json:
             out.write(json.dumps(f.to_json()) + "\n")
             continue
         state = "damaged: " + "; ".join(f.problems) if f.damaged else "ok"
-        out.write(f"frame {f.frame_number} at byte {f.offset}: {len(f.points)} points ({state})\n")
+        out.write(f"frame {f.frame_number} at byte {f.offset}: {plural(len(f.points), 'point')} ({state})\n")
         for x, y, z, v in f.points:
             out.write(f"  x {x:8.3f}  y {y:8.3f}  z {z:8.3f} m  v {v:7.3f} m/s\n")
     if as_json:
         out.write(json.dumps(s) + "\n")
     else:
-        out.write(f"{s['frames']} frames, {s['points']} points, {s['damaged']} damaged, "
-                  f"{s['skipped_bytes']} bytes skipped\n")
+        out.write(f"{plural(s['frames'], 'frame')}, {plural(s['points'], 'point')}, {s['damaged']} damaged, "
+                  f"{plural(s['skipped_bytes'], 'byte')} skipped, {plural(s['dropped_points'], 'implausible point')} "
+                  "dropped\n")
     out.flush()
 
 
@@ -107,7 +133,15 @@ def run_import(args):
         adc=args.adc, config=args.config, output=args.output, layout=args.layout, poses=args.poses,
         pose_format=args.pose_format, extrinsic=args.extrinsic, clock_offset=offset, t0=args.t0,
         cloud=args.cloud, gt_points=args.gt_points, overwrite=args.overwrite, log=lambda m: print(m, file=sys.stderr))
-    print(json.dumps(report))
+    if args.json:
+        print(json.dumps(report))
+    else:
+        from millipcd.errors import plural
+
+        poses = "static identity pose" if report["poses"] == "static" else f"poses from {report['poses']}"
+        print(f"{report['output']}: {plural(report['frames'], 'frame')} ({poses}, layout {report['layout']}"
+              + (f", {plural(report['dropped_bytes'], 'trailing byte')} dropped" if report["dropped_bytes"] else "")
+              + ")")
     return 0
 
 

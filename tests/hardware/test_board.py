@@ -30,7 +30,8 @@ def test_configure_and_record_byte_for_byte(uart_dir, real_stream, tmp_path):
         assert fake.received == ["version"] + sent + ["sensorStart", "sensorStop"]
     assert (tmp_path / "dump.bin").read_bytes() == real_stream
     assert summary["bytes"] == len(real_stream)
-    assert {k: summary[k] for k in ("frames", "points", "damaged", "skipped_bytes")} == parse_stream(real_stream)[1]
+    keys = ("frames", "points", "damaged", "skipped_bytes", "dropped_points")
+    assert {k: summary[k] for k in keys} == parse_stream(real_stream)[1]
     data, index = load_dump(tmp_path / "dump.bin")
     assert index[-1, 0] == len(real_stream) and np.all(np.diff(index[:, 1]) >= 0)
 
@@ -83,10 +84,11 @@ def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys):
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["bytes"] == len(real_stream)
     assert main(["hw", "parse-uart", str(tmp_path / "r.bin"), "--json"]) == 0
     lines = [json.loads(ln) for ln in capsys.readouterr().out.strip().splitlines()]
-    assert lines[-1] == {"frames": 56, "points": 790, "damaged": 56, "skipped_bytes": 0}
+    # 243 of the 790 points are byte-shifted garbage (|xyz| up to 1e29 m, denormals): dropped, counted, never output
+    assert lines[-1] == {"frames": 56, "points": 547, "damaged": 56, "skipped_bytes": 0, "dropped_points": 243}
     assert len(lines) == 57 and all("t_host" in ln for ln in lines[:-1])
     first = lines[0]
-    assert first["frame_number"] == 1 and len(first["points"]) == 28
+    assert first["frame_number"] == 1 and len(first["points"]) + first["dropped_points"] == 28
     np.testing.assert_allclose(first["points"][0], [0.21303, -0.1572, 0, 0], atol=1e-4)
 
 

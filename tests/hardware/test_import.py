@@ -18,7 +18,7 @@ from tests.hardware.test_poses import trajectory
 def test_cli_import_real_capture_static(dca_dir, tmp_path, capsys):
     out = tmp_path / "real.capture.h5"
     rc = main(["hw", "import", "--adc", str(dca_dir / "adc_data.bin"),
-               "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(out)])
+               "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(out), "--json"])
     assert rc == 0
     cap_out = capsys.readouterr()
     assert "static identity pose" in cap_out.err and json.loads(cap_out.out)["frames"] == 1

@@ -38,7 +38,9 @@ def test_real_recording_with_byte_loss(uart_dir):
     for rec in expected["records"]:
         f = by_number[rec["header"]["frame_number"]]
         assert f.header == rec["header"]
-        assert len(f.points) == rec["header"]["num_detected_obj"] == rec["first_tlv"][1] // 16
+        # byte loss shifted some floats into garbage: those points are dropped and counted
+        assert len(f.points) + f.dropped_points == rec["header"]["num_detected_obj"] == rec["first_tlv"][1] // 16
+        assert np.all(np.linalg.norm(f.points[:, :3], axis=1) < 100) and np.all(np.abs(f.points[:, 3]) < 100)
         # TI (x right, y forward) -> ours (x forward, y left)
         x_ti, y_ti, z_ti, v = rec["first_point_xyzv"]
         np.testing.assert_allclose(f.points[0], [y_ti, -x_ti, z_ti, v], atol=1e-5)
@@ -49,15 +51,18 @@ def test_real_recording_with_byte_loss(uart_dir):
     even = [f for f in frames if f.frame_number % 2 == 0]
     assert [f.frame_number for f in even] == list(range(2, 57, 2))
     assert all(f.damaged and len(f.points) == 0 for f in even)
-    assert summary == {"frames": 56, "points": sum(r["header"]["num_detected_obj"] for r in expected["records"]),
-                       "damaged": 56, "skipped_bytes": 0}
+    detected = sum(r["header"]["num_detected_obj"] for r in expected["records"])
+    assert summary["points"] + summary["dropped_points"] == detected == 790
+    assert summary == {"frames": 56, "points": summary["points"], "damaged": 56, "skipped_bytes": 0,
+                       "dropped_points": summary["dropped_points"]}
     assert parse_stream(stream, chunk=97)[1] == summary  # the same when fed in small reads
 
 
 def test_clean_stream_round_trip():
     packets, truth = make_frames(6)
     frames, summary = parse_stream(b"".join(packets), chunk=5)
-    assert summary == {"frames": 6, "points": sum(map(len, truth)), "damaged": 0, "skipped_bytes": 0}
+    assert summary == {"frames": 6, "points": sum(map(len, truth)), "damaged": 0, "skipped_bytes": 0,
+                       "dropped_points": 0}
     for f, pts in zip(frames, truth):
         assert not f.damaged
         np.testing.assert_array_equal(f.points[:, :3], ti_to_radar_frame(pts[:, :3]))
