@@ -38,13 +38,25 @@ def read_checkpoint(path, device="cpu", fmt: str = CHECKPOINT_FORMAT, version: i
         raise FileNotFoundError(f"{path}: no such checkpoint file")
     try:
         state = torch.load(path, map_location=device, weights_only=True)
-    except Exception as e:  # torch raises many kinds for a truncated or foreign file
-        raise ValueError(f"{path}: not a readable torch checkpoint ({type(e).__name__}: {e})") from None
+    except Exception as e:  # torch raises many kinds, with paragraphs of text, for a truncated or foreign file
+        raise ValueError(f"{path}: not a readable torch checkpoint ({_describe_unreadable(path, e)})") from None
     if not isinstance(state, dict) or state.get("format") != fmt:
         raise ValueError(f"{path}: not a {kind} checkpoint (no format '{fmt}')")
     if state.get("version") != version:
         raise ValueError(f"{path}: checkpoint version {state.get('version')} (this code reads {version})")
     return state
+
+
+def _describe_unreadable(path: Path, e: Exception) -> str:
+    """A few words on why torch could not read ``path`` (torch's own message runs to a paragraph)."""
+    head = path.read_bytes()[:16] if path.stat().st_size else b""
+    if not head:
+        return "the file is empty"
+    if head.startswith(b"PK\x03\x04"):
+        return f"a zip archive that is truncated or damaged, or not torch's ({type(e).__name__})"
+    if head.startswith(b"\x80"):
+        return f"a pickle that weights-only loading refuses or that is damaged ({type(e).__name__})"
+    return f"a torch checkpoint is a zip archive, this file starts with {head[:8]!r}"
 
 
 def load_checkpoint(path, device="cpu") -> tuple[MilliPCD, ModelConfig]:
@@ -60,5 +72,6 @@ def build_model(path, state: dict, config_cls, model_cls, device="cpu"):
         model = model_cls(config)
         model.load_state_dict(state["model"])
     except (KeyError, RuntimeError, TypeError) as e:
-        raise ValueError(f"{path}: checkpoint does not match its model config ({e})") from None
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0]   # load_state_dict lists every key
+        raise ValueError(f"{path}: checkpoint does not match its model config ({first[:300]})") from None
     return model.to(device).eval(), config
