@@ -155,5 +155,5 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
         for k, i in enumerate(tqdm(frames, desc="frames", unit="frame", disable=len(frames) < 50, leave=False)):
             w.append(rec[int(i)], t[i], world_T_radar[k])
     report["frames"] = int(len(frames))
-    log(f"{output}: {len(frames)} frames written")
+    log(f"{output}: {len(frames)} frame{'s' if len(frames) != 1 else ''} written")
     return json.loads(json.dumps(report))

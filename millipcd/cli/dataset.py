@@ -79,11 +79,17 @@ def run_build(args):
     cfg = BuildConfig(style=args.style, rooms=args.rooms, seed=args.seed, patch=_patch_config(args),
                       patches_per_room=args.patches_per_room, fps=args.fps, split=split, sim=sim)
     m = build_dataset(args.output, cfg, workers=args.workers, ray_address=args.ray)
-    print(f"{args.output}/dataset.json: {len(m['rooms'])} rooms, {len(m['patches'])} patches "
+    _print_built(args.output, m)
+    return 1 if m["_errors"] else 0
+
+
+def _print_built(output, m) -> None:
+    from millipcd.errors import plural
+
+    print(f"{output}/dataset.json: {plural(len(m['rooms']), 'room')}, {plural(len(m['patches']), 'patch', 'patches')} "
           f"({m['counts']}), {len(m['skipped'])} skipped, {m['_wall_s']:.0f} s")
     for e in m["_errors"]:
         print(f"  failed: {e}")
-    return 1 if m["_errors"] else 0
 
 
 def _warn_empty_splits(rooms: int, split) -> None:
@@ -111,10 +117,7 @@ def run_derive(args):
     patch = {k: getattr(args, k) for k in ("poses", "stride", "input_points", "output_points", "max_range")
              if getattr(args, k) is not None}
     m = derive_dataset(args.source, args.output, workers=args.workers, **patch)
-    print(f"{args.output}/dataset.json: {len(m['rooms'])} rooms, {len(m['patches'])} patches "
-          f"({m['counts']}), {len(m['skipped'])} skipped, {m['_wall_s']:.0f} s")
-    for e in m["_errors"]:
-        print(f"  failed: {e}")
+    _print_built(args.output, m)
     return 1 if m["_errors"] else 0
 
 
@@ -122,5 +125,8 @@ def run_from_captures(args):
     from millipcd.workflows.dataset import dataset_from_captures
 
     m = dataset_from_captures(args.captures, args.output, _patch_config(args), split=args.split, seed=args.seed)
-    print(f"{args.output}/dataset.json: {len(m['patches'])} patches from {len(args.captures)} captures, "
+    from millipcd.errors import plural
+
+    print(f"{args.output}/dataset.json: {plural(len(m['patches']), 'patch', 'patches')} from "
+          f"{plural(len(args.captures), 'capture')}, "
           f"{len(m['skipped'])} skipped")

@@ -36,5 +36,7 @@ def run(args) -> int:
                        gallery=args.gallery, seed=args.seed, device=args.device, max_patches=args.max_patches,
                        workers=args.workers, progress=not args.quiet)
     print(table6(results["methods"]))
-    print(f"{args.output}/report.md: {results['patches']} patches, {results['wall_s']:.0f} s")
+    from millipcd.errors import plural
+
+    print(f"{args.output}/report.md: {plural(results['patches'], 'patch', 'patches')}, {results['wall_s']:.0f} s")
     return 0

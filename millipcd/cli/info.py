@@ -32,7 +32,9 @@ def format_summary(s: dict) -> str:
     if s["sim_datasets"]:
         lines.append(f"  sim/          {', '.join(s['sim_datasets'])}")
     if s["provenance"]:
-        lines.append(f"  provenance    {json.dumps(s['provenance'], sort_keys=True)[:300]}")
+        text = json.dumps(s["provenance"], sort_keys=True)
+        lines.append(f"  provenance    {text if len(text) <= 300 else text[:299] + '…'}"
+                     + ("" if len(text) <= 300 else f" ({len(text)} characters; all of it: --json)"))
     return "\n".join(lines)
 
 

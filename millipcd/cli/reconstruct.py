@@ -31,6 +31,8 @@ def run(args):
     with Capture.open(args.capture) as cap:
         cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed)
     cloud.save(args.output)
-    print(f"{args.output}: {info['dense_points']} points from {info['patches']} patches of {info['patch_poses']} "
-          f"frames ({info['coarse_points']} coarse points) in {time.perf_counter() - t0:.1f} s")
+    from millipcd.errors import plural
+
+    print(f"{args.output}: {plural(info['dense_points'], 'point')} from {plural(info['patches'], 'patch', 'patches')} "
+          f"of {plural(info['patch_poses'], 'frame')} ({plural(info['coarse_points'], 'coarse point')}) in {time.perf_counter() - t0:.1f} s")
 

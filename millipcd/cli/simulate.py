@@ -54,6 +54,8 @@ def run(args):
     if args.json:
         print(json.dumps(figures))
     else:
-        print(f"{figures['path']}: {figures['frames']} frames ({figures['frames_written']} simulated in "
+        from millipcd.errors import plural
+
+        print(f"{figures['path']}: {plural(figures['frames'], 'frame')} ({figures['frames_written']} simulated in "
               f"{figures['wall_s']:.1f} s, {figures['frames_per_s'] or 0:.1f} frames/s)")
     return 0

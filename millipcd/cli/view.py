@@ -24,5 +24,5 @@ def run(args):
 
     png, html, clouds = view_files(args.files, png=args.output, html_path=args.html, frames=args.frames,
                                    image=not args.no_image, progress=not args.no_progress)
-    summary = ", ".join(f"{name} ({len(xyz):,} points)" for name, xyz in clouds.items())
+    summary = ", ".join(f"{name} ({len(xyz):,} point{'s' if len(xyz) != 1 else ''})" for name, xyz in clouds.items())
     print(f"{png}" + (f" and {html}" if html else "") + f": {summary}")

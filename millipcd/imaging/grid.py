@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,6 +72,22 @@ class ImagingConfig:
             raise ValueError(f"loops must be mean or first (got {self.loops!r})")
         if self.array_taper not in ("hann", "none"):
             raise ValueError(f"array_taper must be hann or none (got {self.array_taper!r})")
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name.endswith("_limits"):
+                if (len(v) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+                        or not v[0] < v[1]):
+                    raise ValueError(f"{f.name} must be two increasing numbers [deg], got {list(v)}")
+            elif f.type in ("float", "float | None", "int"):
+                if v is None and "None" in f.type:
+                    continue
+                if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                    raise ValueError(f"{f.name} must be a number, got {v!r}")
+        for name in ("az_step", "el_step", "world_voxel", "r_min"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.dr is not None and not self.dr > 0:
+            raise ValueError(f"dr must be > 0, got {self.dr}")
         if self.pad < 1 or self.chunk_frames < 1:
             raise ValueError("pad and chunk_frames must be >= 1")
 
