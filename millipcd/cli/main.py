@@ -73,6 +73,10 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 2
+    if not sys.stderr.isatty():   # a log, not a terminal: progress as plain lines, no \r or escapes
+        from millipcd.progress import use_plain_progress
+
+        use_plain_progress()
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
