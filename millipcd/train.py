@@ -115,19 +115,36 @@ def _set_train_mode(model: MilliPCD, freeze) -> None:
 
 
 def _plot_curves(metrics: list[dict], path: Path) -> None:
+    """Training losses and validation L1-Chamfer per epoch (log scale). Every epoch is a marker, so a run
+    of one epoch shows its values; non-positive values (a zero loss term) are left out of the log axis."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
     tr = [m for m in metrics if "train" in m]
+    drawn = 0
     for key in ("total", "chamfer", "emd", "seed", "score"):
-        ax.plot([m["epoch"] for m in tr], [m["train"][key] for m in tr], label=f"train {key}")
-    va = [m for m in metrics if "val_l1_chamfer" in m]
-    ax.plot([m["epoch"] for m in va], [m["val_l1_chamfer"] for m in va], "k.-", label="val L1-Chamfer [m]")
-    ax.set_yscale("log")
+        pts = [(m["epoch"], m["train"][key]) for m in tr if key in m["train"] and m["train"][key] > 0]
+        if pts:
+            ax.plot(*zip(*pts), marker="o", ms=3, lw=1.2, label=f"train {key}")
+            drawn += 1
+    va = [(m["epoch"], m["val_l1_chamfer"]) for m in metrics if m.get("val_l1_chamfer", 0) > 0]
+    if va:
+        ax.plot(*zip(*va), "k", marker="s", ms=4, lw=1.2, label="val L1-Chamfer [m]")
+        drawn += 1
+    if drawn:
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no epoch finished yet", ha="center", va="center", transform=ax.transAxes)
+    epochs = [m["epoch"] for m in metrics]
+    if epochs and min(epochs) == max(epochs):
+        ax.set_xlim(min(epochs) - 1, max(epochs) + 1)   # one epoch: a visible range around it
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     ax.set_xlabel("epoch")
-    ax.legend(fontsize=7)
+    ax.set_ylabel("loss (train) / L1-Chamfer [m] (val)")
+    ax.grid(True, which="major", lw=0.3, alpha=0.6)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -74,9 +74,11 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
     z_cut = lo[2] + 0.9 * (hi[2] - lo[2])
     norm = matplotlib.colors.Normalize(lo[2], hi[2])
     ncol = max(1, len(names))
-    fig = plt.figure(figsize=(4.2 * ncol + 0.8, 8.4))
-    grid = fig.add_gridspec(2, ncol + 1, width_ratios=[1] * ncol + [0.05], height_ratios=[1.15, 1],
-                            left=0.04, right=0.95, top=0.88 if title else 0.93, bottom=0.06, wspace=0.18, hspace=0.16)
+    fig = plt.figure(figsize=(4.2 * ncol + 1.0, 8.0))
+    # the colour bar is a narrow column of its own; savefig's tight box keeps every label inside the PNG
+    outer = fig.add_gridspec(1, 2, width_ratios=[ncol, 0.05], left=0.06, right=0.93, top=0.9 if title else 0.95,
+                             bottom=0.06, wspace=0.04)
+    grid = outer[0, 0].subgridspec(2, ncol, height_ratios=[1.1, 1], wspace=0.22, hspace=0.14)
     for i, (name, xyz) in enumerate(zip(names, arrays)):
         keep = inside(xyz, lo, hi)
         shown = _subsample(xyz[keep], max_points, seed=i)
@@ -96,6 +98,8 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
         out = len(xyz) - int(keep.sum())
         ax.set_title(f"{name}\n{len(xyz):,} points" + (f" ({out:,} outside view)" if out else ""), fontsize=10)
         ax.tick_params(labelsize=6, pad=0)
+        for set_label, axis_name in ((ax.set_xlabel, "x"), (ax.set_ylabel, "y"), (ax.set_zlabel, "z")):
+            set_label(f"{axis_name} [m]", fontsize=7, labelpad=-2)
 
         top = fig.add_subplot(grid[1, i])
         below = shown[shown[:, 2] < z_cut]
@@ -111,13 +115,13 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
         top.set_title(f"top view (z < {z_cut:.2f} m)", fontsize=9)
         top.set_xlabel("x [m]", fontsize=8); top.set_ylabel("y [m]", fontsize=8)
         top.tick_params(labelsize=6)
-    bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap="viridis"), cax=fig.add_subplot(grid[:, ncol]))
+    bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap="viridis"), cax=fig.add_subplot(outer[0, 1]))
     bar.set_label("height z [m]", fontsize=8)
     bar.ax.tick_params(labelsize=7)
     if title:
         fig.suptitle(title, fontsize=12)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.15)
     plt.close(fig)
     return path
