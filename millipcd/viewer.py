@@ -44,6 +44,9 @@ def _b64(a: np.ndarray) -> str:
     return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
 
 
+GROUND_TRUTH_ALPHA = 0.3
+
+
 def viewer_payload(clouds: dict, title: str = "", trajectory=None, colors=None, max_points: int = 60000) -> dict:
     """The JSON object the page reads (see ``write_viewer_html``): positions centred on the scene box
     (``viz.scene_bounds``: framed on the first cloud plus the trajectory, points outside it left out)."""
@@ -58,6 +61,9 @@ def viewer_payload(clouds: dict, title: str = "", trajectory=None, colors=None, 
         shown = _subsample(xyz[inside(xyz, lo, hi)], max_points, seed=i)
         entries.append({"name": str(name), "count": int(len(xyz)), "shown": int(len(shown)),
                         "color": _rgb(colors.get(name, PALETTE[i % len(PALETTE)])),
+                        # the ground truth is a dense surface: drawn as light, see-through points so that
+                        # it does not read as an opaque box and the clouds inside it stay visible
+                        "alpha": GROUND_TRUTH_ALPHA if "ground truth" in str(name).lower() else 1.0,
                         "xyz": _b64(shown - center)})
     return {"title": title, "center": center.tolist(), "extent": (hi - lo).tolist(),
             "zrange": [float(lo[2]), float(hi[2])], "clouds": entries,
@@ -295,7 +301,8 @@ function mul(a, b) {
 // ---- WebGL: one program draws points (round, coloured by height or flat) and lines (flat)
 const canvas = document.getElementById("gl");
 const gl = canvas.getContext("webgl", {antialias: true});
-const BG = [0.165, 0.18, 0.204];  // dark grey-blue: both ends of viridis stay visible
+const BG = [0.165, 0.18, 0.204];
+const VIRIDIS_CSS = "linear-gradient(to top,#482475,#3b528b,#21918c,#5ec962,#fde725)";  // dark grey-blue: both ends of viridis stay visible
 const VS = `attribute vec3 p; uniform mat4 mvp; uniform vec3 off, col; uniform float size, byHeight; uniform vec2 zr;
 varying vec3 c;
 vec3 viridis(float t) {  // polynomial fit of matplotlib's viridis
@@ -308,8 +315,8 @@ void main() {
   gl_Position = mvp * vec4(p + off, 1.0); gl_PointSize = size;
   c = byHeight > 0.5 ? viridis(0.1 + 0.9 * clamp((p.z - zr.x) / (zr.y - zr.x), 0.0, 1.0)) : col;  // skip the darkest purple
 }`;
-const FS = `precision mediump float; varying vec3 c; uniform float round;
-void main() { vec2 d = gl_PointCoord - 0.5; if (round > 0.5 && dot(d, d) > 0.25) discard; gl_FragColor = vec4(c, 1.0); }`;
+const FS = `precision mediump float; varying vec3 c; uniform float round, alpha;
+void main() { vec2 d = gl_PointCoord - 0.5; if (round > 0.5 && dot(d, d) > 0.25) discard; gl_FragColor = vec4(c, alpha); }`;
 function compile(type, src) {
   const s = gl.createShader(type); gl.shaderSource(s, src); gl.compileShader(s);
   if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
@@ -332,15 +339,19 @@ let cam, U, prog, firstFrame = true, pending = false;
 function offset(i) {  // side by side along x, in list order (a hidden cloud keeps its place)
   return state.side ? [(i - (clouds.length - 1) / 2) * (ext[0] + gap), 0, 0] : [0, 0, 0];
 }
+function panelShift() {  // CSS pixels the scene moves right so that the control panel does not cover it
+  const p = document.getElementById("panel"), pw = p ? p.offsetWidth + 20 : 0;
+  return canvas.clientWidth > 2.2 * pw ? pw : 0;
+}
 function resetCamera() {
   const n = state.side ? clouds.length : 1, w = n * ext[0] + (n - 1) * gap;
   const r = 0.5 * Math.hypot(w, ext[1], ext[2]) || 1;
-  const aspect = canvas.clientWidth / Math.max(1, canvas.clientHeight), fov = 35 * Math.PI / 180;
+  const aspect = (canvas.clientWidth - panelShift()) / Math.max(1, canvas.clientHeight), fov = 35 * Math.PI / 180;
   const fit = Math.min(fov, 2 * Math.atan(Math.tan(fov / 2) * aspect));
   // Side by side the clouds are seen almost front-on, so they line up left to right; overlaid, from the
   // same corner as the PNG's perspective panels (matplotlib azim -60, elev 28).
   const yaw = (state.side && clouds.length > 1 ? -80 : -60) * Math.PI / 180;
-  cam = {target: [0, 0, 0], yaw, pitch: 28 * Math.PI / 180, dist: (n > 1 ? 0.75 : 0.95) * r / Math.sin(fit / 2), fov};
+  cam = {target: [0, 0, 0], yaw, pitch: 28 * Math.PI / 180, dist: (n > 1 ? 0.8 : 0.95) * r / Math.sin(fit / 2), fov};
 }
 function eye() {
   const cp = Math.cos(cam.pitch);
@@ -348,19 +359,25 @@ function eye() {
 }
 function matrix() {
   const aspect = canvas.width / Math.max(1, canvas.height);
-  return mul(perspective(cam.fov, aspect, cam.dist / 100, cam.dist * 10), lookAt(eye(), cam.target, [0, 0, 1]));
+  const m = mul(perspective(cam.fov, aspect, cam.dist / 100, cam.dist * 10), lookAt(eye(), cam.target, [0, 0, 1]));
+  // centre the view in the area right of the panel: shift clip x by s * w (s in normalised device units)
+  const s = panelShift() / Math.max(1, canvas.clientWidth);
+  for (let c = 0; c < 4; c++) m[c * 4] += s * m[c * 4 + 3];
+  return m;
 }
 function project(m, v) {  // world point -> CSS pixels (or null when behind the camera)
   const c = [0, 1, 2, 3].map(r => m[r] * v[0] + m[4 + r] * v[1] + m[8 + r] * v[2] + m[12 + r]);
   if (c[3] <= 0) return null;
   return [(c[0] / c[3] + 1) / 2 * canvas.clientWidth, (1 - c[1] / c[3]) / 2 * canvas.clientHeight];
 }
-function drawArray(buf, mode, count, off, col, byHeight, size, round) {
+function drawArray(buf, mode, count, off, col, byHeight, size, round, alpha = 1) {
   gl.bindBuffer(gl.ARRAY_BUFFER, buf);
   gl.vertexAttribPointer(U.p, 3, gl.FLOAT, false, 0, 0);
   gl.uniform3fv(U.off, off); gl.uniform3fv(U.col, col); gl.uniform1f(U.byHeight, byHeight);
-  gl.uniform1f(U.size, size); gl.uniform1f(U.round, round);
+  gl.uniform1f(U.size, size); gl.uniform1f(U.round, round); gl.uniform1f(U.alpha, alpha);
+  if (alpha < 1) { gl.enable(gl.BLEND); gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA); gl.depthMask(false); }
   gl.drawArrays(mode, 0, count);
+  if (alpha < 1) { gl.disable(gl.BLEND); gl.depthMask(true); }
 }
 
 function draw() {
@@ -378,7 +395,8 @@ function draw() {
   clouds.forEach((c, i) => {
     if (!c.on) return;
     const off = offset(i);
-    drawArray(c.buf, gl.POINTS, c.shown, off, c.color, state.byHeight, state.size * dpr, 1);
+    drawArray(c.buf, gl.POINTS, c.shown, off, c.color, state.byHeight, state.size * dpr * (c.alpha < 1 ? 0.8 : 1), 1,
+              c.alpha);
     drawn += c.shown;
     drawArray(floorBuf, gl.LINES, 8, off, [0.4, 0.43, 0.48], 0, 1, 0);
     if (state.traj && traj && !(trajDone && !state.side)) {
@@ -424,7 +442,7 @@ function init() {
   if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(prog));
   gl.useProgram(prog);
   U = {p: gl.getAttribLocation(prog, "p")};
-  for (const n of ["mvp", "off", "col", "size", "byHeight", "zr", "round"]) U[n] = gl.getUniformLocation(prog, n);
+  for (const n of ["mvp", "off", "col", "size", "byHeight", "zr", "round", "alpha"]) U[n] = gl.getUniformLocation(prog, n);
   gl.enableVertexAttribArray(U.p);
   gl.enable(gl.DEPTH_TEST);
   const zc = D.center[2];
@@ -448,22 +466,30 @@ function buildPanel() {
     const row = document.createElement("div"), label = document.createElement("label"), cb = document.createElement("input");
     row.className = "row"; cb.type = "checkbox"; cb.checked = true;
     cb.onchange = () => { c.on = cb.checked; redraw(); };
-    const sw = document.createElement("span"); sw.className = "sw"; sw.style.background = hex(c.color);
+    const sw = document.createElement("span"); sw.className = "sw cloudsw"; sw.dataset.color = hex(c.color);
     const n = document.createElement("span"); n.className = "n";
     n.textContent = ` ${c.count.toLocaleString("en")} pts` + (c.shown < c.count ? ` (${c.shown.toLocaleString("en")} shown)` : "");
     label.append(cb, sw, c.name, n); row.appendChild(label); box.appendChild(row);
   });
+  updateSwatches();
   document.getElementById("zlo").textContent = `z ${D.zrange[0].toFixed(2)} m`;
   document.getElementById("zhi").textContent = `${D.zrange[1].toFixed(2)} m`;
   document.getElementById("traj").onchange = e => { state.traj = e.target.checked; redraw(); };
   document.querySelectorAll("input[name=cm]").forEach(r => r.onchange = () => {
     state.byHeight = r.value === "0" ? 1 : 0;
     document.getElementById("heightrow").style.visibility = state.byHeight ? "visible" : "hidden";
+    updateSwatches();
     redraw();
   });
   document.querySelectorAll("input[name=lay]").forEach(r => r.onchange = () => { state.side = r.value === "side"; resetCamera(); redraw(); });
   document.getElementById("size").oninput = e => { state.size = +e.target.value; redraw(); };
   document.getElementById("reset").onclick = () => { resetCamera(); redraw(); };
+}
+
+function updateSwatches() {  // the legend shows the colours on screen: the height scale, or each cloud's colour
+  document.querySelectorAll(".cloudsw").forEach(sw => {
+    sw.style.background = state.byHeight ? VIRIDIS_CSS : sw.dataset.color;
+  });
 }
 
 // ---- mouse / touch: drag orbits, right- or shift-drag pans, wheel zooms
@@ -488,7 +514,7 @@ canvas.addEventListener("pointermove", e => {
 });
 canvas.addEventListener("pointerup", () => { drag = null; });
 canvas.addEventListener("wheel", e => { e.preventDefault(); if (cam) { cam.dist *= Math.exp(e.deltaY * 0.001); redraw(); } }, {passive: false});
-window.addEventListener("resize", redraw);
+window.addEventListener("resize", () => { resetCamera(); redraw(); });
 
 try { init(); } catch (e) { noteError(e.message); throw e; }
 """
