@@ -12,7 +12,7 @@ REPO = Path(__file__).resolve().parents[1]
 REAL_CAPTURES = REPO.parent / "shared" / "testdata" / "real_captures"
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def real_captures() -> Path:
     if not REAL_CAPTURES.is_dir():
         if os.environ.get("CI", "").lower() in ("1", "true", "yes"):   # CI must run them (DESIGN.md)

@@ -77,8 +77,6 @@ def run_parse_uart(args):
         radar = TiCfg.read(args.cfg).setup().radar
     notes = []
     data, index = load_dump(args.dump, notes)
-    for note in notes:
-        print(f"{args._prog}: warning: {note}", file=sys.stderr)
     parser = TlvParser(radar=radar)
     frames = parser.feed(data) + parser.close()
     if not frames and notes and not data:
@@ -88,6 +86,8 @@ def run_parse_uart(args):
         raise InputError(f"{args.dump}: no UART frame found in {len(data)} bytes (no magic word "
                          f"02 01 04 03 06 05 08 07 with a valid header); {describe_bytes(data)}")
     stamp_frames(frames, index)
+    for note in notes:   # damaged container records (the complete ones were kept)
+        print(f"{args._prog}: warning: {note}", file=sys.stderr)
     if parser.dropped_points:
         print(f"{args._prog}: warning: {args.dump}: {parser.dropped_points} of "
               f"{parser.points + parser.dropped_points} points dropped as implausible (beyond "
