@@ -135,8 +135,9 @@ class AdcRecording:
         s = f"{self.path}: {self.num_frames} frame{'s' if self.num_frames != 1 else ''} of {self.frame_bytes} bytes"
         if self.misaligned_at is not None:
             at = self.misaligned_at
-            s += (f"; the int16 sample stream slips by one byte at about byte {at} (frame {at // self.frame_bytes}): "
-                  f"a byte was lost or inserted there, so frames from {at // self.frame_bytes} on are garbage")
+            k = max(0, at - MISALIGN_BLOCK) // self.frame_bytes   # the earliest frame the slip may be in
+            s += (f"; the int16 sample stream slips by one byte near byte {at} (within 1 KiB, frame {k}): "
+                  f"a byte was lost or inserted there, so frames from {k} on are garbage")
         if self.dropped_bytes:
             s += (f"; trailing partial frame of {self.dropped_bytes} bytes "
                   f"({self.dropped_bytes / self.frame_bytes:.1%} of a frame) dropped")
@@ -183,13 +184,14 @@ def _parity_scores(b: np.ndarray) -> np.ndarray:
 
 
 def find_misalignment(data, start: int = 0, margin: float = 16.0) -> int | None:
-    """Byte offset (to within MISALIGN_BLOCK) where the int16 stream ``data`` (a path or bytes) slips by one
-    byte, or None if it stays aligned. Blocks that tell nothing (zeros, full-scale noise) are skipped;
+    """Byte offset where the int16 stream ``data`` (a path or bytes) slips by one byte, or None if it
+    stays aligned: the end of the last block that still looked aligned (a block of 512 bytes looks
+    aligned while most of it is), so the slip lies within a block before and two blocks after it. Blocks that tell nothing (zeros, full-scale noise) are skipped;
     a slip is reported where two blocks in a row disagree with the alignment seen before them."""
     b = np.memmap(data, dtype=np.uint8, mode="r") if isinstance(data, (str, Path)) else np.frombuffer(data, np.uint8)
     chunk = MISALIGN_BLOCK * 8192
     state = None          # +1: aligned (high bytes at odd offsets), -1: shifted by one byte
-    first, run = None, 0  # the first of the telling blocks in a row that disagree with ``state``
+    ok_end, run = 0, 0    # end of the last block that agreed with ``state``; disagreeing blocks since
     for a in range(start - start % MISALIGN_BLOCK, len(b), chunk):
         score = _parity_scores(np.asarray(b[a:a + chunk]))
         for k in np.flatnonzero(np.abs(score) > margin):
@@ -197,13 +199,14 @@ def find_misalignment(data, start: int = 0, margin: float = 16.0) -> int | None:
             if state is None:
                 state = sign
                 if sign < 0:
-                    return at      # shifted from the first telling block on (a stray byte at the start)
+                    return 0       # shifted from the first telling block on (a stray byte at the start)
+                ok_end = at + MISALIGN_BLOCK
             elif sign != state:
-                first, run = (at if run == 0 else first), run + 1
+                run += 1
                 if run >= 2:
-                    return first
+                    return ok_end  # the slip lies between here and the first disagreeing block
             else:
-                run = 0
+                ok_end, run = at + MISALIGN_BLOCK, 0
     return None
 
 
