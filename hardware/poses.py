@@ -64,7 +64,7 @@ def _check_times(t: np.ndarray, path) -> None:
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         raise ValueError(f"{path}: timestamps not strictly increasing at pose {bad[0] + 1} "
-                         f"({t[bad[0] + 1]!r} after {t[bad[0]]!r})")
+                         f"({float(t[bad[0] + 1])!r} s after {float(t[bad[0]])!r} s)")
 
 
 def _rotations(q: np.ndarray, path) -> Rotation:

@@ -186,7 +186,7 @@ class Capture:
             self._fail(f"t has non-finite values (first at frame {int(np.argmin(np.isfinite(t)))})")
         if t.size > 1 and np.any(np.diff(t) <= 0):
             i = int(np.argmax(np.diff(t) <= 0))
-            self._fail(f"t is not strictly increasing (frame {i + 1}: {t[i + 1]!r} after {t[i]!r})")
+            self._fail(f"t is not strictly increasing (frame {i + 1}: {float(t[i + 1])!r} s after {float(t[i])!r} s)")
         try:
             check_pose(T, "world_T_radar")
         except ValueError as e:
@@ -347,7 +347,8 @@ class CaptureWriter:
             self._fail(f"frame {self.num_frames}: adc has non-finite samples")
         t = float(t)
         if not np.isfinite(t) or t <= self._last_t:
-            self._fail(f"frame {self.num_frames}: t = {t!r} is not finite and after the previous frame ({self._last_t!r})")
+            self._fail(f"frame {self.num_frames}: t = {float(t)!r} s is not finite and after the previous frame "
+                       f"({float(self._last_t)!r} s)")
         try:
             pose = check_pose(world_T_radar, f"frame {self.num_frames}: world_T_radar")
         except ValueError as e:
