@@ -67,11 +67,22 @@ def _check_run_args(args) -> None:
     if args.model_option:
         from millipcd.model.network import ModelConfig
 
+        from millipcd.model.network import PRESETS
+
         names = [f.name for f in dataclasses.fields(ModelConfig)]
-        for key in parse_model_options(args.model_option):
+        base = PRESETS.get(args.preset)
+        for key, value in parse_model_options(args.model_option).items():
             if key not in names:
                 raise InputError(f"--model-option {key}=...: {key!r} is not a field of the model config "
                                  f"(fields: {', '.join(names)})")
+            want = type(getattr(base, key, None))
+            ok = {bool: lambda v: isinstance(v, bool), int: lambda v: type(v) is int,
+                  float: lambda v: type(v) in (int, float), str: lambda v: isinstance(v, str),
+                  tuple: lambda v: isinstance(v, (list, tuple))}.get(want, lambda v: True)
+            if not ok(value):
+                raise InputError(f"--model-option {key}={json.dumps(value)}: expected "
+                                 f"{'a list' if want is tuple else want.__name__} like the preset's "
+                                 f"{json.dumps(getattr(base, key))}")
     if args.resume:
         if not (Path(args.resume) / "last.pt").is_file():
             raise InputError(f"--resume {args.resume}: no last.pt there (start a run with --data DIR -o RUN)")
@@ -85,6 +96,7 @@ def run(args) -> int:
         from millipcd.baselines.deeppoint import run_deeppoint
 
         return run_deeppoint(args)
+    from millipcd.errors import InputError
     from millipcd.train import train
 
     _check_run_args(args)
@@ -94,12 +106,22 @@ def run(args) -> int:
     else:
         if not args.data or not args.output:
             raise ValueError("train: --data DIR and -o RUN are required (or --resume RUN)")
-        summary = train(args.data, args.output, preset=args.preset, epochs=args.epochs,
-                        batch_size=args.batch_size, device=args.device, init=args.init, freeze=args.freeze,
-                        progress=not args.quiet, lr=args.lr, alpha=args.alpha, beta=args.beta,
-                        emd_points=args.emd_points, score_target=args.score_target,
-                        use_score=not args.no_score_predictor, augment=not args.no_augment,
-                        val_every=args.val_every, seed=args.seed, num_workers=args.workers,
-                        model_options=parse_model_options(args.model_option))
+        try:
+            summary = _train_new(train, args)
+        except ValueError as e:   # the model config the options make is invalid: name the options
+            if args.model_option and ": model config: " in str(e):
+                raise InputError(f"--model-option {' '.join(args.model_option)}: "
+                                 f"{str(e).split(': model config: ', 1)[1]}") from None
+            raise
     print(json.dumps(summary))
     return 0
+
+
+def _train_new(train, args) -> dict:
+    return train(args.data, args.output, preset=args.preset, epochs=args.epochs,
+                 batch_size=args.batch_size, device=args.device, init=args.init, freeze=args.freeze,
+                 progress=not args.quiet, lr=args.lr, alpha=args.alpha, beta=args.beta,
+                 emd_points=args.emd_points, score_target=args.score_target,
+                 use_score=not args.no_score_predictor, augment=not args.no_augment,
+                 val_every=args.val_every, seed=args.seed, num_workers=args.workers,
+                 model_options=parse_model_options(args.model_option))

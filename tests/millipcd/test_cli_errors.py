@@ -165,3 +165,15 @@ def test_parse_uart_drops_implausible_points_of_the_real_recording(real_captures
     pts = np.array([p for f in frames for p in f["points"]]).reshape(-1, 4)
     assert np.linalg.norm(pts[:, :3], axis=1).max() < 11.3 and np.abs(pts[:, 3]).max() < 19.5
     assert "points dropped as implausible" in out.err and len(out.err.strip().splitlines()) == 1
+
+
+def test_model_options_that_make_no_valid_model_are_named(tmp_path, capsys):
+    from millipcd.data import write_toy_dataset
+
+    data = write_toy_dataset(tmp_path / "ds", n_train=2, n_val=1, input_points=64, output_points=128, seed=0)
+    for option, text in (('input_seeds="abc"', 'input_seeds="abc": expected int'),
+                         ("frame=nosuch", "frame 'nosuch' is not one of")):
+        rc = main(["train", "--data", str(data), "-o", str(tmp_path / "r"), "--quiet", "--model-option", option])
+        err = capsys.readouterr().err
+        assert rc == 1 and len(err.strip().splitlines()) == 1, err
+        assert err.startswith("millipcd train: error: --model-option ") and text in err, err
