@@ -161,13 +161,14 @@ class Board:
 
 
 def record(board: Board, out, seconds: float | None = None, frames: int | None = None,
-           idle_timeout: float | None = None, log=print) -> dict:
+           idle_timeout: float | None = None, log=print, radar=None) -> dict:
     """Record the data port byte for byte to ``out`` and an index ``out.times.csv`` (end offset, host time
     [s] of each read). Stops after ``seconds``, after ``frames`` packets, after ``idle_timeout`` s without
-    data, or on Ctrl-C. Returns the parser summary plus bytes and duration."""
+    data, or on Ctrl-C. Returns the parser summary plus bytes and duration. ``radar``: the configuration
+    the board runs, whose unambiguous range and speed bound the points counted (``TlvParser``)."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    parser = TlvParser()
+    parser = TlvParser(radar=radar)
     n_bytes, t_start = 0, time.time()
     last_data = time.monotonic()
     with open(out, "wb") as f, open(times_path(out), "w", newline="") as ft:

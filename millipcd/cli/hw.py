@@ -150,7 +150,7 @@ def run_record(args):
     from hardware.ticfg import TiCfg
 
     cfg = TiCfg.read(args.cfg)
-    cfg.setup()  # refuse a configuration the importer could not describe, before touching the board
+    setup = cfg.setup()  # refuse a configuration the importer could not describe, before touching the board
     log = lambda m: print(m, file=sys.stderr)  # noqa: E731
     dca = _start_dca(args) if args.adc_out else None
     try:
@@ -158,7 +158,7 @@ def run_record(args):
             board.configure(cfg)
             board.start()
             s = record(board, args.output, seconds=args.seconds, frames=args.frames, idle_timeout=args.idle_stop,
-                       log=log)
+                       log=log, radar=setup.radar)
     finally:
         if dca is not None:
             s_adc = _stop_dca(*dca)
