@@ -21,6 +21,10 @@ class SetupError(MillipcdError, RuntimeError):
     """The machine or a device is not as needed (library missing, board silent); the message says what to do."""
 
 
+class RunFailed(MillipcdError, RuntimeError):
+    """A long run finished with failures it has recorded (rooms of a dataset); the message says which."""
+
+
 class DeviceError(MillipcdError, OSError):
     """A device link failed (socket, serial port); the message names the address and what to check."""
 

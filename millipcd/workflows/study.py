@@ -22,6 +22,9 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from millipcd.errors import RunFailed
+
+
 # Default sizes: what was run for the README's tables (scripts/train_shipped_weights.sh builds the same two
 # datasets): ~1.5 h of simulation, ~1 h of training and 4 min of evaluation on the 2-core CPU, shared.
 @dataclass(frozen=True)
@@ -119,7 +122,7 @@ def _dataset_step(out: Path, cfg: StudyConfig, style: str, progress: bool) -> di
         return {"skipped": True}
     m = build_dataset(out, build, workers=cfg.workers, progress=progress)
     if m["_errors"]:
-        raise RuntimeError(f"{out}: {len(m['_errors'])} rooms failed, e.g. {m['_errors'][0]}")
+        raise RunFailed(f"{out}: {len(m['_errors'])} rooms failed, e.g. {m['_errors'][0]}")
     return {"skipped": False, "patches": m["counts"]}
 
 
@@ -190,7 +193,7 @@ def _derive_step(data: Path, data_a: Path, cfg: StudyConfig, name: str, progress
         return {"skipped": True}
     m = derive_dataset(data_a, data, workers=cfg.workers, progress=progress, **ABLATIONS[name].patch)
     if m["_errors"]:
-        raise RuntimeError(f"{data}: {len(m['_errors'])} rooms failed, e.g. {m['_errors'][0]}")
+        raise RunFailed(f"{data}: {len(m['_errors'])} rooms failed, e.g. {m['_errors'][0]}")
     return {"skipped": False, "patches": m["counts"]}
 
 
