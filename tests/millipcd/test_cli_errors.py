@@ -83,8 +83,8 @@ def test_bad_input_is_one_line(files, capsys, argv, status, text):
     lines = err.strip().splitlines()
     assert rc == status, err
     assert len(lines) == 1 and "Traceback" not in err, err
-    sub = "millipcd " + " ".join(a for a in argv[:2] if not a.startswith(("-", "/", "{")) and "/" not in a)
-    assert lines[0].startswith(sub.split()[0] + " " + argv[0]), lines[0]   # names the subcommand
+    prog = "millipcd " + " ".join(argv[:2] if argv[0] in ("hw", "dataset", "room") else argv[:1])
+    assert lines[0].startswith(prog + ": error: "), lines[0]   # names the subcommand
     assert text in lines[0], lines[0]
 
 
