@@ -91,8 +91,8 @@ def run_parse_uart(args):
     if parser.dropped_points:
         print(f"{args._prog}: warning: {args.dump}: {parser.dropped_points} of "
               f"{parser.points + parser.dropped_points} points dropped as implausible (beyond "
-              f"{parser.max_range:.4g} m or {parser.max_speed:.4g} m/s, absurd SNR, or denormal values: byte loss shifts floats)",
-              file=sys.stderr)
+              f"{parser.max_range:.4g} m or {parser.max_speed:.4g} m/s, absurd SNR, or denormal values: "
+              "byte loss shifts floats)", file=sys.stderr)
     try:
         _print_frames(frames, parser.summary(), args.json, sys.stdout)
     except BrokenPipeError:  # e.g. piped into head: not an error
