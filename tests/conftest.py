@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 REAL_CAPTURES = REPO.parent / "shared" / "testdata" / "real_captures"
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def real_captures() -> Path:
     if not REAL_CAPTURES.is_dir():
         pytest.skip(f"real captures not found at {REAL_CAPTURES} (shared/ must sit next to the checkout)")

@@ -10,6 +10,10 @@ from __future__ import annotations
 import json
 import sys
 
+from millipcd.cli.types import finite_float, int_in, positive_float, positive_int
+
+port = int_in(0, 65535)   # 0: any free port
+
 
 def register(sub):
     p = sub.add_parser("hw", help="real IWR6843ISK recordings: import, UART parsing, recording")
@@ -27,45 +31,69 @@ def register(sub):
                    "4x4 'phone_T_radar' matrix: the radar's pose in the phone's frame")
     q.add_argument("--clock-offset", default="auto", help="radar time = phone time + OFFSET [s]; 'auto' "
                    "(default): estimated from radar and phone motion; 'start': first pose at the first frame")
-    q.add_argument("--t0", type=float, default=0.0, help="time of the first radar frame on the radar clock [s]")
+    q.add_argument("--t0", type=finite_float, default=0.0, help="time of the first radar frame on the radar clock [s]")
     q.add_argument("--cloud", help="phone point cloud (PLY) -> ground truth visible along the trajectory")
-    q.add_argument("--gt-points", type=int, default=200_000, help="downsample the ground truth to this many")
+    q.add_argument("--gt-points", type=positive_int, default=200_000,
+                   help="downsample the ground truth to this many (default 200000)")
     q.add_argument("-o", "--output", required=True, help="output *.capture.h5")
     q.add_argument("--overwrite", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the import report as JSON")
     q.set_defaults(func=run_import)
 
     q = hw.add_parser("parse-uart", help="decode a UART data-port dump (out-of-box demo TLVs)")
     q.add_argument("dump", help="raw dump (hw record) or an xwr68xxisk debug container")
     q.add_argument("--json", action="store_true", help="JSON Lines: one object per frame, then a summary")
+    q.add_argument("--cfg", help="the TI .cfg the board ran: points beyond its unambiguous range or speed are "
+                   "dropped (default limits: 100 m, 100 m/s)")
     q.set_defaults(func=run_parse_uart)
 
     q = hw.add_parser("record", help="configure a board over its CLI port and record the data port")
     q.add_argument("--cli-port", required=True, help="CLI/user UART, e.g. /dev/ttyUSB0 (115200 baud)")
     q.add_argument("--data-port", required=True, help="data UART, e.g. /dev/ttyUSB1 (921600 baud)")
     q.add_argument("--cfg", required=True, help="TI .cfg sent line by line")
-    q.add_argument("--cli-baud", type=int, default=115200)
-    q.add_argument("--data-baud", type=int, default=921600)
-    q.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
-    q.add_argument("--frames", type=int, help="stop after this many frames")
-    q.add_argument("--idle-stop", type=float, default=5.0, help="stop after this long without data [s]")
-    q.add_argument("--max-bytes", type=int, help="stop once this many bytes are recorded")
+    q.add_argument("--cli-baud", type=positive_int, default=115200, help="(default 115200)")
+    q.add_argument("--data-baud", type=positive_int, default=921600, help="(default 921600)")
+    q.add_argument("--seconds", type=positive_float, help="stop after this long (default: until Ctrl-C)")
+    q.add_argument("--frames", type=positive_int, help="stop after this many frames")
+    q.add_argument("--idle-stop", type=positive_float, default=5.0, help="stop after this long without data [s] (default 5)")
+    q.add_argument("--max-bytes", type=positive_int, help="stop once this many bytes are recorded")
     q.add_argument("-o", "--output", required=True, help="raw dump; timestamps go to OUT.times.csv")
     q.add_argument("--adc-out", help="also record raw ADC from a DCA1000 to this .bin (the cfg must stream "
                    "LVDS: lvdsStreamCfg -1 0 1 0); its loss report goes to ADC_OUT.loss.json")
     q.add_argument("--dca-host", default="192.168.33.30", help="this host's address on the DCA1000 link")
     q.add_argument("--dca-board", default="192.168.33.180:4096", help="the DCA1000's configuration address")
-    q.add_argument("--dca-data-port", type=int, default=4098, help="UDP port the DCA1000 sends data to")
-    q.add_argument("--dca-config-port", type=int, default=4096, help="UDP port its replies come to")
+    q.add_argument("--dca-data-port", type=port, default=4098, help="UDP port the DCA1000 sends data to")
+    q.add_argument("--dca-config-port", type=port, default=4096, help="UDP port its replies come to")
     q.set_defaults(func=run_record)
 
 
 def run_parse_uart(args):
-    from hardware.tlv import TlvParser, load_dump, stamp_frames
+    from hardware.tlv import TlvParser, describe_bytes, load_dump, stamp_frames
+    from millipcd.errors import InputError
 
-    data, index = load_dump(args.dump)
-    parser = TlvParser()
+    radar = None
+    if args.cfg:
+        from hardware.ticfg import TiCfg
+
+        radar = TiCfg.read(args.cfg).setup().radar
+    notes = []
+    data, index = load_dump(args.dump, notes)
+    parser = TlvParser(radar=radar)
     frames = parser.feed(data) + parser.close()
+    if not frames and notes and not data:
+        raise InputError(f"{args.dump}: no complete record in this debug container ({len(notes)} "
+                         f"problem{'s' if len(notes) > 1 else ''}, first: {notes[0].split(': ', 1)[-1]})")
+    if not frames:
+        raise InputError(f"{args.dump}: no UART frame found in {len(data)} bytes (no magic word "
+                         f"02 01 04 03 06 05 08 07 with a valid header); {describe_bytes(data)}")
     stamp_frames(frames, index)
+    for note in notes:   # damaged container records (the complete ones were kept)
+        print(f"{args._prog}: warning: {note}", file=sys.stderr)
+    if parser.dropped_points:
+        print(f"{args._prog}: warning: {args.dump}: {parser.dropped_points} of "
+              f"{parser.points + parser.dropped_points} points dropped as implausible (beyond "
+              f"{parser.max_range:.4g} m or {parser.max_speed:.4g} m/s, absurd SNR, or denormal values: "
+              "byte loss shifts floats)", file=sys.stderr)
     try:
         _print_frames(frames, parser.summary(), args.json, sys.stdout)
     except BrokenPipeError:  # e.g. piped into head: not an error
@@ -74,19 +102,22 @@ def run_parse_uart(args):
 
 
 def _print_frames(frames, s: dict, as_json: bool, out):
+    from millipcd.errors import plural
+
     for f in frames:
         if as_json:
             out.write(json.dumps(f.to_json()) + "\n")
             continue
         state = "damaged: " + "; ".join(f.problems) if f.damaged else "ok"
-        out.write(f"frame {f.frame_number} at byte {f.offset}: {len(f.points)} points ({state})\n")
+        out.write(f"frame {f.frame_number} at byte {f.offset}: {plural(len(f.points), 'point')} ({state})\n")
         for x, y, z, v in f.points:
             out.write(f"  x {x:8.3f}  y {y:8.3f}  z {z:8.3f} m  v {v:7.3f} m/s\n")
     if as_json:
         out.write(json.dumps(s) + "\n")
     else:
-        out.write(f"{s['frames']} frames, {s['points']} points, {s['damaged']} damaged, "
-                  f"{s['skipped_bytes']} bytes skipped\n")
+        out.write(f"{plural(s['frames'], 'frame')}, {plural(s['points'], 'point')}, {s['damaged']} damaged, "
+                  f"{plural(s['skipped_bytes'], 'byte')} skipped, {plural(s['dropped_points'], 'implausible point')} "
+                  "dropped\n")
     out.flush()
 
 
@@ -103,7 +134,15 @@ def run_import(args):
         adc=args.adc, config=args.config, output=args.output, layout=args.layout, poses=args.poses,
         pose_format=args.pose_format, extrinsic=args.extrinsic, clock_offset=offset, t0=args.t0,
         cloud=args.cloud, gt_points=args.gt_points, overwrite=args.overwrite, log=lambda m: print(m, file=sys.stderr))
-    print(json.dumps(report))
+    if args.json:
+        print(json.dumps(report))
+    else:
+        from millipcd.errors import plural
+
+        poses = "static identity pose" if report["poses"] == "static" else f"poses from {report['poses']}"
+        print(f"{report['output']}: {plural(report['frames'], 'frame')} ({poses}, layout {report['layout']}"
+              + (f", {plural(report['dropped_bytes'], 'trailing byte')} dropped" if report["dropped_bytes"] else "")
+              + ")")
     return 0
 
 
@@ -112,7 +151,7 @@ def run_record(args):
     from hardware.ticfg import TiCfg
 
     cfg = TiCfg.read(args.cfg)
-    cfg.setup()  # refuse a configuration the importer could not describe, before touching the board
+    setup = cfg.setup()  # refuse a configuration the importer could not describe, before touching the board
     log = lambda m: print(m, file=sys.stderr)  # noqa: E731
     dca = _start_dca(args) if args.adc_out else None
     try:
@@ -120,7 +159,7 @@ def run_record(args):
             board.configure(cfg)
             board.start()
             s = record(board, args.output, seconds=args.seconds, frames=args.frames, idle_timeout=args.idle_stop,
-                       log=log, max_bytes=args.max_bytes)
+                       log=log, max_bytes=args.max_bytes, radar=setup.radar)
     finally:
         if dca is not None:
             s_adc = _stop_dca(*dca)
