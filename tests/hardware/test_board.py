@@ -92,10 +92,11 @@ def test_silent_or_missing_port_is_named():
 
 
 def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys, patient_board):
+    # --max-bytes ends the recording; --idle-stop (a finite number > 0, as hw record checks) only bounds a failure
     with FakeBoard(real_stream) as fake:
         rc = main(["hw", "record", "--cli-port", fake.cli_port, "--data-port", fake.data_port,
                    "--cfg", str(uart_dir / "user_profile_at_commit.cfg"), "-o", str(tmp_path / "r.bin"),
-                   "--max-bytes", str(len(real_stream)), "--idle-stop", "inf"])
+                   "--max-bytes", str(len(real_stream)), "--idle-stop", "60"])
     assert rc == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["bytes"] == len(real_stream)
     assert main(["hw", "parse-uart", str(tmp_path / "r.bin"), "--json"]) == 0
@@ -134,7 +135,7 @@ def test_cli_record_with_dca1000(dca_dir, uart_dir, real_stream, tmp_path, capsy
         with FakeBoard(real_stream) as fake:
             rc = main(["hw", "record", "--cli-port", fake.cli_port, "--data-port", fake.data_port,
                        "--cfg", str(uart_dir / "user_profile_at_commit.cfg"), "-o", str(tmp_path / "r.bin"),
-                       "--max-bytes", str(len(real_stream)), "--idle-stop", "inf",
+                       "--max-bytes", str(len(real_stream)), "--idle-stop", "60",
                        "--adc-out", str(tmp_path / "adc.bin"), "--dca-host", "127.0.0.1",
                        "--dca-board", f"127.0.0.1:{fpga.addr[1]}", "--dca-data-port", "0",
                        "--dca-config-port", "0"])
