@@ -156,7 +156,7 @@ def test_cli_build_on_a_tiny_configuration_matches_the_library(built, tmp_path, 
                "--poses", "12", "--input-points", "64", "--output-points", "128", "--min-input-points", "4",
                "--patches-per-room", "2", "--split", "1:0:1", "--loops", "1", "--rays", "2000"])
     assert rc == 0, capsys.readouterr().err
-    assert "1 rooms" in capsys.readouterr().out
+    assert ": 1 room, " in capsys.readouterr().out   # issue-19: plurals in CLI summaries
     lib_dir, lib = built
     cli = json.loads((out / "dataset.json").read_text())
     lib_patches = [p for p in lib["patches"] if p["room"] == "room_00000"]
