@@ -3,6 +3,7 @@
     hw import --adc BIN --config CFG|JSON [--poses F] [--cloud PLY] -o SCAN.capture.h5
     hw parse-uart DUMP [--json]
     hw record --cli-port P --data-port P --cfg FILE -o OUT [--seconds T]
+    hw import-grid FOLDER -o OUT.capture.h5 ...  ·  hw grid-scan CAPTURE -o OUT   (millipcd/cli/grid.py)
 """
 
 from __future__ import annotations
@@ -56,6 +57,10 @@ def register(sub):
     q.add_argument("--dca-data-port", type=int, default=4098, help="UDP port the DCA1000 sends data to")
     q.add_argument("--dca-config-port", type=int, default=4096, help="UDP port its replies come to")
     q.set_defaults(func=run_record)
+
+    from millipcd.cli import grid
+
+    grid.register_hw(hw)
 
 
 def run_parse_uart(args):

@@ -1,0 +1,90 @@
+"""``millipcd hw import-grid`` and ``millipcd hw grid-scan``: folder-per-position recordings (a radar moved
+over a grid or along a posed trajectory), registered under ``hw`` by ``millipcd/cli/hw.py``.
+
+    hw import-grid FOLDER -o OUT.capture.h5 [--config CFG] [--chirp-order interleaved|blocked]
+                   [--step-h M] [--step-v M] [--positions HxS] [--poses TUM] [--cloud PLY]
+    hw grid-scan CAPTURE -o OUT [--recording DIR] [--no-sim] [--no-network]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+
+def register_hw(hw) -> None:
+    from hardware.grid import CHIRP_ORDERS, GRID_DEFAULTS
+
+    q = hw.add_parser("import-grid", help="one adc_data.bin per radar position (a grid or a TUM pose file) -> capture")
+    q.add_argument("folder", help="recording folder: FOLDER/<h>/<s>/adc_data.bin, or any layout with --poses")
+    q.add_argument("-o", "--output", required=True, help="output *.capture.h5")
+    q.add_argument("--config", help=f"TI .cfg or mmWave Studio *.mmwave.json (default: {GRID_DEFAULTS['config'].name}, "
+                   "the profile of iwr6843isk_sar_grid_zhuoming34)")
+    q.add_argument("--chirp-order", choices=CHIRP_ORDERS, help="how the TX take turns within a file: 'interleaved' "
+                   "(chirp c = loop * n_tx + tx; default, measured for that recording) or 'blocked' (all chirps of "
+                   "one TX, then the next)")
+    q.add_argument("--step-h", type=float, help=f"horizontal step between stops [m] (default "
+                   f"{GRID_DEFAULTS['step_h'] * 1e3:.2f} mm)")
+    q.add_argument("--step-v", type=float, help=f"vertical step between positions [m] (default "
+                   f"{GRID_DEFAULTS['step_v'] * 1e3:.3f} mm)")
+    q.add_argument("--positions", metavar="HxS", help="keep only the centre H stops and S vertical positions")
+    q.add_argument("--poses", help="TUM file 't x y z qx qy qz qw', one radar pose per adc_data.bin in natural "
+                   "order (instead of a grid)")
+    q.add_argument("--cloud", help="ground-truth points (PLY) in the capture's world frame")
+    q.add_argument("--overwrite", action="store_true")
+    q.set_defaults(func=run_import_grid)
+
+    q = hw.add_parser("grid-scan", help="a grid capture end to end: aperture image, depth-camera ground truth, "
+                      "network, simulation of the scene, compare.png and metrics.json")
+    q.add_argument("capture", help="capture made by hw import-grid")
+    q.add_argument("-o", "--output", required=True, help="output folder")
+    q.add_argument("--recording", help="the recording folder holding depth/depth000001.mat (default: "
+                   "../shared/testdata/real_captures/iwr6843isk_sar_grid_zhuoming34 next to the checkout)")
+    q.add_argument("--checkpoint", help="network weights (default: the shipped ones)")
+    q.add_argument("--no-sim", action="store_true", help="skip the simulation of the scene")
+    q.add_argument("--no-network", action="store_true", help="skip the network")
+    q.add_argument("--rays", type=int, default=20_000, help="rays per trace of the simulation (default 20000)")
+    q.add_argument("--quiet", action="store_true")
+    q.set_defaults(func=run_grid_scan)
+
+
+def _positions(text):
+    if text is None:
+        return None
+    try:
+        h, s = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--positions {text!r}: expected HxS, e.g. 3x16") from None
+    return h, s
+
+
+def run_import_grid(args):
+    log = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    if args.poses:
+        from hardware.grid import GRID_DEFAULTS, import_positions
+
+        report = import_positions(args.folder, args.poses, args.output, args.config or GRID_DEFAULTS["config"],
+                                  args.chirp_order or "interleaved", overwrite=args.overwrite, log=log)
+    else:
+        from hardware.grid import import_grid
+
+        cloud = None
+        if args.cloud:
+            from hardware.importer import read_cloud
+
+            cloud = read_cloud(args.cloud)
+        report = import_grid(args.folder, args.output, config=args.config, chirp_order=args.chirp_order,
+                             step_h=args.step_h, step_v=args.step_v, positions=_positions(args.positions),
+                             cloud=cloud, overwrite=args.overwrite, log=log)
+    print(json.dumps(report))
+    return 0
+
+
+def run_grid_scan(args):
+    from millipcd.workflows.real_grid import run_grid_scan as run
+
+    metrics = run(args.capture, args.output, recording=args.recording, checkpoint=args.checkpoint,
+                  simulate=not args.no_sim, network=not args.no_network, rays=args.rays,
+                  echo=(lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr)))
+    print(json.dumps({k: metrics[k] for k in ("coarse", "dense") if k in metrics}))
+    return 0
