@@ -114,8 +114,10 @@ def l_shaped_lab() -> Room:
     return Room("l_shaped_lab", poly, H, structure, objects, air, seed=None, style="B")
 
 
+from scenes.grid_office import grid_scan_office  # noqa: E402  (the office of the real grid-scan recording)
+
 BUILTINS = {"small_office": small_office, "corridor": corridor, "cabinet_behind_drywall": cabinet_behind_drywall,
-            "l_shaped_lab": l_shaped_lab}
+            "l_shaped_lab": l_shaped_lab, "grid_scan_office": grid_scan_office}
 
 
 def builtin(name: str) -> Room:
