@@ -1,0 +1,129 @@
+"""The real grid scan end to end (examples/real_grid_scan.sh on a reduced grid), the depth camera's points,
+and fine-tuning on the real capture. The recording is read from ../shared; under CI (CI=true) a missing
+recording fails the tests, elsewhere they skip with a message."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hardware.depthcam import OPTICAL_TO_RADAR, Pinhole, crop_to_view, depth_to_points, read_depth_mat
+from millipcd.workflows.real_grid import precision_recall_f
+
+REPO = Path(__file__).resolve().parents[2]
+GRID_DIR = REPO.parent / "shared" / "testdata" / "real_captures" / "iwr6843isk_sar_grid_zhuoming34"
+
+
+@pytest.fixture(scope="module")
+def grid_dir() -> Path:
+    if not (GRID_DIR / "sardata").is_dir():
+        msg = f"real capture {GRID_DIR} is missing (expected ../shared/testdata/real_captures next to the checkout)"
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(msg)
+        pytest.skip(msg)
+    return GRID_DIR
+
+
+def _millipcd_env():
+    env = dict(os.environ)
+    exe = Path(sys.executable).parent / "millipcd"
+    if exe.exists():
+        env["MILLIPCD"] = str(exe)
+    return env
+
+
+@pytest.fixture(scope="module")
+def example_out(grid_dir, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("real_grid") / "out"
+    r = subprocess.run(["bash", str(REPO / "examples" / "real_grid_scan.sh"), str(out), "3x8"], cwd=REPO,
+                       env=_millipcd_env(), capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def test_depth_to_points_against_a_hand_computed_pixel():
+    cam = Pinhole.centred(700.0, 1280, 720)
+    assert (cam.cx, cam.cy) == (639.5, 359.5)
+    d = np.full((720, 1280), np.nan, np.float32)
+    d[100, 1000] = 2.0                       # row 100, column 1000, 2 m along the optical axis
+    p = depth_to_points(d, cam, offset=(0.01, -0.02, 0.03))
+    # x_cam = (1000 - 639.5) * 2 / 700 = 1.03 (right), y_cam = (100 - 359.5) * 2 / 700 = -0.741429 (up)
+    # radar: x = z_cam + 0.01, y = -x_cam - 0.02, z = -y_cam + 0.03
+    np.testing.assert_allclose(p, [[2.01, -1.05, 0.771428571]], atol=1e-6)
+    np.testing.assert_array_equal(OPTICAL_TO_RADAR @ [0, 0, 1], [1, 0, 0])
+
+
+def test_depth_file_reads_in_metres(grid_dir):
+    d = read_depth_mat(grid_dir / "depth" / "depth000001.mat")
+    assert d.shape == (720, 1280) and d.dtype == np.float32
+    assert np.nanmedian(d) == pytest.approx(1.944, abs=0.01)    # README: median 1.94 m
+    import scipy.io
+
+    raw = scipy.io.loadmat(grid_dir / "depth" / "depth000001.mat")["depimg"]
+    p = depth_to_points(d, Pinhole.centred(700.0, 1280, 720))
+    v, u = 360, 640                           # the pixel right of and below the image centre
+    want = [raw[v, u] / 1000, -(u - 639.5) * raw[v, u] / 1000 / 700, -(v - 359.5) * raw[v, u] / 1000 / 700]
+    assert np.min(np.linalg.norm(p - want, axis=1)) < 1e-6
+    with pytest.raises(ValueError, match="no variable 'nope'"):
+        read_depth_mat(grid_dir / "depth" / "depth000001.mat", key="nope")
+
+
+def test_crop_to_view():
+    pts = np.array([[1.0, 0, 0], [1.0, 1.0, 0], [1.0, 0, 0.7], [-1.0, 0, 0], [6.0, 0, 0]])
+    np.testing.assert_array_equal(crop_to_view(pts, (40, 30), 0.5, 5.0), [True, False, False, False, False])
+
+
+def test_precision_recall_f_known_answer():
+    gt = np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]])
+    pred = np.array([[0.05, 0, 0], [1.5, 0, 0]])
+    p, r, f = precision_recall_f(pred, gt, 0.1)
+    assert (p, r) == (0.5, 0.25) and f == pytest.approx(2 * 0.5 * 0.25 / 0.75)
+    assert precision_recall_f(np.zeros((0, 3)), gt, 0.1) == (0.0, 0.0, 0.0)
+
+
+def test_example_script_on_a_reduced_grid(example_out):
+    for name in ("scan.capture.h5", "coarse.ply", "dense.ply", "depth.ply", "sim.capture.h5", "compare.png",
+                 "metrics.json"):
+        assert (example_out / name).is_file(), name
+    m = json.loads((example_out / "metrics.json").read_text())
+    assert m["frames"] == 24
+    for key in ("coarse", "dense"):
+        for field in ("l1_chamfer", "precision", "recall", "f"):
+            assert np.isfinite(m[key][field]), (key, field)
+        assert 0 <= m[key]["f"] <= 1 and m[key]["points"] > 0
+    bin_m = m["range_bin_m"]
+    assert abs(m["range_profile_peaks"][0]["range_m"] - 1.80) <= bin_m      # the chair, README's 1.80 m
+    assert abs(m["targets"]["chair"]["range_m"] - 1.80) <= bin_m
+    assert abs(m["targets"]["wall"]["range_m"] - 3.16) <= bin_m
+    chair, seen = m["targets"]["chair"], m["depth_targets"]["chair"]
+    assert seen["azimuth_deg"][0] <= chair["azimuth_deg"] <= seen["azimuth_deg"][1]
+    assert seen["elevation_deg"][0] <= chair["elevation_deg"] <= seen["elevation_deg"][1]
+    assert all(abs(v) <= 0.05 for v in m["camera_offset_m"])
+    from millipcd.pointcloud import read_ply
+
+    depth, _ = read_ply(example_out / "depth.ply")
+    assert crop_to_view(depth, (40.0, 25.0), 0.5, 4.0).all() and len(depth) > 1000
+    assert m["sim"]["points"] > 0
+
+
+def test_fine_tuning_path_on_the_real_capture(example_out, grid_dir, tmp_path):
+    """dataset from-captures on the real capture (depth cloud as ground truth) and train --init from the
+    shipped weights run end to end. One scene is not a training set: this checks the path, not a result."""
+    from millipcd.cli.main import main
+    from millipcd.weights import default_checkpoint
+
+    cap = tmp_path / "real.capture.h5"
+    assert main(["hw", "import-grid", str(grid_dir / "sardata"), "-o", str(cap), "--positions", "3x8",
+                 "--cloud", str(example_out / "depth.ply")]) == 0
+    data = tmp_path / "data"
+    assert main(["dataset", "from-captures", str(cap), "-o", str(data), "--poses", "8", "--min-input-points", "16"]) == 0
+    manifest = json.loads((data / "dataset.json").read_text())
+    assert len(manifest["patches"]) == 3
+    run = tmp_path / "run"
+    assert main(["train", "--data", str(data), "-o", str(run), "--init", str(default_checkpoint()), "--epochs", "1",
+                 "--batch-size", "2", "--quiet"]) == 0
+    assert (run / "last.pt").is_file()
