@@ -19,7 +19,8 @@ first TX, then those of the next), which is what the authors of ``iwr6843isk_sar
 
 Defaults for that recording (``GRID_DEFAULTS``; how each was established is in ``ESTABLISHED``):
 the radar profile ``hardware/configs/iwr6843isk_sar_grid_zhuoming34.cfg``, chirps interleaved, and the
-grid steps found by focusing the chair and the wall (``focus_scan``).
+vertical step found by focusing the chair (``millipcd.workflows.real_grid.focus_scan``), the horizontal
+step the authors' (which the data bound only from below).
 """
 
 from __future__ import annotations
@@ -46,11 +47,17 @@ GRID_DEFAULTS = {
     "step_h": 8 * HALF_WAVELENGTH_62GHZ,      # [m] between horizontal stops h and h+1
 }
 ESTABLISHED = {
-    "chirp_order": "measured: at every range bin of sardata/2/32 the mean of the even chirps differs from the "
-                   "mean of the odd chirps by 123 % of the overall mean, the first 32 chirps from the last 32 "
-                   "by 2 % (within a parity 0.5 %): the TX alternate chirp by chirp (interleave_evidence)",
-    "step_v": "focus scan (focus_scan): see the README's real-hardware section",
-    "step_h": "focus scan (focus_scan): see the README's real-hardware section",
+    "chirp_order": "measured: in every position file (e.g. sardata/2/32) the mean range profile of the even "
+                   "chirps differs from that of the odd chirps by 123-153 % of the overall mean, the first 32 "
+                   "chirps from the last 32 by 0.6-2 % (chirps 0, 4, 8... from 2, 6, 10... by 0.6-0.9 %): the "
+                   "two TX alternate chirp by chirp (interleave_evidence); TX1 first as TI's chirpCfg 0 is",
+    "step_v": "focus (millipcd.workflows.real_grid.focus_scan 'v'): the chair's coherent peak over stop 2's 64 "
+              "positions is highest at lambda/2 = 2.418 mm (186.2; 185.6 at 0.95, 184.0 at 1.05, 172.4 at 1.2, "
+              "141.4 at 1.4 lambda/2); the authors' 'uniform half-wavelength array' confirmed to about +-5 %",
+    "step_h": "the authors' 8 lambda/2 = 19.34 mm (the three stops make one 24-channel array); the data only "
+              "bound it below: the chair's peak (focus_scan 'h') is 49.9 at 0, 150.7 at 4, 164.5 at 7, 165.9 at "
+              "8 and within 1.3 % of that up to 16 lambda/2 (the chair is near boresight, where the stop "
+              "spacing hardly changes the phase)",
 }
 
 

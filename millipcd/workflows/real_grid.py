@@ -415,8 +415,9 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
         for tname, p in t.items():
             a.plot(p["azimuth_deg"], p["elevation_deg"], "w+", ms=12, mew=2)
             a.annotate(f"{tname} {p['range_m']:.2f} m", (p["azimuth_deg"], p["elevation_deg"]), color="w",
-                       xytext=(5, 5), textcoords="offset points", fontsize=9)
-        a.set_title(f"{name}: aperture image, max over {image.grid.ranges[0]:.1f}-{image.grid.ranges[-1]:.1f} m [dB]")
+                       xytext=(-60 if p["azimuth_deg"] < -20 else 5, -12 if tname == "chair" else 6),
+                       textcoords="offset points", fontsize=9)
+        a.set_title(f"{name} image, max over range [dB]", fontsize=10)
     for a in (ax[0, 0], ax[0, 1], ax[0, 2]):
         a.set_xlabel("azimuth [deg] (left +)")
         a.set_ylabel("elevation [deg]")
@@ -451,7 +452,7 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
         a.set_ylim(0, R_MAX)
         a.set_aspect("equal")
         n = len(clouds.get("coarse" if k == 0 else "sim", []))
-        a.set_title(f"{name} image, top view (max over elevation), {n} points; depth in white", fontsize=9)
+        a.set_title(f"{name} image from above ({n} points); depth: white", fontsize=9)
         a.set_xlabel("y [m] (left +)")
         a.set_ylabel("x [m] (boresight)")
     # clouds: coarse and dense over depth, top and side
@@ -462,7 +463,7 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
             c = crop(clouds[key])
             sc = a.scatter(c[:, 1], c[:, 0], s=3 if key == "dense" else 8, c=c[:, 2], cmap="viridis", vmin=-0.8, vmax=1.2)
             m = metrics.get(key, {})
-            a.set_title(f"{name}: {len(c)} pts, F@0.2 {m.get('f', 0):.2f}, L1-ChD {m.get('l1_chamfer') or 0:.2f} m",
+            a.set_title(f"{name}: {len(c)} pts\nF@0.2 m {m.get('f', 0):.2f}, L1-ChD {m.get('l1_chamfer') or 0:.2f} m",
                         fontsize=9)
             if key == "dense":
                 fig.colorbar(sc, ax=a, fraction=0.04, label="z [m]")
@@ -479,3 +480,42 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
     fig.savefig(path, dpi=62)
     plt.close(fig)
     return Path(path)
+
+
+# ---- how the grid steps were established ------------------------------------------------------------
+def focus_scan(capture, axis: str, factors, unit: float | None = None) -> list[dict]:
+    """Focus of the chair for trial grid steps: for each factor k, the grid is re-posed with step k * unit
+    along ``axis`` ("v": vertical, stop 2's 64 positions only; "h": horizontal, all stops, every 4th
+    vertical position) and imaged on a fine grid around the chair (1.72-1.84 m); returns the peak magnitude
+    (the coherent gain: largest when the assumed positions match the true ones) and where it lies.
+    ``unit`` defaults to lambda/2 at 62 GHz. Reads the capture's provenance for the grid's shape and the
+    other step."""
+    from hardware.grid import HALF_WAVELENGTH_62GHZ, grid_poses
+    from millipcd.capture import Capture
+    from millipcd.imaging.aperture import image_aperture
+    from millipcd.imaging.grid import PolarGrid
+
+    unit = HALF_WAVELENGTH_62GHZ if unit is None else unit
+    with Capture(capture) as cap:
+        grid = cap.provenance["grid"]
+        n_h, n_s = grid["stops"], grid["positions_per_stop"]
+        adc, radar = cap.adc[:], cap.radar
+    idx = np.arange(n_h * n_s).reshape(n_h, n_s)
+    if axis == "v":
+        sel = idx[n_h // 2]
+        g = PolarGrid(np.arange(1.72, 1.841, 0.01), np.radians(np.arange(-8, 4.1, 1.0)), np.radians(np.arange(-20, 2.1, 0.25)))
+    elif axis == "h":
+        sel = idx[:, ::4].reshape(-1)
+        g = PolarGrid(np.arange(1.72, 1.841, 0.01), np.radians(np.arange(-20, 16.1, 0.5)), np.radians(np.arange(-12, -5.9, 1.0)))
+    else:
+        raise ValueError(f"axis must be 'v' or 'h' (got {axis!r})")
+    out = []
+    for k in factors:
+        step_h, step_v = (grid["step_h_m"], k * unit) if axis == "v" else (k * unit, grid["step_v_m"])
+        poses = grid_poses(n_h, n_s, step_h, step_v).reshape(-1, 4, 4)
+        im = image_aperture(adc[sel], poses[sel], radar, grid=g)
+        i = np.unravel_index(int(im.magnitude.argmax()), im.magnitude.shape)
+        out.append({"factor": float(k), "step_m": float(k * unit), "peak": round(float(im.magnitude.max()), 2),
+                    "range_m": round(float(g.ranges[i[0]]), 3), "azimuth_deg": round(float(np.degrees(g.azimuths[i[1]])), 2),
+                    "elevation_deg": round(float(np.degrees(g.elevations[i[2]])), 2)})
+    return out

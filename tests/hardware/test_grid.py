@@ -177,3 +177,10 @@ def test_cli_import_grid(grid_dir, tmp_path, capsys):
     assert main(["hw", "import-grid", str(grid_dir / "sardata"), "-o", str(out), "--positions", "3by2",
                  "--overwrite"]) == 1
     assert "--positions '3by2'" in capsys.readouterr().err
+
+
+def test_vertical_step_focuses_the_chair_best_at_half_a_wavelength(full_capture):
+    from millipcd.workflows.real_grid import focus_scan
+
+    peaks = {r["factor"]: r["peak"] for r in focus_scan(full_capture, "v", [0.8, 1.0, 1.4])}
+    assert peaks[1.0] > peaks[0.8] and peaks[1.0] > 1.2 * peaks[1.4]
