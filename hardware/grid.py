@@ -140,6 +140,8 @@ def interleave_evidence(adc_frame: np.ndarray) -> dict:
 
 
 def _write(output, radar, frames, poses, times, provenance, overwrite, log, gt_points=None):
+    import sys
+
     from tqdm import tqdm
 
     from millipcd.capture import CaptureWriter
@@ -148,7 +150,7 @@ def _write(output, radar, frames, poses, times, provenance, overwrite, log, gt_p
         if gt_points is not None:
             w.set_ground_truth(gt_points)
         for k, (adc, T) in enumerate(tqdm(list(zip(frames, poses)), desc="positions", unit="pos",
-                                         disable=len(poses) < 50, leave=False)):
+                                         disable=len(poses) < 50 or not sys.stderr.isatty(), leave=False)):
             w.append(adc(), times[k], T)
     log(f"{output}: {len(poses)} frames written")
 
