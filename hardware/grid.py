@@ -152,7 +152,7 @@ def _write(output, radar, frames, poses, times, provenance, overwrite, log, gt_p
         for k, (adc, T) in enumerate(tqdm(list(zip(frames, poses)), desc="positions", unit="pos",
                                          disable=len(poses) < 50 or not sys.stderr.isatty(), leave=False)):
             w.append(adc(), times[k], T)
-    log(f"{output}: {len(poses)} frames written")
+    log(f"{output}: {len(poses)} frame{'s' if len(poses) != 1 else ''} written")
 
 
 def import_grid(folder, output, config=None, chirp_order: str | None = None, step_h: float | None = None,

@@ -8,8 +8,11 @@ over a grid or along a posed trajectory), registered under ``hw`` by ``millipcd/
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
+
+from millipcd.cli.types import nonneg_float, positive_int
 
 
 def register_hw(hw) -> None:
@@ -23,11 +26,11 @@ def register_hw(hw) -> None:
     q.add_argument("--chirp-order", choices=CHIRP_ORDERS, help="how the TX take turns within a file: 'interleaved' "
                    "(chirp c = loop * n_tx + tx; default, measured for that recording) or 'blocked' (all chirps of "
                    "one TX, then the next)")
-    q.add_argument("--step-h", type=float, help=f"horizontal step between stops [m] (default "
+    q.add_argument("--step-h", type=nonneg_float, help=f"horizontal step between stops [m] (default "
                    f"{GRID_DEFAULTS['step_h'] * 1e3:.2f} mm)")
-    q.add_argument("--step-v", type=float, help=f"vertical step between positions [m] (default "
+    q.add_argument("--step-v", type=nonneg_float, help=f"vertical step between positions [m] (default "
                    f"{GRID_DEFAULTS['step_v'] * 1e3:.3f} mm)")
-    q.add_argument("--positions", metavar="HxS", help="keep only the centre H stops and S vertical positions")
+    q.add_argument("--positions", type=_positions, metavar="HxS", help="keep only the centre H stops and S vertical positions")
     q.add_argument("--poses", help="TUM file 't x y z qx qy qz qw', one radar pose per adc_data.bin in natural "
                    "order (instead of a grid)")
     q.add_argument("--cloud", help="ground-truth points (PLY) in the capture's world frame")
@@ -43,18 +46,19 @@ def register_hw(hw) -> None:
     q.add_argument("--checkpoint", help="network weights (default: the shipped ones)")
     q.add_argument("--no-sim", action="store_true", help="skip the simulation of the scene")
     q.add_argument("--no-network", action="store_true", help="skip the network")
-    q.add_argument("--rays", type=int, default=20_000, help="rays per trace of the simulation (default 20000)")
+    q.add_argument("--rays", type=positive_int, default=20_000, help="rays per trace of the simulation (default 20000)")
     q.add_argument("--quiet", action="store_true")
     q.set_defaults(func=run_grid_scan)
 
 
-def _positions(text):
-    if text is None:
-        return None
+def _positions(text: str) -> tuple[int, int]:
+    """``HxS`` (integers >= 1) -> (H, S); argparse names the option in its error."""
     try:
         h, s = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise ValueError(f"--positions {text!r}: expected HxS, e.g. 3x16") from None
+        raise argparse.ArgumentTypeError(f"expected HxS, e.g. 3x16, got {text!r}") from None
+    if h < 1 or s < 1:
+        raise argparse.ArgumentTypeError(f"expected HxS with H, S >= 1, got {text!r}")
     return h, s
 
 
@@ -74,7 +78,7 @@ def run_import_grid(args):
 
             cloud = read_cloud(args.cloud)
         report = import_grid(args.folder, args.output, config=args.config, chirp_order=args.chirp_order,
-                             step_h=args.step_h, step_v=args.step_v, positions=_positions(args.positions),
+                             step_h=args.step_h, step_v=args.step_v, positions=args.positions,
                              cloud=cloud, overwrite=args.overwrite, log=log)
     print(json.dumps(report))
     return 0

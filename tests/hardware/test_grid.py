@@ -161,9 +161,12 @@ def test_cli_import_grid(grid_dir, tmp_path, capsys):
                  "--step-v", "0.003"]) == 0
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert report["frames"] == 6 and report["grid"]["step_v_m"] == 0.003
-    assert main(["hw", "import-grid", str(grid_dir / "sardata"), "-o", str(out), "--positions", "3by2",
-                 "--overwrite"]) == 1
-    assert "--positions '3by2'" in capsys.readouterr().err
+    for bad in ("3by2", "0x2"):   # argparse checks --positions (millipcd.cli.types style): exit status 2
+        with pytest.raises(SystemExit) as e:
+            main(["hw", "import-grid", str(grid_dir / "sardata"), "-o", str(out), "--positions", bad, "--overwrite"])
+        assert e.value.code == 2
+        err = capsys.readouterr().err
+        assert "argument --positions" in err and repr(bad) in err
 
 
 def test_vertical_step_focuses_the_chair_best_at_half_a_wavelength(full_capture):
