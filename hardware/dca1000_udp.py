@@ -19,9 +19,12 @@ from __future__ import annotations
 import json
 import socket
 import struct
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+from millipcd.errors import DeviceError
 
 DATA_PORT = 4098
 CONFIG_PORT = 4096
@@ -90,13 +93,21 @@ class UdpRecorder:
             self.sock.bind((host, port))
         except OSError as e:
             self.sock.close()
-            raise OSError(f"cannot listen on {host}:{port} for DCA1000 data ({e}); is this host's interface "
+            raise DeviceError(f"cannot listen on {host}:{port} for DCA1000 data ({e}); is this host's interface "
                           f"set to {HOST_IP}, and is no other capture (mmWave Studio) running?") from None
         self.port = self.sock.getsockname()[1]
         self._stop = False
+        self.datagrams = 0                      # every datagram taken off the socket (runts, duplicates too)
+        self._progress = threading.Condition()
 
     def stop(self):
         self._stop = True
+
+    def wait_for_datagrams(self, n: int, timeout: float | None = None) -> bool:
+        """Block until ``run`` has taken ``n`` datagrams off the socket (or ``timeout`` s passed: False).
+        Lets a sender pace itself on what was received instead of on the clock."""
+        with self._progress:
+            return self._progress.wait_for(lambda: self.datagrams >= n, timeout)
 
     def run(self, idle_timeout: float | None = 2.0, max_bytes: int | None = None,
             duration: float | None = None) -> LossReport:
@@ -123,6 +134,9 @@ class UdpRecorder:
                 except socket.timeout:
                     continue
                 last = time.monotonic()
+                with self._progress:
+                    self.datagrams += 1
+                    self._progress.notify_all()
                 try:
                     seq, offset, data = unpack_packet(datagram)
                 except ValueError:
@@ -188,7 +202,7 @@ class Dca1000Control:
             self.sock.bind((host, port))
         except OSError as e:
             self.sock.close()
-            raise OSError(f"cannot listen on {host}:{port} for DCA1000 replies ({e})") from None
+            raise DeviceError(f"cannot listen on {host}:{port} for DCA1000 replies ({e})") from None
         self.sock.settimeout(timeout)
         self.timeout = timeout
 
@@ -207,10 +221,10 @@ class Dca1000Control:
                 if got == code:
                     break
         except (socket.timeout, ConnectionRefusedError):
-            raise OSError(f"{where}: no reply to {name} within {self.timeout} s (cable, host IP {HOST_IP}, "
+            raise DeviceError(f"{where}: no reply to {name} within {self.timeout} s (cable, host IP {HOST_IP}, "
                           "power, or the SW2 switch set to 'ethernet'?)") from None
         if status != 0 and name != "read_fpga_version":  # the version command returns the version here
-            raise OSError(f"{where}: {name} failed with status {status:#06x}")
+            raise DeviceError(f"{where}: {name} failed with status {status:#06x}")
         return status
 
     def connect(self) -> None:

@@ -13,22 +13,20 @@ import numpy as np
 
 from hardware.dca1000 import AdcFormat, AdcRecording
 from hardware.ticfg import load_setup
+from millipcd.radar import FIELD_OF_VIEW_DEG, in_field_of_view
 
-DEFAULT_FOV_DEG = (60.0, 30.0)  # half-angles (azimuth, elevation) of the IWR6843ISK's useful field of view
+DEFAULT_FOV_DEG = FIELD_OF_VIEW_DEG  # half-angles (azimuth, elevation) of the IWR6843ISK's useful field of view
 
 
 def visible_points(points, world_T_radar, fov_deg=DEFAULT_FOV_DEG, max_range: float = 10.0,
                    every: int = 5) -> np.ndarray:
-    """bool [M]: points (float [M, 3], world [m]) inside the radar's field of view and range from at
-    least one pose (float [F, 4, 4]; every ``every``-th pose is used). No occlusion test."""
+    """bool [M]: points (float [M, 3], world [m]) inside the radar's field of view and range
+    (:func:`millipcd.radar.in_field_of_view`, the one shared with simulated ground truth) from at least
+    one pose (float [F, 4, 4]; every ``every``-th pose is used). No occlusion test."""
     pts = np.asarray(points, dtype=np.float64)
     seen = np.zeros(len(pts), dtype=bool)
-    tan_az, tan_el = np.tan(np.radians(fov_deg[0])), np.tan(np.radians(fov_deg[1]))
     for T in np.asarray(world_T_radar)[::max(1, every)]:
-        local = (pts - T[:3, 3]) @ T[:3, :3]  # world -> radar frame (+x boresight)
-        x = local[:, 0]
-        seen |= ((x > 0) & (np.abs(local[:, 1]) <= tan_az * x) & (np.abs(local[:, 2]) <= tan_el * x)
-                 & (np.einsum("ij,ij->i", local, local) <= max_range ** 2))
+        seen |= in_field_of_view(pts, T, fov_deg, max_range)
     return seen
 
 
@@ -57,6 +55,28 @@ def read_cloud(path) -> np.ndarray:
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0 or not np.all(np.isfinite(v)):
         raise ValueError(f"{path}: no finite [M, 3] points")
     return v
+
+
+def analytic_signal(chirps: np.ndarray) -> np.ndarray:
+    """Real-only ADC samples (complex64 [..., sample] with zero imaginary part, as
+    ``hardware.dca1000`` reads layout ``real``) -> complex64 [..., sample]: the analytic signal (FFT
+    Hilbert transform over the samples: negative beat frequencies zeroed, positive ones doubled).
+
+    A capture's range axis assumes complex sampling (bins over [0, fs) all positive ranges). Real samples
+    have a mirror-symmetric spectrum, so taken as they are every target also appears at the mirrored bin
+    (N - k, up to twice the range) with equal power. After this a target at bin k < N/2 stays there alone;
+    the unambiguous range is half the complex-sampling one, c fs / (4 S).
+    """
+    x = np.asarray(chirps).real
+    n = x.shape[-1]
+    h = np.zeros(n)
+    h[0] = 1.0
+    if n % 2 == 0:
+        h[n // 2] = 1.0
+        h[1:n // 2] = 2.0
+    else:
+        h[1:(n + 1) // 2] = 2.0
+    return np.fft.ifft(np.fft.fft(x, axis=-1) * h, axis=-1).astype(np.complex64)
 
 
 def _estimate_offset(rec: AdcRecording, t, track, log, min_correlation: float = 0.3) -> tuple[float, str]:
@@ -98,12 +118,16 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
     setup = load_setup(config)
     fmt = setup.adc_format if layout is None else AdcFormat(layout, setup.adc_format.rx_interleaved)
     rec = AdcRecording(adc, setup.radar, fmt, quiet=True)
-    if rec.dropped_bytes:
+    if rec.dropped_bytes or rec.misaligned_at is not None:
         log(rec.report())
     radar = setup.radar
     t = t0 + np.arange(rec.num_frames) * radar.frame_period
     report = {"output": str(output), "frames_in_adc": rec.num_frames, "dropped_bytes": rec.dropped_bytes,
               "layout": fmt.layout}
+    real = fmt.layout == "real"
+    if real:
+        log(f"{adc}: real-only ADC samples: stored as their analytic signal (complex); unambiguous range "
+            f"{radar.max_range / 2:.2f} m, half the {radar.max_range:.2f} m of complex sampling")
     frames = np.arange(rec.num_frames)
     if poses is None:
         world_T_radar = np.broadcast_to(np.eye(4), (rec.num_frames, 4, 4))
@@ -131,6 +155,8 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
                       dropped_after=sync.dropped_after)
     provenance = {"generator": f"millipcd {__version__} hw import", "adc": str(adc), "config": str(config),
                   "adc_layout": fmt.layout, "dropped_bytes": rec.dropped_bytes,
+                  **({"real_sampling": "analytic signal (FFT Hilbert transform over the samples); ranges "
+                                       "beyond max_range / 2 are not observable"} if real else {}),
                   "poses": None if poses is None else str(poses),
                   "frame_time": "t0 + i * frame_period (radar clock)",
                   **{k: report[k] for k in ("clock_offset", "clock_offset_method", "dropped_before", "dropped_after")
@@ -153,7 +179,8 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
         if gt is not None:
             w.set_ground_truth(gt)
         for k, i in enumerate(tqdm(frames, desc="frames", unit="frame", disable=len(frames) < 50, leave=False)):
-            w.append(rec[int(i)], t[i], world_T_radar[k])
+            frame = rec[int(i)]
+            w.append(analytic_signal(frame) if real else frame, t[i], world_T_radar[k])
     report["frames"] = int(len(frames))
-    log(f"{output}: {len(frames)} frames written")
+    log(f"{output}: {len(frames)} frame{'s' if len(frames) != 1 else ''} written")
     return json.loads(json.dumps(report))

@@ -19,13 +19,15 @@ from pathlib import Path
 
 import serial
 
+from millipcd.errors import SetupError
+
 from hardware.tlv import TlvFrame, TlvParser, times_path
 from hardware.ticfg import TiCfg
 
 PROMPT = "mmwDemo:/>"
 
 
-class BoardError(RuntimeError):
+class BoardError(SetupError):
     """The board did not answer, or answered with an error; the message names the port."""
 
 
@@ -159,13 +161,16 @@ class Board:
 
 
 def record(board: Board, out, seconds: float | None = None, frames: int | None = None,
-           idle_timeout: float | None = None, log=print) -> dict:
+           idle_timeout: float | None = None, log=print, max_bytes: int | None = None,
+           radar=None) -> dict:
     """Record the data port byte for byte to ``out`` and an index ``out.times.csv`` (end offset, host time
     [s] of each read). Stops after ``seconds``, after ``frames`` packets, after ``idle_timeout`` s without
-    data, or on Ctrl-C. Returns the parser summary plus bytes and duration."""
+    data, once ``max_bytes`` bytes are in (a read may take a few more), or on Ctrl-C. Returns the parser
+    summary plus bytes and duration. ``radar``: the configuration the board runs, whose unambiguous range
+    and speed bound the points counted (``TlvParser``)."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    parser = TlvParser()
+    parser = TlvParser(radar=radar)
     n_bytes, t_start = 0, time.time()
     last_data = time.monotonic()
     with open(out, "wb") as f, open(times_path(out), "w", newline="") as ft:
@@ -177,6 +182,8 @@ def record(board: Board, out, seconds: float | None = None, frames: int | None =
                 if seconds is not None and time.time() - t_start >= seconds:
                     break
                 if frames is not None and parser.frames >= frames:
+                    break
+                if max_bytes is not None and n_bytes >= max_bytes:
                     break
                 if idle_timeout is not None and now - last_data >= idle_timeout:
                     break

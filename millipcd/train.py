@@ -27,7 +27,6 @@ import numpy as np
 import torch
 
 from millipcd.data import PatchDataset, manifest_hash
-from millipcd.heap import retain_freed_memory
 from millipcd.losses import LossWeights, l1_chamfer, total_loss
 from millipcd.metrics import precision_recall_f
 from millipcd.model import MilliPCD, preset as model_preset, read_checkpoint, save_checkpoint
@@ -153,29 +152,44 @@ def _set_train_mode(model: MilliPCD, freeze) -> None:
 
 
 def _plot_curves(metrics: list[dict], path: Path) -> None:
+    """Training losses and validation L1-Chamfer per epoch (log scale). Every epoch is a marker, so a run
+    of one epoch shows its values; non-positive values (a zero loss term) are left out of the log axis."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, ax_f) = plt.subplots(1, 2, figsize=(10, 4))
+    fig, (ax, ax_f) = plt.subplots(1, 2, figsize=(11, 4.2))
     tr = [m for m in metrics if "train" in m]
-    for key in (tr[0]["train"] if tr else {}):
-        ax.plot([m["epoch"] for m in tr], [m["train"][key] for m in tr], ".-", ms=3, label=f"train {key}")
-    va = [m for m in metrics if "val_l1_chamfer" in m]
-    ax.plot([m["epoch"] for m in va], [m["val_l1_chamfer"] for m in va], "k.-", label="val L1-Chamfer [m]")
-    ax.set_yscale("log")
-    ax.set_xlabel("epoch")
-    ax.set_title("losses (training batches) and validation L1-Chamfer", fontsize=9)
-    ax.legend(fontsize=7)
-    for key, style, label in (("val_f", "o-", "validation"), ("train_f", "s--", "training (unaugmented)")):
-        rows = [m for m in va if key in m]
-        ax_f.plot([m["epoch"] for m in rows], [m[key] for m in rows], style, ms=4, label=label)
-    ax_f.set_xlabel("epoch")
-    ax_f.set_ylabel(f"F-score at {F_THRESHOLD:g} m")
+    drawn = 0
+    for key in (tr[-1]["train"] if tr else {}):
+        pts = [(m["epoch"], m["train"][key]) for m in tr if key in m["train"] and m["train"][key] > 0]
+        if pts:
+            ax.plot(*zip(*pts), marker="o", ms=3, lw=1.2, label=f"train {key}")
+            drawn += 1
+    va = [(m["epoch"], m["val_l1_chamfer"]) for m in metrics if m.get("val_l1_chamfer", 0) > 0]
+    if va:
+        ax.plot(*zip(*va), "k", marker="s", ms=4, lw=1.2, label="val L1-Chamfer [m]")
+        drawn += 1
+    if drawn:
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no epoch finished yet", ha="center", va="center", transform=ax.transAxes)
+    for key, style, label in (("val_f", "o-", "validation"), ("train_f", "s--", "training patches (unaugmented)")):
+        rows = [(m["epoch"], m[key]) for m in metrics if key in m]
+        if rows:
+            ax_f.plot(*zip(*rows), style, ms=4, lw=1.2, label=label)
+    ax_f.set_ylabel(f"F-score at {F_THRESHOLD:g} m (higher is better)")
     ax_f.set_ylim(0, 1)
-    ax_f.grid(alpha=0.3)
-    ax_f.legend(fontsize=8)
-    ax_f.set_title(f"F@{F_THRESHOLD:g} m of the patches (higher is better)", fontsize=9)
+    ax_f.legend(fontsize=8, loc="lower right")
+    epochs = [m["epoch"] for m in metrics]
+    for a in (ax, ax_f):
+        if epochs and min(epochs) == max(epochs):
+            a.set_xlim(min(epochs) - 1, max(epochs) + 1)   # one epoch: a visible range around it
+        a.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        a.set_xlabel("epoch")
+        a.grid(True, which="major", lw=0.3, alpha=0.6)
+    ax.set_ylabel("loss (train) / L1-Chamfer [m] (val)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -202,12 +216,12 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     ``freeze``: blocks of ``init`` kept fixed (``score``, ``extractor``, ``seed``). ``options``: other
     :class:`TrainConfig` fields (``lr``, ``alpha``, ``beta``, ``emd_points``, ``val_every``, ``seed``, ...).
     Under ``torchrun`` (WORLD_SIZE > 1) trains with DistributedDataParallel (gloo on CPU, NCCL on CUDA);
-    only rank 0 writes the run directory. The process keeps freed memory for reuse from then on
-    (:func:`millipcd.heap.retain_freed_memory`: 7-10 % of a paper-preset step on CPU).
+    only rank 0 writes the run directory. ``millipcd train`` also keeps freed memory in its process
+    (:func:`millipcd.heap.retain_freed_memory`: 7-10 % of a paper-preset step on CPU); this function leaves
+    the process's malloc alone.
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise ValueError(f"device {device!r}: CUDA is not available on this machine")
-    retain_freed_memory()
     world, rank, local_rank = _dist_info()
     own_group = False
     if world > 1 and not torch.distributed.is_initialized():
@@ -229,7 +243,7 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
             raise ValueError(f"{data_dir / 'dataset.json'}: differs from the dataset {last_path} was trained on")
         model_cfg = ModelConfig.from_dict(state["model_config"])
     else:
-        if (last_path.exists() or best_path.exists()) and rank == 0:
+        if last_path.exists() or best_path.exists():  # every rank: one raising alone leaves the others hanging
             raise FileExistsError(f"{run_dir}: already holds a run (use resume to continue it)")
         cfg = TrainConfig(preset=preset, epochs=epochs or DEFAULT_EPOCHS.get(preset, 100),
                           freeze=tuple(freeze), init=None if init is None else str(init), **options)

@@ -1,5 +1,7 @@
-"""A self-contained interactive point-cloud page (one HTML file, vanilla WebGL, no network), and the loading
-behind ``millipcd view``: any PLY or capture file -> named clouds (+ radar trajectory) -> PNG and/or HTML.
+"""A self-contained interactive point-cloud page (one HTML file, vanilla WebGL, no network).
+
+The loading behind ``millipcd view`` (PLY or capture files -> named clouds -> PNG and/or this page) is
+:mod:`millipcd.view`; the headless-Chromium check of a page is :mod:`millipcd.testing.browser`.
 
 The page embeds each cloud as a base64 little-endian Float32Array (xyz interleaved, metres, centred on the
 scene so float32 keeps millimetres) and draws it with a ~200-line WebGL renderer: orbit (drag), zoom (wheel),
@@ -23,7 +25,6 @@ from millipcd.viz import _subsample, inside, scene_bounds
 
 # Cloud colours for "colour by cloud" and the legend; red is left out because it marks the trajectory.
 PALETTE = ["#4c9be8", "#f5a623", "#5cc98a", "#c678dd", "#e5c07b", "#56b6c2", "#d19a66", "#98c379"]
-_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
 def _as_xyz(name, xyz) -> np.ndarray:
@@ -44,6 +45,9 @@ def _b64(a: np.ndarray) -> str:
     return base64.b64encode(np.ascontiguousarray(a, dtype="<f4").tobytes()).decode("ascii")
 
 
+GROUND_TRUTH_ALPHA = 0.3
+
+
 def viewer_payload(clouds: dict, title: str = "", trajectory=None, colors=None, max_points: int = 60000) -> dict:
     """The JSON object the page reads (see ``write_viewer_html``): positions centred on the scene box
     (``viz.scene_bounds``: framed on the first cloud plus the trajectory, points outside it left out)."""
@@ -58,6 +62,9 @@ def viewer_payload(clouds: dict, title: str = "", trajectory=None, colors=None, 
         shown = _subsample(xyz[inside(xyz, lo, hi)], max_points, seed=i)
         entries.append({"name": str(name), "count": int(len(xyz)), "shown": int(len(shown)),
                         "color": _rgb(colors.get(name, PALETTE[i % len(PALETTE)])),
+                        # the ground truth is a dense surface: drawn as light, see-through points so that
+                        # it does not read as an opaque box and the clouds inside it stay visible
+                        "alpha": GROUND_TRUTH_ALPHA if "ground truth" in str(name).lower() else 1.0,
                         "xyz": _b64(shown - center)})
     return {"title": title, "center": center.tolist(), "extent": (hi - lo).tolist(),
             "zrange": [float(lo[2]), float(hi[2])], "clouds": entries,
@@ -88,130 +95,6 @@ def write_viewer_html(clouds: dict, path, title: str = "", trajectory=None, colo
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(page, encoding="utf-8")
     return path
-
-
-# ---------------------------------------------------------------------------------------- millipcd view
-
-def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True):
-    """Named clouds and trajectory of a PLY or capture file, for viewing.
-
-    A PLY gives ``{stem: xyz}``. A capture gives its ground truth (if stored), its coarse backprojection
-    cloud (``image_capture``, frames ``frames``; skipped when ``image`` is False) and its trajectory.
-    Returns ``(clouds: dict[str, float32 [N, 3]], trajectory: float64 [F, 3] or None)`` [m].
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    if path.is_dir():
-        raise ValueError(f"{path}: is a directory, expected a .ply or .capture.h5 file")
-    with open(path, "rb") as f:
-        magic = f.read(8)
-    if magic.startswith(b"ply"):
-        from millipcd.pointcloud import read_ply
-
-        try:
-            xyz, _ = read_ply(path)
-        except (ValueError, OSError):
-            raise
-        except Exception as e:  # read_ply's trimesh fallback fails with KeyError etc. on malformed files
-            raise ValueError(f"{path}: unreadable PLY file ({type(e).__name__}: {e})") from None
-        return {_stem(path): xyz}, None
-    if magic != _HDF5_MAGIC:
-        raise ValueError(f"{path}: neither a PLY file nor an HDF5 capture (expected .ply or .capture.h5)")
-    from millipcd.capture import Capture
-
-    with Capture.open(path) as cap:
-        clouds = {} if cap.ground_truth is None else {"ground truth": cap.ground_truth}
-        if image and cap.num_frames:
-            from millipcd.imaging.pipeline import image_capture
-
-            clouds["coarse (backprojection)"] = image_capture(cap, frames=frames, progress=progress).xyz
-        trajectory = np.asarray(cap.world_T_radar[:, :3, 3], dtype=np.float64)
-    if not clouds:
-        clouds["radar positions"] = trajectory.astype(np.float32)  # nothing else to show: show the path
-    return clouds, trajectory
-
-
-def _stem(path: Path) -> str:
-    name = path.name
-    for suffix in (".capture.h5", ".h5", ".hdf5", ".ply"):
-        if name.endswith(suffix):
-            return name[: -len(suffix)]
-    return path.stem
-
-
-def view_files(paths, png=None, html_path=None, frames=None, image: bool = True, progress: bool = True):
-    """Render one or more PLY/capture files side by side: PNG (``render_clouds``) and, if ``html_path``,
-    the interactive page. PNG defaults to ``<first input without extension>.png`` next to it.
-    Returns ``(png path, html path or None, clouds dict)``."""
-    from millipcd.viz import render_clouds
-
-    paths = [Path(p) for p in paths]
-    clouds, trajectory = {}, None
-    for p in paths:
-        these, traj = clouds_of_file(p, frames=frames, image=image, progress=progress)
-        for name, xyz in these.items():
-            key = name if name not in clouds else f"{_stem(p)}: {name}"
-            clouds[key] = xyz
-        trajectory = traj if trajectory is None else trajectory
-    title = ", ".join(p.name for p in paths)
-    png = Path(png) if png else paths[0].with_name(_stem(paths[0]) + ".png")
-    render_clouds(clouds, png, title=title, trajectory=trajectory)
-    if html_path:
-        html_path = write_viewer_html(clouds, html_path, title=title, trajectory=trajectory)
-    return png, html_path, clouds
-
-
-# ---------------------------------------------------------------------------------------- headless check
-
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                  "--use-angle=swiftshader", "--enable-unsafe-swiftshader",  # software WebGL without a GPU
-                  "--hide-scrollbars", "--enable-logging=stderr", "--v=0", "--virtual-time-budget=5000"]
-_CONSOLE_ERROR_WORDS = ("Uncaught", "Error", "INVALID", "WebGL:")
-
-
-def browser_check(html_path, screenshot=None, size=(1400, 800), fragment: str = "", browser: str = "chromium",
-                  timeout: float = 120.0) -> dict:
-    """Load a viewer page in headless Chromium and report what it drew (for tests; needs ``browser`` on PATH).
-
-    Returns ``{"status", "points_drawn", "lit_pixels", "errors" (in-page count), "error_text",
-    "console_errors" (console lines that look like errors), "screenshot_lit_fraction" (share of the
-    screenshot's canvas area right of the panel that is not background; None without ``screenshot``),
-    "attributes" (every ``data-*`` attribute of ``<body>``, e.g. "camera")}``.
-    ``fragment``: start options after ``#`` in the URL ("overlay", "cloud", comma-separated).
-    """
-    import re
-    import shutil
-    import subprocess
-    import tempfile
-
-    exe = shutil.which(browser)
-    if exe is None:
-        raise FileNotFoundError(f"{browser}: not on PATH")
-    html_path = Path(html_path).resolve()
-    with tempfile.TemporaryDirectory(prefix="millipcd-chromium-") as profile:
-        cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--window-size={size[0]},{size[1]}",
-               "--dump-dom"]
-        if screenshot is not None:
-            cmd.append(f"--screenshot={Path(screenshot).resolve()}")
-        proc = subprocess.run(cmd + [html_path.as_uri() + (f"#{fragment}" if fragment else "")], capture_output=True, text=True, timeout=timeout)
-    body = re.search(r"<body([^>]*)>", proc.stdout)
-    attrs = dict(re.findall(r'data-([a-z0-9-]+)="([^"]*)"', body.group(1))) if body else {}
-    console = [l for l in proc.stderr.splitlines() if ":CONSOLE" in l]
-    report = {"status": attrs.get("status"), "points_drawn": int(attrs.get("points-drawn", -1)),
-              "lit_pixels": int(attrs.get("lit-pixels", -1)), "errors": int(attrs.get("errors", -1)),
-              "error_text": html.unescape(attrs.get("error-text", "")),
-              "console_errors": [l for l in console if any(w in l for w in _CONSOLE_ERROR_WORDS)],
-              "screenshot_lit_fraction": None, "attributes": attrs}
-    if screenshot is not None and Path(screenshot).exists():
-        from matplotlib.image import imread
-
-        rgb = imread(screenshot)[..., :3]
-        area = rgb[:, int(0.3 * rgb.shape[1]):]  # right of the control panel
-        bg = area[-1, -1]  # the bottom-right corner is background
-        report["screenshot_lit_fraction"] = float((np.abs(area - bg).sum(-1) > 0.05).mean())
-    return report
 
 
 # ---------------------------------------------------------------------------------------- the page
@@ -295,7 +178,8 @@ function mul(a, b) {
 // ---- WebGL: one program draws points (round, coloured by height or flat) and lines (flat)
 const canvas = document.getElementById("gl");
 const gl = canvas.getContext("webgl", {antialias: true});
-const BG = [0.165, 0.18, 0.204];  // dark grey-blue: both ends of viridis stay visible
+const BG = [0.165, 0.18, 0.204];
+const VIRIDIS_CSS = "linear-gradient(to top,#482475,#3b528b,#21918c,#5ec962,#fde725)";  // dark grey-blue: both ends of viridis stay visible
 const VS = `attribute vec3 p; uniform mat4 mvp; uniform vec3 off, col; uniform float size, byHeight; uniform vec2 zr;
 varying vec3 c;
 vec3 viridis(float t) {  // polynomial fit of matplotlib's viridis
@@ -308,8 +192,8 @@ void main() {
   gl_Position = mvp * vec4(p + off, 1.0); gl_PointSize = size;
   c = byHeight > 0.5 ? viridis(0.1 + 0.9 * clamp((p.z - zr.x) / (zr.y - zr.x), 0.0, 1.0)) : col;  // skip the darkest purple
 }`;
-const FS = `precision mediump float; varying vec3 c; uniform float round;
-void main() { vec2 d = gl_PointCoord - 0.5; if (round > 0.5 && dot(d, d) > 0.25) discard; gl_FragColor = vec4(c, 1.0); }`;
+const FS = `precision mediump float; varying vec3 c; uniform float round, alpha;
+void main() { vec2 d = gl_PointCoord - 0.5; if (round > 0.5 && dot(d, d) > 0.25) discard; gl_FragColor = vec4(c, alpha); }`;
 function compile(type, src) {
   const s = gl.createShader(type); gl.shaderSource(s, src); gl.compileShader(s);
   if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
@@ -332,15 +216,19 @@ let cam, U, prog, firstFrame = true, pending = false;
 function offset(i) {  // side by side along x, in list order (a hidden cloud keeps its place)
   return state.side ? [(i - (clouds.length - 1) / 2) * (ext[0] + gap), 0, 0] : [0, 0, 0];
 }
+function panelShift() {  // CSS pixels the scene moves right so that the control panel does not cover it
+  const p = document.getElementById("panel"), pw = p ? p.offsetWidth + 20 : 0;
+  return canvas.clientWidth > 2.2 * pw ? pw : 0;
+}
 function resetCamera() {
   const n = state.side ? clouds.length : 1, w = n * ext[0] + (n - 1) * gap;
   const r = 0.5 * Math.hypot(w, ext[1], ext[2]) || 1;
-  const aspect = canvas.clientWidth / Math.max(1, canvas.clientHeight), fov = 35 * Math.PI / 180;
+  const aspect = (canvas.clientWidth - panelShift()) / Math.max(1, canvas.clientHeight), fov = 35 * Math.PI / 180;
   const fit = Math.min(fov, 2 * Math.atan(Math.tan(fov / 2) * aspect));
   // Side by side the clouds are seen almost front-on, so they line up left to right; overlaid, from the
   // same corner as the PNG's perspective panels (matplotlib azim -60, elev 28).
   const yaw = (state.side && clouds.length > 1 ? -80 : -60) * Math.PI / 180;
-  cam = {target: [0, 0, 0], yaw, pitch: 28 * Math.PI / 180, dist: (n > 1 ? 0.75 : 0.95) * r / Math.sin(fit / 2), fov};
+  cam = {target: [0, 0, 0], yaw, pitch: 28 * Math.PI / 180, dist: (n > 1 ? 0.8 : 0.95) * r / Math.sin(fit / 2), fov};
 }
 function eye() {
   const cp = Math.cos(cam.pitch);
@@ -348,19 +236,25 @@ function eye() {
 }
 function matrix() {
   const aspect = canvas.width / Math.max(1, canvas.height);
-  return mul(perspective(cam.fov, aspect, cam.dist / 100, cam.dist * 10), lookAt(eye(), cam.target, [0, 0, 1]));
+  const m = mul(perspective(cam.fov, aspect, cam.dist / 100, cam.dist * 10), lookAt(eye(), cam.target, [0, 0, 1]));
+  // centre the view in the area right of the panel: shift clip x by s * w (s in normalised device units)
+  const s = panelShift() / Math.max(1, canvas.clientWidth);
+  for (let c = 0; c < 4; c++) m[c * 4] += s * m[c * 4 + 3];
+  return m;
 }
 function project(m, v) {  // world point -> CSS pixels (or null when behind the camera)
   const c = [0, 1, 2, 3].map(r => m[r] * v[0] + m[4 + r] * v[1] + m[8 + r] * v[2] + m[12 + r]);
   if (c[3] <= 0) return null;
   return [(c[0] / c[3] + 1) / 2 * canvas.clientWidth, (1 - c[1] / c[3]) / 2 * canvas.clientHeight];
 }
-function drawArray(buf, mode, count, off, col, byHeight, size, round) {
+function drawArray(buf, mode, count, off, col, byHeight, size, round, alpha = 1) {
   gl.bindBuffer(gl.ARRAY_BUFFER, buf);
   gl.vertexAttribPointer(U.p, 3, gl.FLOAT, false, 0, 0);
   gl.uniform3fv(U.off, off); gl.uniform3fv(U.col, col); gl.uniform1f(U.byHeight, byHeight);
-  gl.uniform1f(U.size, size); gl.uniform1f(U.round, round);
+  gl.uniform1f(U.size, size); gl.uniform1f(U.round, round); gl.uniform1f(U.alpha, alpha);
+  if (alpha < 1) { gl.enable(gl.BLEND); gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA); gl.depthMask(false); }
   gl.drawArrays(mode, 0, count);
+  if (alpha < 1) { gl.disable(gl.BLEND); gl.depthMask(true); }
 }
 
 function draw() {
@@ -378,7 +272,8 @@ function draw() {
   clouds.forEach((c, i) => {
     if (!c.on) return;
     const off = offset(i);
-    drawArray(c.buf, gl.POINTS, c.shown, off, c.color, state.byHeight, state.size * dpr, 1);
+    drawArray(c.buf, gl.POINTS, c.shown, off, c.color, state.byHeight, state.size * dpr * (c.alpha < 1 ? 0.8 : 1), 1,
+              c.alpha);
     drawn += c.shown;
     drawArray(floorBuf, gl.LINES, 8, off, [0.4, 0.43, 0.48], 0, 1, 0);
     if (state.traj && traj && !(trajDone && !state.side)) {
@@ -424,7 +319,7 @@ function init() {
   if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(prog));
   gl.useProgram(prog);
   U = {p: gl.getAttribLocation(prog, "p")};
-  for (const n of ["mvp", "off", "col", "size", "byHeight", "zr", "round"]) U[n] = gl.getUniformLocation(prog, n);
+  for (const n of ["mvp", "off", "col", "size", "byHeight", "zr", "round", "alpha"]) U[n] = gl.getUniformLocation(prog, n);
   gl.enableVertexAttribArray(U.p);
   gl.enable(gl.DEPTH_TEST);
   const zc = D.center[2];
@@ -448,22 +343,30 @@ function buildPanel() {
     const row = document.createElement("div"), label = document.createElement("label"), cb = document.createElement("input");
     row.className = "row"; cb.type = "checkbox"; cb.checked = true;
     cb.onchange = () => { c.on = cb.checked; redraw(); };
-    const sw = document.createElement("span"); sw.className = "sw"; sw.style.background = hex(c.color);
+    const sw = document.createElement("span"); sw.className = "sw cloudsw"; sw.dataset.color = hex(c.color);
     const n = document.createElement("span"); n.className = "n";
     n.textContent = ` ${c.count.toLocaleString("en")} pts` + (c.shown < c.count ? ` (${c.shown.toLocaleString("en")} shown)` : "");
     label.append(cb, sw, c.name, n); row.appendChild(label); box.appendChild(row);
   });
+  updateSwatches();
   document.getElementById("zlo").textContent = `z ${D.zrange[0].toFixed(2)} m`;
   document.getElementById("zhi").textContent = `${D.zrange[1].toFixed(2)} m`;
   document.getElementById("traj").onchange = e => { state.traj = e.target.checked; redraw(); };
   document.querySelectorAll("input[name=cm]").forEach(r => r.onchange = () => {
     state.byHeight = r.value === "0" ? 1 : 0;
     document.getElementById("heightrow").style.visibility = state.byHeight ? "visible" : "hidden";
+    updateSwatches();
     redraw();
   });
   document.querySelectorAll("input[name=lay]").forEach(r => r.onchange = () => { state.side = r.value === "side"; resetCamera(); redraw(); });
   document.getElementById("size").oninput = e => { state.size = +e.target.value; redraw(); };
   document.getElementById("reset").onclick = () => { resetCamera(); redraw(); };
+}
+
+function updateSwatches() {  // the legend shows the colours on screen: the height scale, or each cloud's colour
+  document.querySelectorAll(".cloudsw").forEach(sw => {
+    sw.style.background = state.byHeight ? VIRIDIS_CSS : sw.dataset.color;
+  });
 }
 
 // ---- mouse / touch: drag orbits, right- or shift-drag pans, wheel zooms
@@ -488,7 +391,7 @@ canvas.addEventListener("pointermove", e => {
 });
 canvas.addEventListener("pointerup", () => { drag = null; });
 canvas.addEventListener("wheel", e => { e.preventDefault(); if (cam) { cam.dist *= Math.exp(e.deltaY * 0.001); redraw(); } }, {passive: false});
-window.addEventListener("resize", redraw);
+window.addEventListener("resize", () => { resetCamera(); redraw(); });
 
 try { init(); } catch (e) { noteError(e.message); throw e; }
 """

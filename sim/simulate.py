@@ -60,6 +60,8 @@ class SimConfig:
         if self.keyframe_every < 1 or self.num_loops < 1:
             raise ValueError(f"SimConfig: keyframe_every and num_loops must be >= 1 "
                              f"(got {self.keyframe_every}, {self.num_loops})")
+        if not (self.fps > 0 and self.seconds > 0):
+            raise ValueError(f"SimConfig: fps and seconds must be > 0 (got {self.fps:g}, {self.seconds:g})")
 
     def to_dict(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -79,14 +81,9 @@ def visible_ground_truth(room, poses, fov, max_range) -> np.ndarray | None:
     if room.ground_truth is None:
         return None
     import scenes
-    import trimesh
 
     pts = room.ground_truth[0]
-    if room._room is not None:
-        mask = scenes.visible_points(room._room, poses, fov=fov, max_range=max_range)
-    else:  # a minimal scene folder: occluders are its meshes
-        mesh = trimesh.util.concatenate(list(room.meshes.values()))
-        mask = scenes.visible_points(mesh, poses, fov=fov, max_range=max_range, points=pts)
+    mask = scenes.visible_points(room, poses, fov=fov, max_range=max_range)
     return pts[mask].astype(np.float32) if mask.any() else None
 
 
@@ -102,10 +99,10 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     from millipcd.capture import Capture, CaptureWriter
     from sim.hidden import HiddenScatterers
     from sim.raytrace import RoomTracer, sionna_versions
-    from sim.room import load_room
+    import scenes
 
     out_path = Path(out_path)
-    room = load_room(room_dir)
+    room = scenes.load(room_dir)
     radar = radar_for(config)
     provenance = {"generator": "millipcd simulate", "seed": config.seed, "room": str(Path(room_dir).resolve()),
                   "room_name": room.name, "config": config.to_dict(), "versions": sionna_versions()}

@@ -11,14 +11,14 @@ from hardware.poses import make_pose, write_tum
 from hardware.ticfg import radar_to_cfg, read_mmwave_json
 from millipcd.capture import Capture
 from millipcd.cli.main import main
-from millipcd.radar import IWR6843ISK
-from tests.hardware.test_poses import trajectory
+from millipcd.radar import IWR6843ISK, in_field_of_view
+from tests.hardware.motion import trajectory
 
 
 def test_cli_import_real_capture_static(dca_dir, tmp_path, capsys):
     out = tmp_path / "real.capture.h5"
     rc = main(["hw", "import", "--adc", str(dca_dir / "adc_data.bin"),
-               "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(out)])
+               "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(out), "--json"])
     assert rc == 0
     cap_out = capsys.readouterr()
     assert "static identity pose" in cap_out.err and json.loads(cap_out.out)["frames"] == 1
@@ -33,6 +33,48 @@ def test_cli_import_real_capture_static(dca_dir, tmp_path, capsys):
     assert main(["hw", "import", "--adc", str(dca_dir / "adc_data.bin"),
                  "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(out)]) == 1
     assert "exists" in capsys.readouterr().err
+
+
+def test_real_dca1000_frame_through_import_and_image(dca_dir, tmp_path, capsys):
+    """`hw import` -> `image` on the real frame: the cloud's strongest detection sits at the recording's
+    known range-FFT peak, bin 40 = 1.57 m (its README: one static scene, peaks at bins 40, 27 and 3),
+    within one range bin (0.039 m)."""
+    from millipcd.pointcloud import read_ply
+
+    cap = tmp_path / "real.capture.h5"
+    assert main(["hw", "import", "--adc", str(dca_dir / "adc_data.bin"),
+                 "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(cap)]) == 0
+    assert main(["image", str(cap), "-o", str(tmp_path / "real.ply"), "--mode", "frame"]) == 0
+    capsys.readouterr()
+    pts, attrs = read_ply(tmp_path / "real.ply")
+    radar = read_mmwave_json(dca_dir / "mmwaveDevice.mmwave.json").radar
+    assert radar.range_bin == pytest.approx(0.03925, rel=1e-3)
+    strongest = pts[np.argmax(attrs["snr_db"])]
+    assert abs(np.linalg.norm(strongest) - 40 * radar.range_bin) <= radar.range_bin
+    assert strongest[0] > 0                                  # in front of the radar (identity pose)
+
+
+def test_real_only_adc_samples_image_one_target_not_two(tmp_path):
+    """Real-only sampling (adcCfg 2 0): a tone at bin 20 read as complex with zero imaginary part shows
+    equally at the mirror bin N - 20 (a ghost at 4.3x the range); the importer stores the analytic signal,
+    so the ghost is gone (what is left: the 16-bit rounding of the tone, ~1e-9 of the peak's power)."""
+    from millipcd.imaging import range_fft
+
+    radar = IWR6843ISK.replace(num_loops=1, num_samples=64)
+    radar_to_cfg(radar).write(tmp_path / "x.cfg")
+    n = np.arange(radar.num_samples)
+    tone = np.broadcast_to(np.round(3000 * np.cos(2 * np.pi * 20 * n / 64 + 0.3)), (2,) + radar.frame_shape)
+    (tmp_path / "adc.bin").write_bytes(encode_frames(tone.astype(np.complex64), "real"))
+    rep = import_capture(tmp_path / "adc.bin", tmp_path / "x.cfg", tmp_path / "r.capture.h5", layout="real",
+                         log=lambda m: None)
+    assert rep["layout"] == "real"
+    with Capture.open(tmp_path / "r.capture.h5") as cap:
+        assert "real_sampling" in cap.provenance
+        power = np.abs(range_fft(cap.adc[0], radar, window="rect")[0]) ** 2
+    assert np.all(np.argmax(power, axis=-1) == 20)
+    assert power[..., 64 - 20].max() < 1e-6 * power[..., 20].min()
+    naive = np.abs(range_fft(tone.astype(np.complex64)[0], radar, window="rect")[0]) ** 2
+    assert naive[..., 64 - 20] == pytest.approx(naive[..., 20])            # the ghost it removes
 
 
 def test_import_with_poses_and_cloud(tmp_path):
@@ -70,7 +112,7 @@ def test_import_with_poses_and_cloud(tmp_path):
 
 
 def test_import_estimates_clock_offset_from_motion(tmp_path):
-    from tests.hardware.test_clocksync import position, simulate
+    from tests.hardware.motion import position, simulate
 
     radar = IWR6843ISK.replace(num_loops=1, num_samples=64, tx_order=(0,))
     radar_to_cfg(radar).write(tmp_path / "x.cfg")
@@ -93,8 +135,13 @@ def test_import_estimates_clock_offset_from_motion(tmp_path):
 
 def test_visible_points_fov():
     T = np.eye(4)[None]
-    pts = np.array([[2, 0, 0], [2, 3, 0], [2, 0, 1.5], [-2, 0, 0], [12, 0, 0], [2, -3.4, 0.5]])
-    np.testing.assert_array_equal(visible_points(pts, T), [True, True, False, False, False, True])
+    pts = np.array([[2, 0, 0], [2, 3, 0], [2, 0, 1.5], [-2, 0, 0], [12, 0, 0], [2, -3.4, 0.5], [2, 3, 1.5]])
+    # the last point: azimuth 56.3 deg, elevation atan(1.5 / hypot(2, 3)) = 22.6 deg (inside 30 deg); the
+    # importer once measured elevation in the x-z plane (atan(1.5 / 2) = 36.9 deg) and dropped it, unlike
+    # the simulator's ground truth
+    np.testing.assert_array_equal(visible_points(pts, T), [True, True, False, False, False, True, True])
+    from scenes.visibility import in_field_of_view as scenes_fov
+    assert scenes_fov is in_field_of_view          # one implementation for simulated and real ground truth
 
 
 def test_import_errors(tmp_path, dca_dir):

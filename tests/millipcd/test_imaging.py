@@ -1,12 +1,12 @@
-"""Imaging against known answers: analytic point reflectors (millipcd.synthetic) and a real capture."""
+"""Imaging against known answers: analytic point reflectors (millipcd.testing.synthetic) and a real capture."""
 
 import numpy as np
 import pytest
 
 from millipcd.imaging import Backprojector, ImagingConfig, PointCloud, image_capture, range_fft
-from millipcd.imaging.reference import backproject_reference
+from millipcd.testing.reference_imaging import backproject_reference
 from millipcd.radar import C, IWR6843ISK
-from millipcd.synthetic import look_at, point_target_adc, write_point_target_capture
+from millipcd.testing.synthetic import look_at, point_target_adc, write_point_target_capture
 
 RADAR = IWR6843ISK.replace(num_loops=2)
 TARGETS = np.array([[3.0, 0.8, 0.3], [5.0, -1.5, -0.4], [1.5, 0.1, -0.2]])
@@ -145,6 +145,14 @@ def test_real_dca1000_range_peaks(real_captures):
     prof, _ = range_fft(adc, window="hann", sample_rate=4e6, slope=29.837e12, remove_dc=True)
     power = (np.abs(prof) ** 2).mean(axis=(0, 1, 2, 3))
     assert power[1:256].sum() / power[257:].sum() == pytest.approx(19.66, rel=0.01)
+
+
+def test_range_fft_needs_a_range_axis_in_metres():
+    # without fs and S there is no range axis: an error, not bin indices that read as metres
+    with pytest.raises(ValueError, match="sample_rate and slope"):
+        range_fft(np.ones(16, np.complex64))
+    _, ranges = range_fft(np.ones(16, np.complex64), sample_rate=4e6, slope=29.837e12, pad=2)
+    assert ranges[1] == pytest.approx(299_792_458.0 * 4e6 / (2 * 29.837e12 * 32))
 
 
 def test_sparse_local_maximum_equals_dense_max_pool():

@@ -1,7 +1,7 @@
 """Pictures (render_clouds), the self-contained WebGL viewer page, and ``millipcd view``.
 
 The browser tests load the page in headless Chromium (Debian package ``chromium``) and are skipped when it
-is not on PATH; they check that the page drew every embedded point, that pixels other than the background
+is not on PATH (a failure under CI=true, tests/ci.py); they check that the page drew every embedded point, that pixels other than the background
 reached the canvas and the screenshot, and that no script error happened -- and, as a control, that the
 same check does catch a page whose script fails.
 """
@@ -19,7 +19,9 @@ from matplotlib.image import imread
 
 from millipcd.cli.main import main
 from millipcd.pointcloud import write_ply
-from millipcd.viewer import browser_check, clouds_of_file, viewer_payload, write_viewer_html
+from millipcd.testing.browser import browser_check
+from millipcd.view import clouds_of_file
+from millipcd.viewer import viewer_payload, write_viewer_html
 from millipcd.viz import TRAJECTORY_COLOR, render_clouds, scene_bounds
 
 needs_chromium = pytest.mark.skipif(shutil.which("chromium") is None,
@@ -153,7 +155,7 @@ def test_view_ply_writes_png_next_to_it_and_html(tmp_path, capsys):
 
 def test_view_capture_shows_ground_truth_coarse_cloud_and_trajectory(tmp_path):
     from millipcd.radar import IWR6843ISK
-    from millipcd.synthetic import look_at, write_point_target_capture
+    from millipcd.testing.synthetic import look_at, write_point_target_capture
 
     targets = np.array([[3.0, 0.3, 1.0], [3.0, -0.4, 1.2], [2.5, 0.0, 0.6]])
     poses = np.stack([look_at([0.0, 0.1 * k, 1.0], [3.0, 0.0, 1.0]) for k in range(4)])
@@ -169,7 +171,7 @@ def test_view_capture_shows_ground_truth_coarse_cloud_and_trajectory(tmp_path):
 
 def test_view_capture_without_imaging(tmp_path):
     from millipcd.radar import IWR6843ISK
-    from millipcd.synthetic import look_at, write_point_target_capture
+    from millipcd.testing.synthetic import look_at, write_point_target_capture
 
     poses = np.stack([look_at([0.0, 0.1 * k, 1.0], [3.0, 0.0, 1.0]) for k in range(3)])
     cap = write_point_target_capture(tmp_path / "s.capture.h5", IWR6843ISK, [[3.0, 0.0, 1.0]], poses)
