@@ -1,6 +1,6 @@
 """Speed and size of the MilliPCD network: parameters, checkpoint size (with Adam state), inference
 seconds per sample, training seconds per step (batch 16, including the EMD approximation) and the EMD
-approximation's own cost, for the paper and small presets, on CPU and on CUDA when present.
+approximation's own cost, for the surface, paper and small presets, on CPU and on CUDA when present.
 
 Targets on the 2-core CPU (issue 5): inference <= 0.1 s per sample, a training step at batch 16 <= 3 s.
 Prints figures and the machine; the last line is one JSON object of all figures. Freed memory is kept
@@ -84,11 +84,12 @@ def bench_preset(name: str, device: torch.device, batch: int, repeats: int, emd_
         model.load_state_dict(state["model"])
     cfg = model.config
     x, gt = _batch(cfg, batch, data, device)
+    inten = torch.rand(x.shape[:2], device=device) + 0.5     # read by models with use_intensity
     opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-    weights = LossWeights(emd_points=emd_points)
+    loss_weights = LossWeights(emd_points=emd_points)
 
     def step():
-        parts = total_loss(model(x), x, gt, weights, torch.Generator().manual_seed(0))
+        parts = total_loss(model(x, inten), x, gt, loss_weights, torch.Generator().manual_seed(0), model.config)
         opt.zero_grad(set_to_none=True)
         parts["total"].backward()
         opt.step()
@@ -101,14 +102,13 @@ def bench_preset(name: str, device: torch.device, batch: int, repeats: int, emd_
         save_checkpoint(path, model, optimizer=opt.state_dict())
         ckpt_mb = path.stat().st_size / 1e6
     model.eval()
-    def infer():
-        with torch.no_grad():
-            model(x)
+    def infer():   # what reconstruct runs (the local decoder: the confident points' children)
+        model.reconstruct(x, intensity=inten)
 
     infer_s = _timed(infer, device, repeats) / batch
     infer_cpu = CPU_SECONDS[id(infer)] / batch
     with torch.no_grad():   # the EMD alone on what the network gives for this batch
-        dense = model(x)["dense"]
+        dense = model(x, inten)["dense"]
     emd_s = {m: _timed(lambda: emd_approx(dense, gt, m, torch.Generator().manual_seed(0)), device, repeats)
              for m in (256, 512)}
     return {"parameters": sum(p.numel() for p in model.parameters()), "checkpoint_mb": round(ckpt_mb, 2),
@@ -121,7 +121,7 @@ def bench_preset(name: str, device: torch.device, batch: int, repeats: int, emd_
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--presets", nargs="+", default=["paper", "small"])
+    ap.add_argument("--presets", nargs="+", default=["surface", "paper", "small"])
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--emd-points", type=int, default=512)

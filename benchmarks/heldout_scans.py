@@ -4,7 +4,8 @@ For each room (generated with seeds no dataset build uses, both styles, and the 
 handheld scan (cached under ``--out``), images it, and reconstructs it with each checkpoint exactly as
 ``millipcd reconstruct`` does at its defaults. Every cloud is scored against the ground truth the scan could
 see within 5 m of a radar position (as the demo does); the coarse cloud is gated to the same 5 m of the
-radar positions (the ungated one is listed too). Prints a table and ends with one JSON line.
+radar positions (the ungated one is listed too). Prints a table and ends with one JSON line; writes
+``OUT/results.json`` and per room ``OUT/<room>/compare.png`` (ground truth, coarse, each checkpoint's cloud).
 
     .venv/bin/python benchmarks/heldout_scans.py [--checkpoint C ...] [--out runs/heldout] [--seconds 12]
         [--rooms A:90001 B:90001 small_office ...]
@@ -54,6 +55,12 @@ def room_scan(out: Path, spec: str, seconds: float, seed: int):
     return scenes.load(room_dir), scan
 
 
+def _label(name: str) -> str:
+    """A short name for a cloud: "coarse", or a checkpoint's folder/file."""
+    p = Path(name)
+    return name if p.suffix != ".pt" else f"{p.parent.name}/{p.name}"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", nargs="+", default=None, help="checkpoints (default: the shipped weights)")
@@ -68,6 +75,7 @@ def main():
     from millipcd.metrics import cloud_metrics, gate_to_range
     from millipcd.model import load_checkpoint
     from millipcd.reconstruct import reconstruct_capture
+    from millipcd.viz import render_clouds
     from millipcd.weights import default_checkpoint, patch_settings
 
     print("machine:", json.dumps(machine()))
@@ -82,13 +90,18 @@ def main():
                                                         points=cap.ground_truth)]
             positions = cap.world_T_radar[:, :3, 3]
             coarse = image_capture(cap, mode="frame", progress=False)
-            row = {"coarse": cloud_metrics(coarse.xyz[gate_to_range(coarse.xyz, positions, GT_RANGE)], gt),
-                   "coarse_ungated": cloud_metrics(coarse.xyz, gt)}
-            for ckpt, model, settings in models:
+            gated = coarse.xyz[gate_to_range(coarse.xyz, positions, GT_RANGE)]
+            row = {"coarse": cloud_metrics(gated, gt), "coarse_ungated": cloud_metrics(coarse.xyz, gt)}
+            clouds = {"ground truth": gt, "coarse (gated)": gated}
+            for ckpt, model, settings in models:   # as `millipcd reconstruct` at its defaults
                 dense, _ = reconstruct_capture(cap, model, poses=settings["poses"], seed=args.seed, progress=False,
                                                input_max_range=settings["input_max_range"], coarse=coarse)
                 row[str(ckpt)] = cloud_metrics(dense.xyz, gt)
+                clouds[_label(str(ckpt))] = dense.xyz
         results[spec] = row
+        render_clouds(clouds, out / spec.replace(":", "_") / "compare.png", trajectory=positions,
+                      title=f"{spec}: " + ", ".join(f"{_label(k)} F@0.2 {v['f_0.2']:.2f}" for k, v in row.items()
+                                                    if k != "coarse_ungated"))
         line = "  ".join(f"{k[-28:]}: P {v['precision_0.2']:.2f} R {v['recall_0.2']:.2f} F {v['f_0.2']:.2f} "
                          f"L1 {v['l1_chamfer']}" for k, v in row.items())
         print(f"{spec:24s} {line}", flush=True)
@@ -99,14 +112,14 @@ def main():
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r, row in results.items():
         for n, v in row.items():
-            print(f"| {r} | {Path(n).name} | {v['points']} | {v['precision_0.2']:.2f} | {v['recall_0.2']:.2f} | "
+            print(f"| {r} | {_label(n)} | {v['points']} | {v['precision_0.2']:.2f} | {v['recall_0.2']:.2f} | "
                   f"{v['f_0.2']:.2f} | {v['f_0.1']:.2f} | {v['f_0.3']:.2f} | {v['l1_chamfer']} | {v['emd']} |")
     for n in names[1:]:
         ratio = [results[r][n]["f_0.2"] / max(results[r]["coarse"]["f_0.2"], 1e-9) for r in results]
         dp = [results[r][n]["precision_0.2"] - results[r]["coarse"]["precision_0.2"] for r in results]
         summary[n]["median_f_ratio"] = float(np.median(ratio))
         summary[n]["min_precision_gain"] = float(np.min(dp))
-        print(f"{Path(n).name}: median F@0.2 / coarse {np.median(ratio):.2f}, precision - coarse min {np.min(dp):+.2f}")
+        print(f"{_label(n)}: median F@0.2 / coarse {np.median(ratio):.2f}, precision - coarse min {np.min(dp):+.2f}")
     (out / "results.json").write_text(json.dumps({"rooms": results, "summary": summary}, indent=1))
     print(json.dumps({"heldout": summary}))
 

@@ -2,9 +2,12 @@
 
 Patches of ``poses`` frames start every ``poses // 2`` frames (half overlap), so every part of the scan is
 seen by two patches. Each patch's dense output (patch frame) is moved back to the world frame, and the
-union is fused: points are averaged within ``fuse_voxel`` cubes, and a fused point survives only if its
-neighbourhood (``support_radius``) holds points from at least ``min_support`` patches wherever the
-patches overlap (a detail that one patch hallucinates and its neighbour does not confirm is dropped).
+union is fused: points are averaged within ``fuse_voxel`` cubes, and with ``min_support`` > 1 a fused point
+survives only if its neighbourhood (``support_radius``) holds points from at least ``min_support`` patches
+wherever the patches overlap (a detail that one patch hallucinates and its neighbour does not confirm is
+dropped). The default is 1 (no confirmation): the local decoder's points grow from echoes, and two patches
+see an echo in different frames, so confirmation cost far more recall than it saved precision (held-out
+scan A:90002, weights 0.3.0 candidates: F@0.2 0.51 with 1, 0.39 with 2; precision 0.72 against 0.76).
 """
 
 from __future__ import annotations
@@ -17,27 +20,18 @@ from scipy.spatial import cKDTree
 from millipcd.imaging import ImagingConfig, image_capture
 from millipcd.patches import PatchConfig, make_patches
 from millipcd.pointcloud import PointCloud
+from millipcd.radar import FIELD_OF_VIEW_DEG, in_field_of_view
 
 
 @dataclass(frozen=True)
 class FuseConfig:
     fuse_voxel: float = 0.03       # [m]
     support_radius: float = 0.10   # [m]
-    min_support: int = 2
-
-
-def in_field_of_view(points, world_T_radar, fov=(60.0, 30.0), max_range: float = 10.0) -> np.ndarray:
-    """bool [N]: points [N, 3] (world) within +-fov (azimuth, elevation half-angles [deg]) and max_range [m]
-    of a radar at world_T_radar [4, 4] (+x boresight)."""
-    q = (np.asarray(points) - world_T_radar[:3, 3]) @ world_T_radar[:3, :3]
-    r = np.linalg.norm(q, axis=1)
-    az = np.degrees(np.arctan2(q[:, 1], q[:, 0]))
-    el = np.degrees(np.arcsin(np.clip(q[:, 2] / np.maximum(r, 1e-9), -1, 1)))
-    return (q[:, 0] > 0) & (np.abs(az) <= fov[0]) & (np.abs(el) <= fov[1]) & (r <= max_range)
+    min_support: int = 1
 
 
 def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None, cfg: FuseConfig = FuseConfig(),
-                 fov=(60.0, 30.0), max_range: float = 10.0) -> PointCloud:
+                 fov=FIELD_OF_VIEW_DEG, max_range: float = 10.0) -> PointCloud:
     """Fuse per-patch world-frame clouds (each float [N_i, 3]) into one PointCloud.
 
     ``views[i]``: float [F_i, 4, 4] poses of patch i (a few are enough): a fused point counts as covered by

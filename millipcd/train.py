@@ -32,7 +32,7 @@ from millipcd.metrics import precision_recall_f
 from millipcd.model import MilliPCD, preset as model_preset, read_checkpoint, save_checkpoint
 from millipcd.model.network import ModelConfig
 
-DEFAULT_EPOCHS = {"paper": 700, "small": 100}
+DEFAULT_EPOCHS = {"paper": 700, "small": 100, "surface": 30}
 FREEZABLE = ("score", "extractor", "seed")
 
 

@@ -1,30 +1,33 @@
 #!/usr/bin/env bash
-# How millipcd/weights/millipcd_small_sim_A.pt (weights 0.2.0) was made (see millipcd/weights/MODEL_CARD.md),
-# on the project's 2-core CPU machine, shared with other jobs: ~1.5 h of simulation (2 workers), then the
-# study (MilliPCD and DeepPoint training, evaluation on A-test and B; README "Results"). Every step resumes
+# How millipcd/weights/millipcd_surface_sim_AB.pt (weights 0.3.0) was made (see millipcd/weights/MODEL_CARD.md),
+# on the project's 2-core CPU machine: about 20 min of simulation and patch cutting for the 67 rooms (2 workers;
+# 16-20 s a room measured on the idle machine), 8 min of training, 10-20 min of evaluation. Every step resumes
 # (or is skipped) when run again.
-# (The release's data was built in passes over the same folders — 16 rooms first, with 10 m ground truth,
-# re-cut to 5 m, then extended to 40 rooms — which gives the same patches as this single pass.)
+# (The release's 37 + 10 seed-0 rooms were simulated with 1024 -> 2048 point patches and re-cut to these settings
+# with `dataset derive`, which gives the same patches as building them directly, as below.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 M=.venv/bin/millipcd
 R=${RUNS:-runs}
+# half-overlapping 250-frame patches of 10 s scans (2 chirp loops), ground truth within 5 m of a pose, 2048 coarse
+# points within 5 m of a pose (the range the ground truth covers) -> 4096 ground-truth points; rooms split 8:1:1
+PATCH="--poses 250 --stride 125 --patches-per-room 2 --loops 2 --gt-max-range 5 --input-points 2048 --output-points 4096 --input-max-range 5"
 
-# 40 style-A rooms, one 15 s scan each (750 frames = 3 x 250, 2 chirp loops), half-overlapping 250-frame
-# patches (stride 125: 5 per room), ground truth within 5 m; rooms split 8:1:1 by index -> 160 train, 20 val, 20 test patches
-$M dataset build -o $R/simA --style A --rooms 40 --poses 250 --stride 125 --patches-per-room 3 --loops 2 \
-    --gt-max-range 5 --workers 2
-# 3 style-B rooms, all test: the unseen building (15 patches)
-$M dataset build -o $R/simB --style B --rooms 3 --poses 250 --stride 125 --patches-per-room 3 --loops 2 \
-    --gt-max-range 5 --split 0:0:1 --seed 100
+$M dataset build -o $R/sA0 --style A --rooms 37 --seed 0 $PATCH --workers 2
+$M dataset build -o $R/sB0 --style B --rooms 10 --seed 0 $PATCH --workers 2
+$M dataset build -o $R/sA1 --style A --rooms 10 --seed 1 $PATCH --workers 2
+$M dataset build -o $R/sB1 --style B --rooms 10 --seed 1 $PATCH --workers 2
+$M dataset merge $R/sA0 $R/sB0 $R/sA1 $R/sB1 -o $R/sAB
 
-# MilliPCD (small preset) and DeepPoint, 80 epochs each on A's train rooms; both evaluated on A-test and B;
-# then the ablations (README "Results"; outputs_* and poses_* re-cut A's captures, nothing is simulated again)
-$M study -o $R/study --data-a $R/simA --data-b $R/simB --epochs 80 --epochs-deeppoint 80 --lr 3e-4 \
-    --batch-size 8 --workers 2 \
-    --ablations no_score poses_750 poses_500 outputs_1024 fractional normalised outputs_4096
+# the local surface decoder (preset surface), 30 epochs, best.pt by validation F@0.2 m
+$M train --data $R/sAB -o $R/train_surface --preset surface --epochs 30 --batch-size 8 --lr 1e-3 --val-every 3
 
 .venv/bin/python -c "
 from millipcd.weights import pack
-pack('$R/study/run_millipcd/best.pt', 'millipcd/weights/millipcd_small_sim_A.pt', '$R/simA', weights_version='0.2.0',
+pack('$R/train_surface/best.pt', 'millipcd/weights/millipcd_surface_sim_AB.pt', '$R/sAB', weights_version='0.3.0',
      ground_truth_max_range_m=5.0)"
+
+# rooms no dataset used (seeds 90001/90002 of both styles) and the built-ins, whole scans, against the coarse cloud
+.venv/bin/python benchmarks/heldout_scans.py --out $R/heldout --checkpoint millipcd/weights/millipcd_surface_sim_AB.pt
+# the patches of the test rooms (A and B), with the coarse cloud range-gated beside them
+$M evaluate --data $R/sAB --split test --checkpoint millipcd/weights/millipcd_surface_sim_AB.pt -o $R/eval_AB

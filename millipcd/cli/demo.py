@@ -16,15 +16,10 @@ def register(sub):
 
 
 def run(args):
-    from millipcd.workflows.demo import run_demo
+    from millipcd.workflows.demo import run_demo, summary_text
 
     m = run_demo(args.output, room=args.room, seconds=args.seconds, seed=args.seed, checkpoint=args.checkpoint)
-    c, d = m["coarse"], m["dense"]
     print(f"\n{args.output}: {m['frames']} frames of {args.room}")
-    print(f"  against the ground truth the scan saw within {m['ground_truth_max_range_m']:g} m "
-          f"(traditional gated to the same {m['coarse_gate_m']:g} m of the radar's path):")
-    for label, v in (("traditional (backprojection)", c), ("MilliPCD (network)", d)):
-        print(f"  {label:29s} {v['points']:6d} points  F@0.2 m {v['f_0.2']:.2f} (precision {v['precision_0.2']:.2f}, "
-              f"recall {v['recall_0.2']:.2f})  L1-ChD {v['l1_chamfer']:.3f} m  EMD {v['emd']:.3f} m")
+    print(summary_text(m))
     print(f"  time per stage [s]: {m['timings_s']}")
     print(f"  look at: {args.output}/demo.png, {args.output}/viewer.html; clouds: coarse.ply dense.ply ground_truth.ply")

@@ -18,9 +18,10 @@ def register(sub) -> None:
     p.add_argument("--data", help="patch dataset directory (optional with --resume)")
     p.add_argument("-o", "--output", metavar="RUN", help="run directory to create")
     p.add_argument("--resume", metavar="RUN", help="continue the run in RUN from its last.pt")
-    p.add_argument("--preset", choices=["paper", "small", "surface"], default="small",
-                   help="network: paper, small (the paper's decoder) or surface (the local decoder); default small")
-    p.add_argument("--epochs", type=positive_int, help="total epochs (default: paper 700, small 100)")
+    p.add_argument("--preset", choices=["surface", "paper", "small"], default="surface",
+                   help="network: surface (the local surface decoder of the shipped weights; default), paper "
+                        "(the paper's network) or small (the paper's decoder at CPU size)")
+    p.add_argument("--epochs", type=positive_int, help="total epochs (default: surface 30, paper 700, small 100)")
     p.add_argument("--batch-size", type=positive_int, help="samples per step and process (default 16)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu, cuda, cuda:1 (default cpu)")
     p.add_argument("--init", metavar="CKPT", help="start from this checkpoint's weights (fine-tuning)")

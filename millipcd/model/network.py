@@ -74,6 +74,7 @@ class ModelConfig:
         if self.decoder not in DECODERS:
             raise ValueError(f"model config: decoder {self.decoder!r} is not one of {list(DECODERS)}")
         if self.decoder == "local":
+            self.ratios = type(self).ratios   # the paper decoder's upsampling ratios mean nothing here
             if not self.use_score:
                 raise ValueError("model config: the local decoder needs the score predictor (use_score)")
             if self.children < 1 or self.output_points % self.children:
@@ -106,8 +107,6 @@ class ModelConfig:
         if unknown:
             raise ValueError(f"model config: unknown fields {sorted(unknown)}")
         d = {"frame": "centroid", **d}   # configs saved before the field existed used the centroid frame
-        if d.get("decoder", "global") == "local":   # the paper decoder's ratios do not apply
-            d.setdefault("ratios", cls.ratios)
         return cls(**{k: tup(v) for k, v in d.items()})
 
 
@@ -135,12 +134,13 @@ PRESETS: dict[str, ModelConfig] = {
         sa=((128, 0.25, 16, (32, 32, 64)), (32, 0.5, 16, (64, 64, 128))), sa_global=(128,),
         code_dim=128, num_seeds=32, input_seeds=16, seed_channels=32, ratios=(2, 2, 4), up_channels=48),
     # The local surface decoder (millipcd.model.local): the score predictor's EdgeConv features (on a
-    # static xyz graph) grow 16 children within 0.3 m horizontally and 1 m vertically of every confident
-    # coarse point. The shipped default since weights 0.3.0.
+    # static xyz graph, with each point's relative log intensity) grow 16 children within 0.8 m
+    # horizontally and 1.5 m vertically of every confident coarse point. The shipped default since weights
+    # 0.3.0 (MODEL_CARD.md has the measured choices: reach 0.3 x 1.0 m and no intensity did worse).
     "surface": ModelConfig(
-        input_points=1024, output_points=4096, k=16, score_edge_channels=(64, 64, 128), score_embed=256,
-        score_head=(128,), up_channels=128, decoder="local", children=16, child_offset=0.3, child_reach_z=1.0,
-        dynamic_graph=False),
+        input_points=2048, output_points=4096, k=16, score_edge_channels=(64, 64, 128), score_embed=256,
+        score_head=(128,), up_channels=128, decoder="local", children=16, child_offset=0.8, child_reach_z=1.5,
+        dynamic_graph=False, use_intensity=True),
 }
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 WEIGHTS_DIR = Path(__file__).resolve().parent
-DEFAULT = "millipcd_small_sim_A.pt"
+DEFAULT = "millipcd_surface_sim_AB.pt"
 
 
 def default_checkpoint() -> Path:

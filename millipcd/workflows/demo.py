@@ -37,6 +37,17 @@ class _Stages:
         return _Stage()
 
 
+def summary_text(metrics: dict) -> str:
+    """What the demo prints of its metrics (also the README's demo figures, scripts/readme_figures.py)."""
+    lines = [f"  against the ground truth the scan saw within {metrics['ground_truth_max_range_m']:g} m "
+             f"(traditional gated to the same {metrics['coarse_gate_m']:g} m of the radar's path):"]
+    for label, v in (("traditional (backprojection)", metrics["coarse"]), ("MilliPCD (network)", metrics["dense"])):
+        lines.append(f"  {label:29s} {v['points']:6d} points  F@0.2 m {v['f_0.2']:.2f} (precision "
+                     f"{v['precision_0.2']:.2f}, recall {v['recall_0.2']:.2f})  L1-ChD {v['l1_chamfer']:.3f} m  "
+                     f"EMD {v['emd']:.3f} m")
+    return "\n".join(lines)
+
+
 def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 0, checkpoint=None,
              progress: bool = True, echo=print) -> dict:
     """Run the demo into folder ``out``; returns the metrics dict that is also written to metrics.json."""

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 def _tiny(**kw):
     cfg = dict(input_points=64, output_points=128, children=4, score_edge_channels=(16, 16), score_embed=32,
-               score_head=(16,), up_channels=32, k=8)
+               score_head=(16,), up_channels=32, k=8, child_offset=0.3, child_reach_z=1.0, use_intensity=False)
     cfg.update(kw)
     return MilliPCD(preset("surface", **cfg))
 
@@ -89,6 +89,22 @@ def test_local_loss_known_answers():
     assert parts["coverage"].item() == pytest.approx(0.1, rel=1e-3)
     with pytest.raises(ValueError, match="ModelConfig"):
         total_loss(out, points, gt)
+
+
+def test_intensity_is_an_input_when_the_config_says_so():
+    torch.manual_seed(0)
+    net = _tiny(use_intensity=True).eval()
+    x, inten = torch.randn(1, 64, 3), torch.rand(1, 64) + 0.1
+    with pytest.raises(ValueError, match="intensity"):
+        net(x)
+    with torch.no_grad():
+        s = net(x, inten)["score"]
+        # only ratios within a cloud count (relative log intensity): a global gain changes nothing
+        assert torch.allclose(net(x, 1000 * inten)["score"], s, atol=1e-5)
+        contrast = inten.clone()
+        contrast[0, :32] *= 100
+        assert not torch.allclose(net(x, contrast)["score"], s, atol=1e-4)
+    assert net.reconstruct(x[0].numpy(), intensity=inten[0].numpy()).shape[1:] == (3,)
 
 
 def test_local_checkpoint_round_trip(tmp_path):

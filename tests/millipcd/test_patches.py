@@ -101,8 +101,12 @@ def test_fusion_averages_overlaps_and_drops_unconfirmed_points():
     from millipcd.testing.synthetic import look_at
 
     view = np.stack([look_at([1.0, 1.0, 3.0], [1.0, 1.01, 0.0])])     # both patches looked down on the plane
-    fused = fuse_patches([np.r_[a, ghost], b], [view, view])
+    from millipcd.reconstruct import FuseConfig
+
+    fused = fuse_patches([np.r_[a, ghost], b], [view, view], FuseConfig(min_support=2))
     assert np.abs(fused.xyz[:, 2]).max() < 0.05               # the ghost is gone
+    # the default asks for no confirmation (it cost the local decoder's fused scans more recall than it saved)
+    assert np.abs(fuse_patches([np.r_[a, ghost], b], [view, view]).xyz[:, 2]).max() == pytest.approx(0.8)
     assert len(fused) < len(a) + len(b)                       # overlaps merged
     assert fused.xyz[:, :2].min() < 0.05 and fused.xyz[:, :2].max() > 1.95   # the whole plane survives
     assert fused.attributes["support"].min() == 2
