@@ -288,6 +288,8 @@ def render_gallery(patches: list[dict], titles: list[str], path, max_points: int
         lo, hi = lo - pad, hi + pad
         for c, name in enumerate(cols):
             xyz = np.asarray(clouds[name]).reshape(-1, 3)
+            n_total = len(xyz)
+            outside = int((~np.all((xyz >= lo) & (xyz <= hi), axis=1)).sum())   # cropped by the shared limits
             if len(xyz) > max_points:
                 xyz = xyz[np.random.default_rng(c).choice(len(xyz), max_points, replace=False)]
             ax = fig.add_subplot(len(patches), len(cols), r * len(cols) + c + 1, projection="3d")
@@ -297,7 +299,8 @@ def render_gallery(patches: list[dict], titles: list[str], path, max_points: int
             ax.set_box_aspect(hi - lo)
             ax.view_init(elev=elev, azim=azim)
             ax.tick_params(labelsize=5)
-            ax.set_title(name, fontsize=9)
+            ax.set_title(f"{name}\n{n_total:,} points" + (f" ({outside:,} outside view)" if outside else ""),
+                         fontsize=8)
             if c == 0:
                 ax.text2D(-0.05, 0.5, titles[r], transform=ax.transAxes, rotation=90, va="center", fontsize=8)
     fig.tight_layout()

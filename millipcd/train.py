@@ -257,8 +257,12 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     train_ds = PatchDataset(data_dir, "train", cfg.augment, cfg.seed, cfg.max_translation)
     val_ds = PatchDataset(data_dir, "val")
     train_eval_ds = PatchDataset(data_dir, "train")   # unaugmented: the fit, for the learning curves
+    validated_on = "val"
     if len(val_ds) == 0:  # no validation split: report the fit of the (unaugmented) training patches
-        val_ds = train_eval_ds
+        val_ds, validated_on = train_eval_ds, "train"
+        if rank == 0 and progress:
+            print(f"{data_dir / 'dataset.json'}: no validation patches; the val_ figures and best.pt are "
+                  "judged on the training patches (validated_on: train)", file=sys.stderr)
     if len(train_ds) < world:
         raise ValueError(f"{data_dir / 'dataset.json'}: {len(train_ds)} training patches for {world} processes")
 
@@ -373,4 +377,5 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
             "best_val_l1_chamfer": best_val["l1_chamfer"], "best_val_f": best_val["f"], "best_epoch": best_epoch,
             "final_val_l1_chamfer": None if val is None else val["l1_chamfer"],
             "final_val_f": None if val is None else val["f"], "select_by": cfg.select_by,
+            "validated_on": validated_on,
             "last": str(last_path), "best": str(best_path)}

@@ -99,12 +99,14 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
                                               input_max_range=settings["input_max_range"], coarse=coarse)
     if len(coarse) == 0 or len(dense) == 0:
         raise RuntimeError(f"{scan}: imaging or the network produced no points")
-    with stage("outputs"):
+    with stage("outputs"):   # ~15 s: exact EMDs and two renderings, so each part says when it starts
+        echo("[demo]   clouds -> coarse.ply, dense.ply, ground_truth.ply")
         coarse.save(out / "coarse.ply")
         dense.save(out / "dense.ply")
         write_ply(out / "ground_truth.ply", gt)
         # the coarse cloud as a user would crop it: within the ground truth's range of the radar's path
         gated = coarse.xyz[gate_to_range(coarse.xyz, traj, gt_range)]
+        echo("[demo]   metrics (precision / recall / F, L1-Chamfer, exact EMD) -> metrics.json")
         metrics = {"room": room, "frames": frames, "seconds": seconds, "checkpoint": str(ckpt),
                    "coarse": cloud_metrics(gated, gt, seed=seed),
                    "coarse_ungated": cloud_metrics(coarse.xyz, gt, seed=seed),
@@ -113,6 +115,7 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
                    "coarse_gate_m": gt_range, "network": info}
         c, d = metrics["coarse"], metrics["dense"]
         clouds = {"ground truth": gt, "traditional (backprojection)": gated, "MilliPCD": dense.xyz}
+        echo("[demo]   pictures -> demo.png, viewer.html")
         render_clouds(clouds, out / "demo.png", trajectory=traj,
                       title=f"{room}: {frames} frames ({seconds:g} s) - F@0.2 m traditional {c['f_0.2']:.2f} "
                             f"(P {c['precision_0.2']:.2f}, R {c['recall_0.2']:.2f}), MilliPCD {d['f_0.2']:.2f} "

@@ -312,8 +312,9 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
             ckpt = Path(checkpoint) if checkpoint else default_checkpoint()
             model, _ = load_checkpoint(ckpt)
             settings = patch_settings(ckpt)
+            # the network takes per-position (frame-mode) coarse points, as in training, not the aperture image
             dense, info = reconstruct_capture(cap, model, poses=settings["poses"], seed=seed, progress=False,
-                                              input_max_range=settings["input_max_range"], coarse=coarse)
+                                              input_max_range=settings["input_max_range"])
             dense.save(out / "dense.ply")
             clouds["dense"] = dense.xyz
             metrics["dense"] = cloud_scores(crop(dense.xyz), depth)

@@ -110,7 +110,9 @@ def test_fine_tuning_path_on_the_real_capture(example_out, grid_dir, tmp_path):
     assert main(["hw", "import-grid", str(grid_dir / "sardata"), "-o", str(cap), "--positions", "3x8",
                  "--cloud", str(example_out / "depth.ply")]) == 0
     data = tmp_path / "data"
-    assert main(["dataset", "from-captures", str(cap), "-o", str(data), "--poses", "8", "--min-input-points", "16"]) == 0
+    # the shipped weights take 2048 coarse points within 5 m and 4096 ground-truth points per patch
+    assert main(["dataset", "from-captures", str(cap), "-o", str(data), "--poses", "8", "--min-input-points", "16",
+                 "--input-points", "2048", "--output-points", "4096", "--input-max-range", "5"]) == 0
     manifest = json.loads((data / "dataset.json").read_text())
     assert len(manifest["patches"]) == 3
     run = tmp_path / "run"

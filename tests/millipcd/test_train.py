@@ -84,7 +84,7 @@ def test_fine_tuning_keeps_frozen_blocks(tiny_data, tmp_path):
 
 
 def test_cli_train_and_errors(tiny_data, tmp_path, capsys):
-    rc = main(["train", "--data", str(tiny_data), "-o", str(tmp_path / "run"), "--epochs", "1",
+    rc = main(["train", "--data", str(tiny_data), "-o", str(tmp_path / "run"), "--epochs", "1", "--preset", "small",
                "--batch-size", "2", "--emd-points", "64", "--no-score-predictor", "--quiet"])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -96,6 +96,13 @@ def test_cli_train_and_errors(tiny_data, tmp_path, capsys):
                  "--epochs", "1", "--batch-size", "2", "--quiet"]) == 0
     assert "deeppoint" in json.dumps(torch.load(tmp_path / "dp" / "last.pt", weights_only=True)["format"])
     capsys.readouterr()
+    # the default preset is the shipped local surface decoder, which cannot drop its score predictor
+    assert main(["train", "--data", str(tiny_data), "-o", str(tmp_path / "surf"), "--epochs", "1",
+                 "--batch-size", "2", "--quiet"]) == 0
+    assert load_checkpoint(tmp_path / "surf" / "last.pt")[1].decoder == "local"
+    capsys.readouterr()
+    assert main(["train", "--data", str(tiny_data), "-o", str(tmp_path / "ns"), "--no-score-predictor", "--quiet"]) == 1
+    assert "needs the score predictor" in capsys.readouterr().err
     assert main(["train", "--data", str(tmp_path / "missing"), "-o", str(tmp_path / "r2"), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert "missing/dataset.json" in err and len(err.strip().splitlines()) == 1
