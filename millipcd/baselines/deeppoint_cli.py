@@ -25,7 +25,7 @@ def run_deeppoint(args) -> int:
                                   progress=not quiet)
     else:
         if not args.data or not args.output:
-            raise ValueError("train: --data DIR and -o RUN are required (or --resume RUN)")
+            raise ValueError("--data DIR and -o RUN are required (or --resume RUN)")
         # Only the options given: --lr's default is None, so DeepPoint keeps its own (1e-3) unless --lr is
         # given, any value included (1e-4 too).
         options = {k: getattr(args, k) for k in ("lr", "lr_d", "adv_weight", "val_every")

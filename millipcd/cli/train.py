@@ -99,7 +99,7 @@ def _check_run_args(args) -> None:
 def run(args) -> int:
     given = [f"--{k.replace('_', '-')}" for k in ("lr_d", "adv_weight") if getattr(args, k, None) is not None]
     if given and getattr(args, "model", "millipcd") != "deeppoint":
-        raise ValueError(f"train: {' and '.join(given)} apply to --model deeppoint only")
+        raise ValueError(f"{' and '.join(given)} {'applies' if len(given) == 1 else 'apply'} to --model deeppoint only")
     from millipcd.heap import retain_freed_memory
 
     # The command owns its process: keep freed memory in the heap for the next step (millipcd.heap).
@@ -118,7 +118,7 @@ def run(args) -> int:
                         progress=not args.quiet)
     else:
         if not args.data or not args.output:
-            raise ValueError("train: --data DIR and -o RUN are required (or --resume RUN)")
+            raise ValueError("--data DIR and -o RUN are required (or --resume RUN)")
         try:
             summary = _train_new(train, args)
         except ValueError as e:   # the model config the options make is invalid: name the options

@@ -122,5 +122,5 @@ def test_cli_deeppoint_options_with_the_millipcd_model_are_an_error(tiny_data, t
     from millipcd.cli.main import main
 
     assert main(["train", "--data", str(tiny_data), "-o", str(tmp_path / "run"), "--adv-weight", "0.1"]) == 1
-    assert "--adv-weight apply to --model deeppoint only" in capsys.readouterr().err
+    assert "--adv-weight applies to --model deeppoint only" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
