@@ -188,7 +188,9 @@ def total_loss(out: dict, points: torch.Tensor, gt: torch.Tensor, weights: LossW
     if "children" in out:
         if config is None:
             raise ValueError("total_loss: the local decoder's loss needs its ModelConfig")
-        return local_loss(out, points, gt, config.surface_distance, config.child_offset, config.child_reach_z)
+        far = config.far_children > 0
+        return local_loss(out, points, gt, config.surface_distance, config.far_offset if far else config.child_offset,
+                          config.far_reach_z if far else config.child_reach_z)
     dense = out["dense"]
     parts = {"chamfer": chamfer(dense, gt).mean(),
              "emd": emd_approx(dense, gt, weights.emd_points, generator).mean(),

@@ -30,9 +30,10 @@ class ChildOffsets(nn.Module):
     over N (the global part is the same for every point)."""
 
     def __init__(self, local_channels: int, global_channels: int, hidden: int, children: int, bound):
+        """``bound``: ``[3]`` for every child, or ``[children, 3]`` one per child."""
         super().__init__()
         self.children_per_point = children
-        self.register_buffer("bound", torch.as_tensor(bound, dtype=torch.float32).expand(3).clone(),
+        self.register_buffer("bound", torch.as_tensor(bound, dtype=torch.float32).expand(children, 3).clone(),
                              persistent=False)
         self.local = nn.Linear(local_channels, hidden)
         self.glob = nn.Linear(global_channels, hidden, bias=False)

@@ -63,6 +63,11 @@ class ModelConfig:
     children: int = 8
     child_offset: float = 0.3            # [m] bound of each horizontal offset coordinate
     child_reach_z: float = 0.3           # [m] bound of the vertical offset coordinate
+    # The last `far_children` of the children reach `far_offset` [m] horizontally and `far_reach_z` vertically
+    # (floors and ceilings, which the radar barely sees, lie further from any echo than walls do).
+    far_children: int = 0
+    far_offset: float = 2.0
+    far_reach_z: float = 2.5
     surface_distance: float = 0.2        # [m] a point "on a surface" for the local decoder's score target
     keep_threshold: float = 0.5
     dynamic_graph: bool = True           # False: every EdgeConv layer on the xyz neighbours (static graph)
@@ -227,7 +232,8 @@ class MilliPCD(nn.Module):
         if c.decoder == "local":
             unit = c.frame_scale if c.frame == "sensor" else 1.0
             self.offsets = ChildOffsets(sum(c.score_edge_channels), c.score_embed, c.up_channels, c.children,
-                                        [c.child_offset / unit, c.child_offset / unit, c.child_reach_z / unit])
+                                        [[c.child_offset / unit] * 2 + [c.child_reach_z / unit]] * (c.children - c.far_children)
+                                        + [[c.far_offset / unit] * 2 + [c.far_reach_z / unit]] * c.far_children)
             self.extractor = self.seed = None
             self.ups = nn.ModuleList()
             return

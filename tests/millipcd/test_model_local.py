@@ -147,3 +147,13 @@ def test_the_local_network_learns_to_draw_a_surface_it_sees():
     out = net.reconstruct(x)
     f_in, f_out = precision_recall_f(x, gt, 0.2)[2], precision_recall_f(out, gt, 0.2)[2]
     assert f_out >= 0.9 and f_out > f_in + 0.2, (f_in, f_out)
+
+
+def test_far_children_reach_further_than_the_others():
+    torch.manual_seed(0)
+    net = _tiny(children=4, far_children=2, far_offset=2.0, far_reach_z=2.5, output_points=128)
+    net.offsets.mlp[-1].bias.data.fill_(10.0)                  # saturate tanh: every child at its bound
+    x = torch.zeros(1, 64, 3)
+    reach = (net(x)["children"] - x[:, :, None]).abs()[0, 0]   # [children, 3] m
+    assert torch.allclose(reach[:2], torch.tensor([[0.3, 0.3, 1.0]] * 2), atol=1e-4)
+    assert torch.allclose(reach[2:], torch.tensor([[2.0, 2.0, 2.5]] * 2), atol=1e-4)
