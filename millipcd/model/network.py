@@ -82,6 +82,9 @@ class ModelConfig:
             self.ratios = type(self).ratios   # the paper decoder's upsampling ratios mean nothing here
             if not self.use_score:
                 raise ValueError("model config: the local decoder needs the score predictor (use_score)")
+            if not 0 <= self.far_children <= self.children:
+                raise ValueError(f"model config: far_children {self.far_children} must be in [0, children "
+                                 f"{self.children}]")
             if self.children < 1 or self.output_points % self.children:
                 raise ValueError(f"model config: output_points {self.output_points} is not a multiple of "
                                  f"children {self.children}")
@@ -141,7 +144,7 @@ PRESETS: dict[str, ModelConfig] = {
     # The local surface decoder (millipcd.model.local): the score predictor's EdgeConv features (on a
     # static xyz graph, with each point's relative log intensity) grow 16 children within 0.8 m
     # horizontally and 1.5 m vertically of every confident coarse point. The shipped default since weights
-    # 0.3.0 (MODEL_CARD.md has the measured choices: reach 0.3 x 1.0 m and no intensity did worse).
+    # 0.3.0 (MODEL_CARD.md has the variants measured against it).
     "surface": ModelConfig(
         input_points=2048, output_points=4096, k=16, score_edge_channels=(64, 64, 128), score_embed=256,
         score_head=(128,), up_channels=128, decoder="local", children=16, child_offset=0.8, child_reach_z=1.5,
