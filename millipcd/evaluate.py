@@ -57,15 +57,15 @@ def score_patch(pred, gt, seed: int) -> dict:
     return {**out, **prf_dict(pred, gt), "points": len(pred)}
 
 
-def gate_patch_input(path, x: np.ndarray, max_range: float | None) -> np.ndarray:
-    """The Traditional cloud of a patch: its distinct input points within ``max_range`` [m] of a radar
-    position stored in the patch file (all distinct points when ``max_range`` is None or the file predates
-    stored positions)."""
+def gate_patch_input(path, x: np.ndarray, max_range: float | None) -> tuple[np.ndarray, bool]:
+    """The Traditional cloud of a patch and whether it was gated: its distinct input points within
+    ``max_range`` [m] of a radar position stored in the patch file (all distinct points, not gated, when
+    ``max_range`` is None or the file predates stored positions)."""
     from millipcd.data import read_positions
 
     x = np.unique(np.asarray(x), axis=0)
     positions = read_positions(path) if max_range is not None else None
-    return x if positions is None else x[gate_to_range(x, positions, max_range)]
+    return (x, False) if positions is None else (x[gate_to_range(x, positions, max_range)], True)
 
 
 def _score_task(task: tuple) -> dict:
@@ -131,8 +131,8 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
 
     inputs, gts = zip(*(ds.load(i) for i in range(n)))
     max_range = manifest.get("build", {}).get("patch", {}).get("max_range")
-    gated = [gate_patch_input(ds.files[i], inputs[i], max_range) for i in range(n)]
-    positions_known = all(_has_positions(ds.files[i]) for i in range(n))
+    gated, was_gated = zip(*(gate_patch_input(ds.files[i], inputs[i], max_range) for i in range(n)))
+    gated, positions_known = list(gated), all(was_gated)
     preds = {"traditional": gated, "traditional_ungated": list(inputs)}
     intensities = [ds.load_intensity(i) for i in range(n)]
     for name, model in models.items():
@@ -179,11 +179,6 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
     (out_dir / "results.json").write_text(json.dumps(results, indent=1))
     (out_dir / "report.md").write_text(report_markdown(results))
     return results
-
-
-def _has_positions(path) -> bool:
-    with np.load(path) as z:
-        return "positions" in z
 
 
 def median_ratios(stats: dict) -> dict:
