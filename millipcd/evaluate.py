@@ -15,7 +15,8 @@ L1-ChD / EMD (left out of their statistics, counted in ``empty``). ``evaluate`` 
 
     patches.csv        one row per patch: file, room, and per method <m>_l1_chamfer_m, <m>_emd_m,
                        <m>_precision_0.2, <m>_recall_0.2, <m>_f_0.2 (and at 0.1, 0.3 m), <m>_points
-    results.json       medians / 90th percentiles / means per method and metric, and the inputs used
+    results.json       medians / 90th percentiles / means per method and metric, the inputs used, and
+                       ``per_patch``: the rows of patches.csv
     report.md          the Table 6 layout (median and 90th percentile of L1-ChD and EMD) and P/R/F
     cdf_l1_chamfer.png, cdf_emd.png, cdf_f_0.2.png   Fig. 6-style CDFs over patches
     gallery.png        a few patches: ground truth, then each method, from one viewpoint per patch
@@ -165,7 +166,8 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
                "checkpoint": None if checkpoint is None else str(checkpoint),
                "deeppoint_checkpoint": None if deeppoint_checkpoint is None else str(deeppoint_checkpoint),
                "seed": seed, "methods": stats, "ratios": median_ratios(stats),
-               "traditional_gate_m": max_range if positions_known else None}
+               "traditional_gate_m": max_range if positions_known else None,
+               "per_patch": rows}   # the rows of patches.csv
     for key, label in METRICS.items():
         plot_cdf({m: [r[f"{m}_{key}_m"] for r in rows] for m in methods}, f"{label} [m]",
                  out_dir / f"cdf_{key}.png")

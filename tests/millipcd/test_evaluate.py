@@ -96,6 +96,7 @@ def test_traditional_is_gated_to_the_ground_truths_range(tmp_path):
                    build={"style": "A", "patch": {"max_range": 5.0}})
     res = evaluate(tmp_path / "ds", tmp_path / "rep", gallery=0, progress=False)
     assert res["traditional_gate_m"] == 5.0
+    assert res["per_patch"][0]["traditional_ungated_precision_0.1"] == pytest.approx(0.8)   # per patch, in the JSON
     assert res["methods"]["traditional"]["precision_0.1"]["median"] == 1.0
     assert res["methods"]["traditional_ungated"]["precision_0.1"]["median"] == pytest.approx(0.8)
     assert "gated to 5 m" in (tmp_path / "rep" / "report.md").read_text()
