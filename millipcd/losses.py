@@ -152,7 +152,9 @@ def local_loss(out: dict, points: torch.Tensor, gt: torch.Tensor, surface_distan
       their children — the recall term, local so that it never asks a child to
       reach a wall that no echo came from (that is what spreads a global decoder's points through the
       volume).
-    ``total`` = score + precision + coverage. (Validation reports the dense output's L1-Chamfer.)
+    - ``child_score`` (when the output has ``child_score [B, N, r]``): binary cross-entropy of each child of a
+      point on a surface against "lies within ``surface_distance`` of the ground truth".
+    ``total`` = score + precision + coverage (+ child_score). (Validation reports the dense output's L1-Chamfer.)
     """
     children = out["children"]                                         # [B, N, r, 3]
     B, N, r, _ = children.shape
@@ -173,6 +175,12 @@ def local_loss(out: dict, points: torch.Tensor, gt: torch.Tensor, surface_distan
     c = near_parent.to(flat.dtype)
     parts["coverage"] = ((d_gt * c).sum(1) / c.sum(1).clamp_min(1.0)).mean()
     parts["total"] = parts["score"] + parts["precision"] + parts["coverage"]
+    if "child_score" in out:
+        cs = out["child_score"].reshape(B, N * r).clamp(1e-6, 1 - 1e-6)
+        target = (d_child.detach() <= surface_distance).to(cs.dtype)
+        bce = torch.nn.functional.binary_cross_entropy(cs, target, reduction="none")
+        parts["child_score"] = ((bce * w).sum(1) / w.sum(1).clamp_min(1.0)).mean()
+        parts["total"] = parts["total"] + parts["child_score"]
     return parts
 
 

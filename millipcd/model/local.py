@@ -11,8 +11,10 @@ locally instead, as point-upsampling networks do (PU-Net, PU-GCN): every coarse 
   as a few 7.5° layers) that spread over the surface around it and pull a point that sits off the surface
   onto it,
 
-both from the same per-point EdgeConv features joined with a global code. The output is the children of
-the confident points. Every coarse point of every patch is one training example of "what does the surface
+both from the same per-point EdgeConv features joined with a global code, and (``child_scores``) a confidence
+of its own for every child, the probability that the child lies within ``surface_distance`` of a surface.
+The output is the children of the confident points (and, with child scores, only the confident children:
+a child sent far to find a floor that is not there is dropped instead of costing precision). Every coarse point of every patch is one training example of "what does the surface
 around this echo look like", thousands per patch instead of one global code.
 """
 
@@ -26,24 +28,29 @@ from millipcd.model.ops import index_points, shared_mlp
 
 class ChildOffsets(nn.Module):
     """Per-point head: ``local [B, N, C_l]`` and ``glob [B, C_g]`` features → ``offsets [B, N, r, 3]``,
-    coordinate i within ``±bound[i]`` (tanh), in the network's normalised units. Permutation equivariant
+    coordinate i within ``±bound[i]`` (tanh), in the network's normalised units; with ``scores`` also the
+    children's confidences ``[B, N, r]`` in (0, 1) (``forward`` then returns both). Permutation equivariant
     over N (the global part is the same for every point)."""
 
-    def __init__(self, local_channels: int, global_channels: int, hidden: int, children: int, bound):
+    def __init__(self, local_channels: int, global_channels: int, hidden: int, children: int, bound,
+                 scores: bool = False):
         """``bound``: ``[3]`` for every child, or ``[children, 3]`` one per child."""
         super().__init__()
         self.children_per_point = children
+        self.scores = scores
         self.register_buffer("bound", torch.as_tensor(bound, dtype=torch.float32).expand(children, 3).clone(),
                              persistent=False)
         self.local = nn.Linear(local_channels, hidden)
         self.glob = nn.Linear(global_channels, hidden, bias=False)
         self.act = nn.LeakyReLU(0.2)
-        self.mlp = shared_mlp([hidden, hidden, 3 * children], last_act=False)
+        self.mlp = shared_mlp([hidden, hidden, (4 if scores else 3) * children], last_act=False)
 
-    def forward(self, local: torch.Tensor, glob: torch.Tensor) -> torch.Tensor:
+    def forward(self, local: torch.Tensor, glob: torch.Tensor):
         B, N, _ = local.shape
         h = self.act(self.local(local) + self.glob(glob)[:, None, :])
-        return self.bound * torch.tanh(self.mlp(h)).view(B, N, self.children_per_point, 3)
+        out = self.mlp(h).view(B, N, self.children_per_point, 4 if self.scores else 3)
+        offsets = self.bound * torch.tanh(out[..., :3])
+        return (offsets, torch.sigmoid(out[..., 3])) if self.scores else offsets
 
 
 def select_parents(score: torch.Tensor, k: int) -> torch.Tensor:

@@ -69,6 +69,10 @@ class ModelConfig:
     far_offset: float = 2.0
     far_reach_z: float = 2.5
     surface_distance: float = 0.2        # [m] a point "on a surface" for the local decoder's score target
+    # Every child also scores itself (within surface_distance of a surface?); inference keeps the children
+    # scoring at least child_keep_threshold (None: keep_threshold) of the confident points.
+    child_scores: bool = False
+    child_keep_threshold: float | None = None
     keep_threshold: float = 0.5
     dynamic_graph: bool = True           # False: every EdgeConv layer on the xyz neighbours (static graph)
     # The score predictor also sees each point's log intensity relative to its cloud's median (multipath
@@ -92,6 +96,8 @@ class ModelConfig:
                     and 0 < self.keep_threshold < 1):
                 raise ValueError("model config: child_offset, child_reach_z and surface_distance must be "
                                  "> 0 m and keep_threshold in (0, 1)")
+            if self.child_keep_threshold is not None and not 0 < self.child_keep_threshold < 1:
+                raise ValueError(f"model config: child_keep_threshold {self.child_keep_threshold} must be in (0, 1)")
         if self.frame not in FRAMES:
             raise ValueError(f"model config: frame {self.frame!r} is not one of {list(FRAMES)}")
         if not self.frame_scale > 0:
@@ -236,7 +242,8 @@ class MilliPCD(nn.Module):
             unit = c.frame_scale if c.frame == "sensor" else 1.0
             self.offsets = ChildOffsets(sum(c.score_edge_channels), c.score_embed, c.up_channels, c.children,
                                         [[c.child_offset / unit] * 2 + [c.child_reach_z / unit]] * (c.children - c.far_children)
-                                        + [[c.far_offset / unit] * 2 + [c.far_reach_z / unit]] * c.far_children)
+                                        + [[c.far_offset / unit] * 2 + [c.far_reach_z / unit]] * c.far_children,
+                                        scores=c.child_scores)
             self.extractor = self.seed = None
             self.ups = nn.ModuleList()
             return
@@ -279,11 +286,15 @@ class MilliPCD(nn.Module):
         """The local decoder; adds ``children [B, N, r, 3]`` m (every input point's children) to the dict."""
         local, glob = self.score.features(x, extra)
         score = self.score.head_score(local, glob)
-        children = x[:, :, None, :] + self.offsets(local, glob)
+        offsets, child_score = self.offsets(local, glob) if self.config.child_scores else (self.offsets(local, glob), None)
+        children = x[:, :, None, :] + offsets
         idx = select_parents(score, self.config.output_points // self.config.children)
         dense = children_of(children, idx) * scale + centre
-        return {"score": score, "seeds": index_points(x, idx) * scale + centre, "stages": [dense],
-                "dense": dense, "children": children * scale[..., None] + centre[:, :, None, :]}
+        out = {"score": score, "seeds": index_points(x, idx) * scale + centre, "stages": [dense],
+               "dense": dense, "children": children * scale[..., None] + centre[:, :, None, :]}
+        if child_score is not None:
+            out["child_score"] = child_score
+        return out
 
     @torch.no_grad()
     def surface_points(self, points: torch.Tensor, threshold: float | None = None,
@@ -300,7 +311,11 @@ class MilliPCD(nn.Module):
             _, first = np.unique(points[b].cpu().numpy(), axis=0, return_index=True)
             distinct = torch.zeros_like(keep)
             distinct[torch.as_tensor(first, device=keep.device)] = True
-            clouds.append(out["children"][b][keep & distinct].reshape(-1, 3))
+            kids = out["children"][b][keep & distinct]                                     # [n, r, 3]
+            if "child_score" in out:
+                child_thr = thr if self.config.child_keep_threshold is None else self.config.child_keep_threshold
+                kids = kids[out["child_score"][b][keep & distinct] >= child_thr]
+            clouds.append(kids.reshape(-1, 3))
         return clouds
 
     @torch.no_grad()

@@ -157,3 +157,41 @@ def test_far_children_reach_further_than_the_others():
     reach = (net(x)["children"] - x[:, :, None]).abs()[0, 0]   # [children, 3] m
     assert torch.allclose(reach[:2], torch.tensor([[0.3, 0.3, 1.0]] * 2), atol=1e-4)
     assert torch.allclose(reach[2:], torch.tensor([[2.0, 2.0, 2.5]] * 2), atol=1e-4)
+
+
+def test_child_scores_drop_unconfident_children_and_are_trained_on_their_distance():
+    torch.manual_seed(0)
+    net = _tiny(child_scores=True).eval()
+    x = torch.randn(1, 64, 3)
+    with torch.no_grad():
+        out = net(x)
+        assert out["child_score"].shape == (1, 64, 4) and 0 < out["child_score"].min() <= out["child_score"].max() < 1
+        # the same children as without child scores, only fewer of them: a threshold of 0 keeps them all
+        assert net.surface_points(x, threshold=0.0)[0].shape == (64 * 4, 3)
+        thr = float(out["child_score"].median())
+        parent_ok = out["score"][0] >= thr
+        n_kept = int((out["child_score"][0][parent_ok] >= thr).sum())
+        assert net.surface_points(x, threshold=thr)[0].shape == (n_kept, 3)
+    # known answer: two children per parent on the plane, two 0.5 m off it; a child score of 0.5 everywhere
+    # costs ln 2, and the right scores (on: 0.999, off: 0.001) cost -ln 0.999
+    u = torch.linspace(-1, 1, 41)
+    yy, zz = torch.meshgrid(u, u, indexing="ij")
+    gt = torch.stack([torch.zeros_like(yy), yy, zz], -1).reshape(1, -1, 3)[:, :1680]
+    on = gt.reshape(1, 840, 2, 3)
+    children = torch.cat([on, on + torch.tensor([0.5, 0.0, 0.0])], 2)             # [1, 840, 4, 3]
+    base = {"children": children, "score": torch.full((1, 840), 0.999), "dense": children.reshape(1, -1, 3)}
+    half = local_loss(dict(base, child_score=torch.full((1, 840, 4), 0.5)), on[:, :, 0], gt, 0.2, 0.3)
+    assert half["child_score"].item() == pytest.approx(np.log(2), rel=1e-4)
+    right = torch.tensor([0.999, 0.999, 0.001, 0.001]).expand(1, 840, 4)
+    good = local_loss(dict(base, child_score=right), on[:, :, 0], gt, 0.2, 0.3)
+    assert good["child_score"].item() == pytest.approx(-np.log(0.999), rel=1e-3)
+    assert good["total"].item() == pytest.approx(half["total"].item() - np.log(2) - np.log(0.999), rel=1e-4)
+
+
+def test_child_keep_threshold_is_its_own_when_set():
+    torch.manual_seed(0)
+    net = _tiny(child_scores=True, child_keep_threshold=0.999999).eval()
+    x = torch.randn(1, 64, 3)
+    assert net.surface_points(x, threshold=0.0)[0].shape == (0, 3)      # parents all kept, no child kept
+    with pytest.raises(ValueError, match="child_keep_threshold"):
+        _tiny(child_scores=True, child_keep_threshold=1.5)
