@@ -17,17 +17,19 @@ and antenna. ``exact=True`` drops that approximation (slower, used to check it).
 
 Scale: the IF is in sqrt(W) at the mixer, thermal noise is k T0 F fs per complex sample (complex sampling
 at fs), and ``FrontEnd.adc_noise_rms`` counts of noise set the gain into the signed 16-bit ADC, which
-rounds and clips I and Q.
+rounds and clips I and Q. What a real receiver adds (TX-to-RX leakage, a static floor, DC offset, I/Q
+imbalance, the antenna pattern in both planes) is ``sim.receiver.Receiver``, carried in ``FrontEnd``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from millipcd.radar import C, RadarConfig
+from sim.receiver import Receiver, ReceiverModel, pattern_power
 
 K_BOLTZMANN = 1.380649e-23  # [J/K]
 T0 = 290.0  # reference temperature of the noise figure [K]
@@ -105,22 +107,27 @@ class ReturnPaths:
 
 @dataclass(frozen=True)
 class FrontEnd:
-    """RF front end and ADC (defaults: IWR6843 datasheet-like values).
+    """RF front end and ADC (defaults: IWR6843 datasheet-like values; noise calibrated on real recordings).
 
     tx_power_dbm: TX output power [dBm]. noise_figure_db: RX noise figure [dB].
-    antenna_gain_dbi: boresight gain of each patch element [dBi]; the power pattern is
-    G(theta) = G0 cos^q(theta) in front (q from G0 = 2 (q + 1), a lossless cos^q pattern) with a floor of
-    ``back_lobe_db`` below G0 behind. adc_noise_rms: thermal noise per I or Q in ADC counts (sets the gain).
-    adc_bits: ADC word (signed). leakage_db: TX->RX coupling at range ~0 relative to full scale (None: off).
+    antenna_gain_dbi: boresight gain of each patch element [dBi]. With ``receiver.pattern`` (default) the
+    power pattern is separable, -3 dB at the receiver's azimuth and elevation half-power angles
+    (``sim.receiver.pattern_power``); without it, the symmetric G(theta) = G0 cos^q(theta) in front (q from
+    G0 = 2 (q + 1), a lossless cos^q pattern). Either has a floor of ``back_lobe_db`` below G0 behind.
+    adc_noise_rms: thermal noise per I or Q in ADC counts at the radar's sample rate (sets the gain); the
+    default 6.7 is the real boards' 4.97 counts at 4 Msps scaled to the preset's 7.2 Msps
+    (``sim.receiver.noise_rms_for``). adc_bits: ADC word (signed).
+    receiver: the real receiver's impairments (``sim.receiver.Receiver``: leakage, static floor, DC, I/Q
+    imbalance, antenna pattern; all on by default; ``Receiver.off()`` for the ideal receiver).
     """
 
     tx_power_dbm: float = 12.0
     noise_figure_db: float = 12.0
     antenna_gain_dbi: float = 6.0
     back_lobe_db: float = -25.0
-    adc_noise_rms: float = 4.0
+    adc_noise_rms: float = 6.7
     adc_bits: int = 16
-    leakage_db: float | None = None
+    receiver: Receiver = field(default_factory=Receiver)
 
     @property
     def noise_power(self) -> float:
@@ -131,11 +138,14 @@ class FrontEnd:
 def antenna_amplitude(directions, front_end: FrontEnd = FrontEnd()):
     """Field (amplitude) gain sqrt(G) of one patch element towards radar-frame ``directions`` [..., 3] (+x)."""
     d = torch.as_tensor(directions)
-    cos = d[..., 0] / torch.linalg.norm(d, dim=-1).clamp_min(1e-12)
     g0 = 10 ** (front_end.antenna_gain_dbi / 10)
+    floor = g0 * 10 ** (front_end.back_lobe_db / 10)
+    if front_end.receiver.pattern:
+        return torch.sqrt(pattern_power(d, front_end.receiver, g0, floor))
+    cos = d[..., 0] / torch.linalg.norm(d, dim=-1).clamp_min(1e-12)
     q = max(g0 / 2 - 1, 0.0)
     g = g0 * cos.clamp_min(0) ** q
-    return torch.sqrt(g.clamp_min(g0 * 10 ** (front_end.back_lobe_db / 10)))
+    return torch.sqrt(g.clamp_min(floor))
 
 
 def segment_lengths(anchor, traced_len, slides, origin, antenna):
@@ -179,6 +189,7 @@ class Synthesizer:
         self.amp_scale = np.sqrt(1e-3 * 10 ** (front_end.tx_power_dbm / 10))               # sqrt(P_tx) [sqrt(W)]
         self.noise_sigma = np.sqrt(front_end.noise_power * r.sample_rate)                  # complex rms [sqrt(W)]
         self.counts_per_unit = front_end.adc_noise_rms * np.sqrt(2) / self.noise_sigma     # per-I/Q rms -> counts
+        self.receiver = ReceiverModel(front_end.receiver, radar, full_scale=2.0 ** (front_end.adc_bits - 1))
         n = r.num_samples
         # N = N1 * N2 for the factorised beat tone; N1 = 8 (4 loops) or 4 (>= 8 loops) measured fastest
         want = 8 if r.num_loops < 8 else 4
@@ -227,22 +238,29 @@ class Synthesizer:
 
         f0 = r.sampling_start_frequency
         S = r.slope
-        # carrier phase in cycles, reduced mod 1 in float64 before going to float32 (f0 tau ~ 1e3 cycles)
-        cycles = torch.remainder(f0 * tau - 0.5 * S * tau * tau, 1.0)
         if exact:
+            # carrier phase in cycles, reduced mod 1 in float64 before going to float32 (f0 tau ~ 1e3 cycles)
+            cycles = torch.remainder(f0 * tau - 0.5 * S * tau * tau, 1.0)
             beat = torch.remainder(S * tau[..., None] * self.n_over_fs, 1.0)            # [L, T, R, P, N]
             phase = 2 * np.pi * (cycles[..., None] + beat)
             x = (amp[:, None] * torch.polar(torch.ones_like(phase), phase)).sum(-2)
             return x.to(torch.complex64)
-        amp32 = amp.to(torch.complex64)
-        phase = (2 * np.pi * cycles).to(torch.float32)
-        a_lp = amp32 * torch.polar(torch.ones_like(phase), phase)                       # [L, T, R, P]
         # Beat tone per virtual channel at the frame centre, exp(j theta n) with n = N1 n2 + n1 factorised
         # as exp(j theta n1) exp(j theta N1 n2): two short tables (powers of one phasor each, by cumulative
         # product) and a batched matmul instead of P*N sincos.
         tx_m = mid + self.tx_local @ rot.T                                              # [T, 3]
         rx_m = mid + self.rx_local @ rot.T                                              # [R, 3]
         tau_ref = self.delays(paths, tx_m[:, None, :].expand(T, R, 3), rx_m[None].expand(T, R, 3))  # [T,R,P]
+        # Carrier phase per chirp. The exact phase of sample n is f0 tau + S tau t_n (t_n = n / fs from the
+        # first sample) = f_c tau + S tau (t_n - t_mid), f_c the frequency at the centre of the sampled ramp
+        # (t_mid = (N - 1) / (2 fs)). With the beat held at tau_ref that is f_c tau + S tau_ref (t_n - t_mid):
+        # the chirp-to-chirp (Doppler, motion) phase runs at f_c, and for tau = tau_ref it equals f0 tau + S tau
+        # t_n exactly (a static target is unchanged). Reduced mod 1 in float64 (f_c tau ~ 1e3 cycles).
+        t_mid = (N - 1) / (2 * r.sample_rate)
+        cycles = torch.remainder(r.center_frequency * tau - 0.5 * S * tau * tau - S * tau_ref[None] * t_mid, 1.0)
+        amp32 = amp.to(torch.complex64)
+        phase = (2 * np.pi * cycles).to(torch.float32)
+        a_lp = amp32 * torch.polar(torch.ones_like(phase), phase)                       # [L, T, R, P]
         n1_len = self._n1
         cyc_per_sample = S * tau_ref / r.sample_rate                                    # [T, R, P]
         e1 = _powers(torch.remainder(cyc_per_sample, 1.0), n1_len)                      # [T, R, P, N1]
@@ -254,20 +272,22 @@ class Synthesizer:
         return y.permute(2, 0, 1, 3).contiguous()
 
     def to_adc(self, clean, generator: torch.Generator | None = None, noise: bool = True):
-        """Mixer IF (complex [..., sample] in sqrt(W)) -> ADC counts: + thermal noise, leakage, 16-bit
-        rounding and clipping of I and Q. Returns complex64 of integer-valued I/Q."""
+        """Mixer IF (complex [..., sample] in sqrt(W); [loop, tx, rx, sample] for a frame) -> ADC counts:
+        + the receiver's TX-to-RX leakage and static floor, + thermal noise, I/Q imbalance, DC offset
+        (``FrontEnd.receiver``, ``sim.receiver``), 16-bit rounding and clipping of I and Q. Random parts:
+        the board-fixed ones from ``receiver.seed``, the rest from ``generator`` (floor's per-frame part
+        first, then the thermal noise). Returns complex64 of integer-valued I/Q."""
         x = torch.as_tensor(clean).to(torch.complex64) * self.counts_per_unit
-        if self.fe.leakage_db is not None:
-            # TX->RX coupling: a tone at the delay of the ~1 cm on-board path, i.e. the zero range bin
-            full = 2 ** (self.fe.adc_bits - 1) - 1
-            tau = 0.01 / C
-            phase = 2 * np.pi * (self.radar.sampling_start_frequency * tau + self.radar.slope * tau * self.n_over_fs)
-            x = x + (full * 10 ** (self.fe.leakage_db / 20)) * torch.polar(torch.ones_like(phase), phase).to(torch.complex64)
-        if noise:
+
+        def thermal(x):
+            if not noise:
+                return x
             sigma = self.fe.adc_noise_rms
             re = torch.randn(x.shape, generator=generator, dtype=torch.float32)
             im = torch.randn(x.shape, generator=generator, dtype=torch.float32)
-            x = x + torch.complex(re, im) * sigma
+            return x + torch.complex(re, im) * sigma
+
+        x = self.receiver.apply(x, generator, thermal)
         full = 2 ** (self.fe.adc_bits - 1)
         re = torch.round(x.real).clamp(-full, full - 1)
         im = torch.round(x.imag).clamp(-full, full - 1)

@@ -7,6 +7,7 @@ import torch
 from millipcd.imaging import range_fft
 from millipcd.radar import C, IWR6843ISK
 from sim.fmcw import FrontEnd, ReturnPaths, Synthesizer
+from sim.receiver import Receiver
 
 RADAR = IWR6843ISK.replace(num_loops=2)
 IDENTITY = np.eye(4)
@@ -88,7 +89,7 @@ def test_motion_within_frame_gives_doppler_phase():
 
 
 def test_noise_level_and_quantisation():
-    fe = FrontEnd(adc_noise_rms=5.0)
+    fe = FrontEnd(adc_noise_rms=5.0, receiver=Receiver.off())   # thermal noise alone: no leakage, floor, DC
     syn = Synthesizer(RADAR, fe)
     g = torch.Generator().manual_seed(3)
     adc = syn.frame(ReturnPaths.point_scatterers(np.zeros((0, 3)), [], (0, 0, 0)), IDENTITY, generator=g)
@@ -113,16 +114,6 @@ def test_snr_of_a_mirror_at_two_metres_is_the_radar_equation_figure():
     clean = syn.clean_frame(one_target((R, 0, 0), amp=lam / (4 * np.pi * 2 * R)), IDENTITY).numpy()
     snr = np.mean(np.abs(clean * syn.counts_per_unit) ** 2) / (2 * 4.0 ** 2)   # noise: 4 counts rms per I, Q
     assert snr == pytest.approx(5076, rel=1e-3)
-
-
-def test_tx_rx_leakage_lands_at_range_zero():
-    syn = Synthesizer(RADAR, FrontEnd(leakage_db=-30.0))
-    adc = syn.frame(ReturnPaths.point_scatterers(np.zeros((0, 3)), [], (0, 0, 0)), IDENTITY, noise=False)
-    prof, ranges = range_fft(adc, RADAR)
-    k = int(np.argmax(np.abs(prof[0, 0, 0])))
-    assert ranges[k] <= RADAR.range_bin
-    # -30 dB of full scale: amplitude 32767 * 10^(-30/20) ~ 1036 counts
-    assert np.abs(adc[0, 0, 0]).mean() == pytest.approx(32767 * 10 ** (-1.5), rel=0.01)
 
 
 @pytest.mark.parametrize("exact, tolerance", [(True, 2e-7), (False, 1e-5)])
