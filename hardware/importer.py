@@ -2,6 +2,16 @@
 
 Frame times: a DCA1000 file carries no timestamps, so frame i starts at ``t0 + i * frame_period`` on the
 radar clock (the hardware-triggered frame timer is far more regular than any host clock).
+
+Corrupt last samples: some recordings end every chirp with a few garbage samples (the shared
+``iwr6843isk_dca1000_mmwave_eyes`` frame: samples 509-511 of 512 have a median magnitude of 1.8e3-1.2e4
+counts against ~40-120 for the rest, in every chirp and channel; they put a broadband step into every
+range profile and raise the frame's mean by ~30 counts). ``corrupt_tail`` finds them (the trailing sample
+indices whose median magnitude over all chirps and channels is more than ``CORRUPT_FACTOR`` times the
+median of the rest) and the importer drops them: the capture holds ``num_samples - k`` samples per chirp and
+its radar config says so (``num_samples`` reduced; the start frequency, slope and sample rate are unchanged,
+so the range axis c fs / (2 S N) follows the new N). The report and provenance record ``trimmed_samples``;
+``trim_tail=0`` keeps every sample, an integer trims exactly that many.
 """
 
 from __future__ import annotations
@@ -14,6 +24,25 @@ import numpy as np
 from hardware.dca1000 import AdcFormat, AdcRecording
 from hardware.ticfg import load_setup
 from millipcd.radar import FIELD_OF_VIEW_DEG, in_field_of_view
+
+CORRUPT_FACTOR = 10.0   # a trailing sample index this many times louder (median magnitude) than the rest
+MAX_CORRUPT_TAIL = 16   # at most this many trailing samples are considered
+
+
+def corrupt_tail(frames: np.ndarray, factor: float = CORRUPT_FACTOR, max_tail: int = MAX_CORRUPT_TAIL) -> int:
+    """How many trailing samples of every chirp are corrupt in ``frames`` (complex [..., sample]): the
+    longest run at the end whose median magnitude (over everything but the sample axis) exceeds ``factor``
+    times the median magnitude of the other samples. 0 when the tail looks like the rest."""
+    x = np.asarray(frames)
+    n = x.shape[-1]
+    med = np.median(np.abs(x.reshape(-1, n)), axis=0)                  # [sample]
+    tail = min(max_tail, n // 4)
+    body = np.median(med[: n - tail]) if n - tail > 0 else 0.0
+    k = 0
+    while k < tail and med[n - 1 - k] > factor * max(body, 1e-12):
+        k += 1
+    return k
+
 
 DEFAULT_FOV_DEG = FIELD_OF_VIEW_DEG  # half-angles (azimuth, elevation) of the IWR6843ISK's useful field of view
 
@@ -102,8 +131,12 @@ def _estimate_offset(rec: AdcRecording, t, track, log, min_correlation: float = 
 
 def import_capture(adc, config, output, layout: str | None = None, poses=None, pose_format: str = "auto",
                    extrinsic=None, clock_offset: float | str | None = None, t0: float = 0.0, cloud=None,
-                   gt_points: int = 200_000, overwrite: bool = False, log=print) -> dict:
+                   gt_points: int = 200_000, overwrite: bool = False, trim_tail: int | None = None,
+                   log=print) -> dict:
     """Write ``output`` (a *.capture.h5, source "iwr6843") and return a report dict.
+
+    ``trim_tail``: None (default) drops the corrupt last samples of each chirp found by ``corrupt_tail``
+    in the first frames; 0 keeps all; k > 0 drops exactly k. The capture's ``num_samples`` says what was kept.
 
     ``clock_offset`` (radar time = phone time + offset [s]): a number; "start" (first pose at the first
     frame); or None / "auto": estimated from motion (hardware.clocksync), falling back to "start".
@@ -122,8 +155,21 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
         log(rec.report())
     radar = setup.radar
     t = t0 + np.arange(rec.num_frames) * radar.frame_period
+    n_full = radar.num_samples
+    if trim_tail is None:
+        trim = corrupt_tail(np.stack([rec[i] for i in range(min(rec.num_frames, 4))])) if rec.num_frames else 0
+    else:
+        trim = int(trim_tail)
+        if not 0 <= trim < n_full:
+            raise ValueError(f"trim_tail {trim}: expected 0 .. {n_full - 1} (the chirps have {n_full} samples)")
+    if trim:
+        radar = radar.replace(num_samples=n_full - trim)
+    trim_note = (f"{adc}: the last {trim} of {n_full} samples of every chirp "
+                 + ("are corrupt" if trim_tail is None else "are dropped as asked")
+                 + f": dropped; the capture holds {radar.num_samples} samples per chirp (its radar config says so)"
+                 ) if trim else None   # told once the inputs are checked (an error stays one line)
     report = {"output": str(output), "frames_in_adc": rec.num_frames, "dropped_bytes": rec.dropped_bytes,
-              "layout": fmt.layout}
+              "layout": fmt.layout, "trimmed_samples": trim, "num_samples": radar.num_samples}
     real = fmt.layout == "real"
     if real:
         log(f"{adc}: real-only ADC samples: stored as their analytic signal (complex); unambiguous range "
@@ -155,6 +201,9 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
                       dropped_after=sync.dropped_after)
     provenance = {"generator": f"millipcd {__version__} hw import", "adc": str(adc), "config": str(config),
                   "adc_layout": fmt.layout, "dropped_bytes": rec.dropped_bytes,
+                  "trimmed_samples": (f"the last {trim} of {n_full} samples of every chirp dropped ("
+                                      + ("corrupt: hardware.importer.corrupt_tail" if trim_tail is None
+                                         else "trim_tail") + ")") if trim else 0,
                   **({"real_sampling": "analytic signal (FFT Hilbert transform over the samples); ranges "
                                        "beyond max_range / 2 are not observable"} if real else {}),
                   "poses": None if poses is None else str(poses),
@@ -175,11 +224,13 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
         provenance.update(cloud=str(cloud), ground_truth=f"{int(seen.sum())} of {len(pts)} points visible "
                                                          f"(FoV half-angles {DEFAULT_FOV_DEG} deg), {len(gt)} kept")
         report["ground_truth_points"] = len(gt)
+    if trim_note:
+        log(trim_note)
     with CaptureWriter(output, radar=radar, source="iwr6843", provenance=provenance, overwrite=overwrite) as w:
         if gt is not None:
             w.set_ground_truth(gt)
         for k, i in enumerate(tqdm(frames, desc="frames", unit="frame", disable=len(frames) < 50, leave=False)):
-            frame = rec[int(i)]
+            frame = rec[int(i)][..., : radar.num_samples]
             w.append(analytic_signal(frame) if real else frame, t[i], world_T_radar[k])
     report["frames"] = int(len(frames))
     log(f"{output}: {len(frames)} frame{'s' if len(frames) != 1 else ''} written")

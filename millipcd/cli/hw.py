@@ -36,6 +36,9 @@ def register(sub):
     q.add_argument("--cloud", help="phone point cloud (PLY) -> ground truth visible along the trajectory")
     q.add_argument("--gt-points", type=positive_int, default=200_000,
                    help="downsample the ground truth to this many (default 200000)")
+    q.add_argument("--trim-tail", type=int, default=None, metavar="K",
+                   help="drop the last K samples of every chirp (default: the corrupt ones, found from their "
+                        "magnitude; 0 keeps all); the capture's num_samples says what was kept")
     q.add_argument("-o", "--output", required=True, help="output *.capture.h5")
     q.add_argument("--overwrite", action="store_true")
     q.add_argument("--json", action="store_true", help="print the import report as JSON")
@@ -138,7 +141,8 @@ def run_import(args):
     report = import_capture(
         adc=args.adc, config=args.config, output=args.output, layout=args.layout, poses=args.poses,
         pose_format=args.pose_format, extrinsic=args.extrinsic, clock_offset=offset, t0=args.t0,
-        cloud=args.cloud, gt_points=args.gt_points, overwrite=args.overwrite, log=lambda m: print(m, file=sys.stderr))
+        cloud=args.cloud, gt_points=args.gt_points, overwrite=args.overwrite, trim_tail=args.trim_tail,
+        log=lambda m: print(m, file=sys.stderr))
     if args.json:
         print(json.dumps(report))
     else:

@@ -23,16 +23,48 @@ def test_cli_import_real_capture_static(dca_dir, tmp_path, capsys):
     cap_out = capsys.readouterr()
     assert "static identity pose" in cap_out.err and json.loads(cap_out.out)["frames"] == 1
     setup = read_mmwave_json(dca_dir / "mmwaveDevice.mmwave.json")
+    assert "the last 3 of 512 samples of every chirp are corrupt" in cap_out.err
     with Capture.open(out) as cap:
-        assert cap.source == "iwr6843" and cap.num_frames == 1 and cap.radar == setup.radar
-        assert cap.adc.shape == (1, 85, 3, 4, 512)
-        np.testing.assert_array_equal(cap.adc[0], read_adc(dca_dir / "adc_data.bin", setup.radar).read()[0])
+        # the recording's corrupt last 3 samples of each chirp are dropped, and the config says 509 samples
+        assert cap.source == "iwr6843" and cap.num_frames == 1 and cap.radar == setup.radar.replace(num_samples=509)
+        assert cap.adc.shape == (1, 85, 3, 4, 509)
+        np.testing.assert_array_equal(cap.adc[0], read_adc(dca_dir / "adc_data.bin", setup.radar).read()[0][..., :509])
+        assert cap.provenance["trimmed_samples"].startswith("the last 3 of 512 samples")
         np.testing.assert_array_equal(cap.world_T_radar[0], np.eye(4))
         assert cap.provenance["adc_layout"] == "iiqq"
     # a second run refuses to overwrite; a bad layout name is a one-line error
     assert main(["hw", "import", "--adc", str(dca_dir / "adc_data.bin"),
                  "--config", str(dca_dir / "mmwaveDevice.mmwave.json"), "-o", str(out)]) == 1
     assert "exists" in capsys.readouterr().err
+
+
+def test_corrupt_tail_of_the_real_frame(dca_dir):
+    """The shared DCA1000 frame: samples 509-511 of every chirp are garbage (median magnitude >1e3 counts
+    against ~80); ``corrupt_tail`` finds exactly those 3, and none in a clean frame or in one louder sample."""
+    from hardware.importer import corrupt_tail
+
+    setup = read_mmwave_json(dca_dir / "mmwaveDevice.mmwave.json")
+    frame = read_adc(dca_dir / "adc_data.bin", setup.radar).read()[0]
+    med = np.median(np.abs(frame.reshape(-1, 512)), axis=0)
+    assert med[509:].min() > 10 * np.median(med[:509]) > 10 * med[508] / 2
+    assert corrupt_tail(frame) == 3
+    assert corrupt_tail(frame[..., :509]) == 0
+    x = np.random.default_rng(0).normal(size=(4, 256)) * (1 + 0j)
+    assert corrupt_tail(x) == 0
+    x[:, -2:] *= 1000
+    assert corrupt_tail(x) == 2
+
+
+def test_import_can_keep_or_trim_a_given_number_of_samples(dca_dir, tmp_path):
+    cfg = dca_dir / "mmwaveDevice.mmwave.json"
+    r0 = import_capture(dca_dir / "adc_data.bin", cfg, tmp_path / "keep.capture.h5", trim_tail=0, log=lambda m: None)
+    r5 = import_capture(dca_dir / "adc_data.bin", cfg, tmp_path / "five.capture.h5", trim_tail=5, log=lambda m: None)
+    assert (r0["trimmed_samples"], r0["num_samples"], r5["trimmed_samples"], r5["num_samples"]) == (0, 512, 5, 507)
+    with Capture.open(tmp_path / "keep.capture.h5") as a, Capture.open(tmp_path / "five.capture.h5") as b:
+        assert a.adc.shape[-1] == a.radar.num_samples == 512 and b.adc.shape[-1] == b.radar.num_samples == 507
+        assert b.radar.range_bin == pytest.approx(a.radar.range_bin * 512 / 507)
+    with pytest.raises(ValueError, match="trim_tail"):
+        import_capture(dca_dir / "adc_data.bin", cfg, tmp_path / "bad.capture.h5", trim_tail=512)
 
 
 def test_real_dca1000_frame_through_import_and_image(dca_dir, tmp_path, capsys):
