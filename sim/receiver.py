@@ -12,18 +12,19 @@ last 3 samples of each chirp are corrupt and left out) and ``iwr6843isk_sar_grid
 positions, 32 loops x 2 TX x 4 RX x 256 samples at 2.047 Msps).
 
 - ``leakage``: a tone at the delay of ``leakage_range`` (the beat of a reflector that far; the board's
-  TX-to-RX coupling path). Eyes, zero-padded (x16) Hann spectrum of the loops' mean: peak at bin 2.56 of
-  0.0392 m = 0.101 m, -59.3 dBFS (power mean over the 12 channels; channels from -51.5 to -72.8 dBFS,
-  5.8 dB standard deviation in dB: ``leakage_spread_db``). Grid: -60.3 dBFS at bin 2 (0.08 m) of 4.0 cm
-  bins: the same coupling within 1 dB. Each channel's tone has its own phase and level (board-fixed,
-  from ``seed``), levels log-normal about ``leakage_dbfs`` with the power mean kept at ``leakage_dbfs``.
+  TX-to-RX coupling path). Zero-padded (x16) Hann spectrum of the loops' mean (``adcstats.leakage``):
+  eyes, peak at bin 2.56 of 0.0392 m = 0.101 m, -59.3 dBFS (power mean over the 12 channels; channels
+  from -51.5 to -72.8 dBFS, 5.8 dB standard deviation in dB: ``leakage_spread_db``); grid (another board),
+  bin 2.31 of 0.0400 m = 0.092 m, -59.9 dBFS (channels -53 to -73 dBFS). The two agree within 9 mm and
+  0.6 dB: the defaults are their means, 0.097 m and -59.6 dBFS. Each channel's tone has its own phase and
+  level (board-fixed, from ``seed``), levels log-normal with the power mean kept at ``leakage_dbfs``.
 - ``floor``: a range-spread (white over the samples) complex Gaussian component, identical in every loop
   of a frame, so that the loops' coherent sum does not average it down (thermal noise drops by
   10 log10(L)). Its power is ``floor_dbc`` relative to the frame's mean clean-signal power per sample (a
   floor that scales with what the radar sees, as phase-noise skirts and unresolved clutter do).
   Eyes: the coherent profile's median bin is -95.1 dBFS, 5.3 dB above thermal (-100.4 dBFS per bin), its
   per-chirp peak/median 37.8 dB and after 85 loops 39.6 dB: with the scene of the benchmark (the real
-  profile's peaks as point targets) -19 dBc reproduces the median (see the README table). Slow variation:
+  profile's peaks as point targets) -17.3 dBc reproduces the median within 0.1 dB (README table). Slow variation:
   ``floor_variation`` of its power is drawn afresh for every frame (from the per-frame generator), the
   rest is a board-fixed pattern (from ``seed``). Grid: the coherent spectra (bins beyond the wall, 4-10 m)
   of neighbouring positions, 2.4 mm apart, correlate 0.79-0.93 (median 0.87): 1 - 0.87^2 = 0.25 of the
@@ -33,12 +34,15 @@ positions, 32 loops x 2 TX x 4 RX x 256 samples at 2.047 Msps).
 - ``dc``: a complex offset per channel of modulus ``dc_counts`` (board-fixed phase). Eyes: the channels'
   complex means are 3.5-12.3 counts (mean modulus 7.1, with the corrupt samples left out; with them 34.5,
   which is what an uncorrected importer shows); part of that is the leakage tone's rectangular-window
-  sidelobe at DC. ``dc_counts`` is what, added to the simulated leakage, gives the real 7.1.
+  sidelobe at DC. ``dc_counts`` = 5.0 is what, with the simulated leakage, gives 7.3 on the eyes
+  configuration and 4.7 on the grid's (real 7.1 and 5.4: both within 25 %).
 - ``iq``: the mixer's Q branch has gain 1 + ``iq_gain`` and is ``iq_phase_deg`` off quadrature:
   I' = I, Q' = (1 + g)(Q cos phi + I sin phi), image / signal = (1 + G^2 - 2 G cos phi) / (1 + G^2 + 2 G cos phi),
   G = 1 + g (``adcstats.iq_image_ratio_db``). Eyes, per channel (means removed): std(Q)/std(I) - 1 has rms
   0.015 over the 12 channels, corr(I, Q) rms 0.011 (rad); the blind (circularity) image estimate is
-  -40.4 dB; g = 0.015, phi = 0.63 deg give -40.6 dB.
+  -41.1 dB (-40.4 before the estimator's noise bias is removed); g = 0.015, phi = 0.63 deg give -40.7 dB.
+  The grid's board reads -34.3 dB: boards differ by more than the 3 dB target, so the default follows
+  the eyes board (the configuration of the 3-TX preset) and the grid misses by ~2 dB beyond 3 dB.
 - ``pattern``: each patch element's power pattern G0 cos^qa(az) cos^qe(el) (separable in the radar frame's
   azimuth atan2(y, x) and elevation atan2(z, hypot(x, y))), q = ln 0.5 / ln cos(theta_3dB), so -3 dB one-way
   at ``az_half_power_deg`` and ``el_half_power_deg``; floor ``FrontEnd.back_lobe_db`` behind. Source: TI
@@ -91,14 +95,14 @@ class Receiver:
     """
 
     leakage: bool = True
-    leakage_range: float = 0.101
-    leakage_dbfs: float = -59.3
+    leakage_range: float = 0.097
+    leakage_dbfs: float = -59.6
     leakage_spread_db: float = 5.8
     floor: bool = True
-    floor_dbc: float = -19.0
+    floor_dbc: float = -17.3
     floor_variation: float = 0.25
     dc: bool = True
-    dc_counts: float = 6.0
+    dc_counts: float = 5.0
     iq: bool = True
     iq_gain: float = 0.015
     iq_phase_deg: float = 0.63

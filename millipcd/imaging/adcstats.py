@@ -76,12 +76,17 @@ def static_floor_dbfs(x, samples=None) -> float:
     return float(_db(np.median(coherent_profile(x, samples))))
 
 
-def leakage(x, samples=None, max_bin: int = 6) -> tuple[float, int]:
-    """TX-to-RX coupling: (level [dBFS], bin) of the strongest coherent bin among bins 1..``max_bin`` (6 bins
-    = 0.24 m at the ISK's ~4 cm bins), power averaged over channels."""
-    p = coherent_profile(x, samples).mean(axis=(0, 1))
-    k = 1 + int(np.argmax(p[1:max_bin + 1]))
-    return float(_db(p[k])), k
+def leakage(x, samples=None, max_bin: int = 6, pad: int = 16) -> tuple[float, float]:
+    """TX-to-RX coupling: (level [dBFS], bin) of the strongest tone among bins 1..``max_bin`` (6 bins = 0.24 m
+    at the ISK's ~4 cm bins) of the loops' mean, power averaged over channels, found on a ``pad``-times
+    zero-padded spectrum: the bin is fractional and the level is the tone's amplitude (no scalloping loss)."""
+    f = _frame(x, samples).mean(axis=0)
+    n = f.shape[-1]
+    w = np.hanning(n)
+    p = (np.abs(np.fft.fft(f * w, n=pad * n, axis=-1) / (w.sum() * FULL_SCALE)) ** 2).mean(axis=(0, 1))
+    lo = pad // 2                                   # from half a bin: DC itself is not the leakage
+    k = lo + int(np.argmax(p[lo:pad * max_bin + 1]))
+    return float(_db(p[k])), k / pad
 
 
 def dc_offset(x, samples=None) -> float:

@@ -31,7 +31,12 @@ def test_a_tone_reads_its_dbfs_at_its_bin(amp, k):
 
 def test_leakage_finds_the_near_tone_and_its_level():
     level, k = A.leakage(tone(33.0, 3) + tone(500.0, 60))
-    assert k == 3 and level == pytest.approx(20 * np.log10(33.0 / 2 ** 15), abs=1e-3)   # the other's sidelobe
+    assert k == 3.0 and level == pytest.approx(20 * np.log10(33.0 / 2 ** 15), abs=1e-3)   # the other's sidelobe
+
+
+def test_leakage_between_bins_reads_its_true_amplitude():
+    level, k = A.leakage(tone(33.0, 2.5))
+    assert k == pytest.approx(2.5, abs=1 / 16) and level == pytest.approx(20 * np.log10(33.0 / 2 ** 15), abs=0.05)
 
 
 def test_noise_floor_of_white_noise():

@@ -96,7 +96,7 @@ def test_iq_imbalance_gives_the_set_image_level(gain, phase_deg):
 
 def test_default_image_level_is_the_measured_one():
     r = Receiver()
-    assert adcstats.iq_image_ratio_db(r.iq_gain, math.radians(r.iq_phase_deg)) == pytest.approx(-40.4, abs=0.5)
+    assert adcstats.iq_image_ratio_db(r.iq_gain, math.radians(r.iq_phase_deg)) == pytest.approx(-41.1, abs=0.5)
 
 
 def test_antenna_pattern_half_power_in_both_planes():
@@ -145,5 +145,5 @@ def test_receiver_travels_in_the_sim_config_provenance():
     from sim.simulate import SimConfig
 
     d = SimConfig().to_dict()
-    assert d["front_end"]["receiver"]["leakage"] is True and d["front_end"]["receiver"]["floor_dbc"] == -19.0
+    assert d["front_end"]["receiver"]["leakage"] is True and d["front_end"]["receiver"]["floor_dbc"] == -17.3
     assert SimConfig(front_end=FrontEnd(receiver=OFF)).to_dict() != d
