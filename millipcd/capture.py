@@ -7,7 +7,9 @@ Format version 1 (``*.capture.h5``)::
     /t                    float64   [frame]                         frame start time [s], strictly increasing
     /world_T_radar        float64   [frame, 4, 4]                   radar pose in the world frame (rigid) [m]
     /ground_truth/points  float32   [M, 3]                          optional dense surface points, world [m]
-    /sim/<name>           any       [frame, ...]                    optional per-frame simulator statistics
+    /sim/<name>           any       [frame, ...]                    optional per-frame simulator statistics;
+                                                                   attr ``columns`` names the last axis
+                                                                   (sim/path_counts, sim/path_power)
     attrs: format_version = 1, source ("sim" | "iwr6843" | ...), radar (RadarConfig JSON),
            provenance (JSON: generator, seed, versions, input files), num_frames (frames committed)
 
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import h5py
@@ -30,6 +33,9 @@ from millipcd.radar import RadarConfig
 
 FORMAT_VERSION = 1
 FRAME_DATASETS = ("adc", "t", "world_T_radar")
+# the order of sim/path_counts and sim/path_power in captures written before they carried a ``columns``
+# attribute (where "refraction" was always 0 at the default depth and scatter behind walls was not counted)
+LEGACY_PATH_COLUMNS = ("specular", "diffuse", "refraction", "total")
 
 
 class CaptureError(ValueError):
@@ -208,6 +214,33 @@ class Capture:
             return {}
         return {k: np.asarray(v[: self.num_frames]) for k, v in g.items() if isinstance(v, h5py.Dataset)}
 
+    def extras_columns(self) -> dict[str, tuple[str, ...]]:
+        """Column names of the ``sim/`` datasets that name them (HDF5 attribute ``columns``)."""
+        g = self._h5.get("sim")
+        if g is None:
+            return {}
+        return {k: tuple(str(c.decode() if isinstance(c, bytes) else c) for c in v.attrs["columns"])
+                for k, v in g.items() if isinstance(v, h5py.Dataset) and "columns" in v.attrs}
+
+    def path_stats(self, name: str = "path_counts", warn=None) -> dict[str, np.ndarray]:
+        """One of the simulator's per-frame path tables (``path_counts`` or ``path_power``) by column name:
+        {column: array [frame]}. Captures written before the columns were named (no ``columns`` attribute)
+        are read in the order they were written then, ``LEGACY_PATH_COLUMNS``, and ``warn`` (default
+        ``warnings.warn``) is told so. Raises KeyError if the capture has no such table."""
+        ex = self.extras()
+        if name not in ex:
+            raise KeyError(f"{self.path}: no sim/{name} (not a simulated capture, or written without path statistics)")
+        cols = self.extras_columns().get(name)
+        if cols is None:
+            cols = LEGACY_PATH_COLUMNS
+            (warn or warnings.warn)(f"{self.path}: sim/{name} has no 'columns' attribute (written before they were "
+                                    f"named); read in the old order {', '.join(cols)}")
+        table = ex[name]
+        if table.ndim != 2 or table.shape[1] != len(cols):
+            raise ValueError(f"{self.path}: sim/{name} has shape {table.shape}, expected [frame, {len(cols)}] "
+                             f"for columns {', '.join(cols)}")
+        return {c: table[:, i] for i, c in enumerate(cols)}
+
     @property
     def duration(self) -> float:
         """Time from the first frame start to the end of the last frame [s]."""
@@ -310,9 +343,10 @@ class CaptureWriter:
         tmp = self.path.with_name(self.path.name + ".resume.tmp")
         self._h5 = self._create(tmp)
         extras = old.extras()
+        columns = old.extras_columns()
         for i in range(old.num_frames):
             self.append(old.adc[i], old.t[i], old.world_T_radar[i],
-                        extras={k: v[i] for k, v in extras.items()} or None)
+                        extras={k: v[i] for k, v in extras.items()} or None, extras_columns=columns or None)
         if old.ground_truth is not None:
             self._pending_gt = old.ground_truth
         old.close()
@@ -334,10 +368,13 @@ class CaptureWriter:
         h.create_dataset("world_T_radar", shape=(0, 4, 4), maxshape=(None, 4, 4), dtype=np.float64,
                          chunks=(256, 4, 4))
 
-    def append(self, adc, t: float, world_T_radar, extras: dict | None = None):
+    def append(self, adc, t: float, world_T_radar, extras: dict | None = None,
+               extras_columns: dict | None = None):
         """Append one frame: adc complex [loop, tx, rx, sample], t [s], world_T_radar [4, 4] (rigid).
 
         ``extras`` are per-frame statistics stored under ``sim/<name>``; the first frame fixes their names.
+        ``extras_columns`` {name: [column names]} names the last axis of an extra (HDF5 attribute
+        ``columns`` of ``sim/<name>``, read back by ``Capture.extras_columns``); used at the first frame.
         """
         adc = np.asarray(adc)
         if adc.shape != self.radar.frame_shape:
@@ -358,8 +395,13 @@ class CaptureWriter:
         if i == 0 and "adc" not in h:
             self._create_frame_datasets()
             for k, v in extras.items():
-                h.create_dataset(f"sim/{k}", shape=(0,) + v.shape, maxshape=(None,) + v.shape, dtype=v.dtype,
-                                 chunks=(max(1, 4096 // max(1, v.size)),) + v.shape)
+                ds = h.create_dataset(f"sim/{k}", shape=(0,) + v.shape, maxshape=(None,) + v.shape, dtype=v.dtype,
+                                      chunks=(max(1, 4096 // max(1, v.size)),) + v.shape)
+                cols = (extras_columns or {}).get(k)
+                if cols is not None:
+                    if v.ndim != 1 or len(cols) != v.shape[0]:
+                        self._fail(f"extras_columns[{k!r}] names {len(cols)} columns, sim/{k} has shape {v.shape}")
+                    ds.attrs["columns"] = [str(c) for c in cols]
             self._extras_names = tuple(sorted(extras))
             if self._pending_gt is not None:
                 self._write_gt(self._pending_gt)

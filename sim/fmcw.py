@@ -33,6 +33,13 @@ K_BOLTZMANN = 1.380649e-23  # [J/K]
 T0 = 290.0  # reference temperature of the noise figure [K]
 
 SPECULAR, DIFFUSE, REFRACTION = 1, 2, 4  # interaction bits (= sionna.rt.constants.InteractionType)
+THROUGH_WALL = 8  # not Sionna's: a path added by ``sim.hidden`` that crosses walls (image return, hidden scatter)
+CROSSES_WALL = REFRACTION | THROUGH_WALL
+# columns of the capture's sim/path_counts and sim/path_power (HDF5 attribute ``columns``); the first three
+# partition the paths: specular (no diffuse interaction, no wall crossed), diffuse (a diffuse interaction, no
+# wall crossed), through_wall (crossed a wall: Sionna's refracted paths, sim.hidden's image returns and
+# hidden diffuse scatter)
+PATH_STATS_COLUMNS = ("specular", "diffuse", "through_wall", "total")
 
 
 @dataclass
@@ -51,7 +58,8 @@ class ReturnPaths:
         origin: float64 [3] where the paths were traced from [m].
         first, last: float64 [P, 3] first and last anchor points [m].
         first_slides, last_slides: bool [P] that end is specular (slides with the radar).
-        kind: uint8 [P] OR of the interaction bits along the path (SPECULAR | DIFFUSE | REFRACTION).
+        kind: uint8 [P] OR of the interaction bits along the path (SPECULAR | DIFFUSE | REFRACTION), plus
+            THROUGH_WALL on the paths ``sim.hidden`` adds behind walls.
         depth: int8 [P] number of interactions.
     """
 
@@ -90,15 +98,23 @@ class ReturnPaths:
                            o, pts, pts.copy(), np.zeros(n, bool), np.zeros(n, bool),
                            np.full(n, DIFFUSE, np.uint8), np.ones(n, np.int8))
 
+    def categories(self) -> dict[str, np.ndarray]:
+        """bool [P] masks by ``PATH_STATS_COLUMNS``: specular, diffuse and through_wall partition the paths."""
+        wall = (self.kind & CROSSES_WALL) > 0
+        diffuse = (self.kind & DIFFUSE) > 0
+        return {"specular": ~wall & ~diffuse, "diffuse": ~wall & diffuse, "through_wall": wall,
+                "total": np.ones(len(self), bool)}
+
     def stats(self) -> dict[str, np.ndarray]:
         """Per-frame statistics for the capture's ``sim/`` group: counts and power by interaction type.
 
-        ``path_counts`` int32 [4] and ``path_power`` float32 [4] (sum |a|^2) for (specular only, any diffuse,
-        any refraction, all paths).
+        ``path_counts`` int32 [4] and ``path_power`` float32 [4] (sum |a|^2), columns ``PATH_STATS_COLUMNS``:
+        specular (no diffuse interaction, no wall crossed), diffuse (a diffuse interaction, no wall crossed),
+        through_wall (crossed a wall: refracted, image return or hidden scatter), total (all paths).
         """
         p = np.abs(self.a.astype(np.complex128)) ** 2
-        masks = [self.kind == SPECULAR, (self.kind & DIFFUSE) > 0, (self.kind & REFRACTION) > 0,
-                 np.ones(len(self), bool)]
+        cat = self.categories()
+        masks = [cat[c] for c in PATH_STATS_COLUMNS]
         return {"path_counts": np.array([m.sum() for m in masks], np.int32),
                 "path_power": np.array([p[m].sum() for m in masks], np.float32)}
 

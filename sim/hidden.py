@@ -27,7 +27,7 @@ import numpy as np
 import trimesh
 
 from millipcd.radar import C
-from sim.fmcw import DIFFUSE, REFRACTION, ReturnPaths
+from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, THROUGH_WALL, ReturnPaths
 
 EPS0 = 8.8541878128e-12  # [F/m]
 
@@ -53,6 +53,29 @@ def normal_incidence(itu: str, thickness: float, frequency: float) -> tuple[comp
     e = np.exp(-1j * k0d * n)
     t = (1 - g * g) * e / (1 - g * g * e * e) * np.exp(1j * k0d)
     return complex(g), complex(t)
+
+
+def slab_coefficients(itu: str, thickness: float, frequency: float, cos_theta: float = 1.0):
+    """(r_te, r_tm, t_te, t_tm): reflection and transmission coefficients of a single-layer slab of
+    ``thickness`` [m] at incidence cos(theta), ITU-R P.2040 eqs. (43)-(44) exactly as Sionna RT evaluates
+    them (``itu_coefficients_single_layer_slab``; transmission phase not referred to free space)."""
+    eta = permittivity(itu, frequency)
+    cos = float(cos_theta)
+    sin2 = 1.0 - cos * cos
+    a = np.sqrt(eta - sin2 + 0j)
+    r_te_p = (cos - a) / (cos + a)
+    r_tm_p = (eta * cos - a) / (eta * cos + a)
+    q = 2 * np.pi * thickness * frequency / C * a
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        e1, e2 = np.exp(-1j * q), np.exp(-2j * q)
+    if not np.isfinite(e1):
+        e1 = e2 = 0j
+    out = []
+    for r in (r_te_p, r_tm_p):
+        den = 1 - r * r * e2
+        out.append((r * (1 - e2) / den, (1 - r * r) * e1 / den))
+    (r_te, t_te), (r_tm, t_tm) = out
+    return complex(r_te), complex(r_tm), complex(t_te), complex(t_tm)
 
 
 class HiddenScatterers:
@@ -87,9 +110,16 @@ class HiddenScatterers:
         self.phase = rng.uniform(0, 2 * np.pi, len(self.points))    # roughness phase of each point
         self.keep_u = rng.uniform(0, 1, len(self.points))           # fixed draw for the subsampling below
         mats = [room.materials[g] for g in groups]
+        self._room_meshes = [room.meshes[g] for g in groups]
+        self._faces = None                                      # planar-face table of image_paths, lazily
         coeffs = [normal_incidence(m.itu, m.thickness_m, self.frequency) for m in mats]
+        # the specular reflection coefficient Sionna applies: slab, normal incidence (monostatic), reduced
+        # by sqrt(1 - S^2) for roughness
+        self.specular_gamma = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[0]
+                                        * np.sqrt(1 - m.scattering_coefficient ** 2) for m in mats])
         self.gamma = np.array([abs(c[0]) for c in coeffs])
-        self.transmission = np.array([c[1] for c in coeffs])
+        # one-face transmission as Sionna applies it (slab, normal incidence; phase as Sionna's)
+        self.transmission = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[2] for m in mats])
         self.scattering = np.array([m.scattering_coefficient for m in mats])
         self.opaque = np.array([m.itu == "metal" for m in mats])
         # Mitsuba shape pointer -> group index, to know what a ray crossed
@@ -185,5 +215,89 @@ class HiddenScatterers:
             kept = self.keep_u[idx] < q
             idx, amp = idx[kept], amp[kept] / np.sqrt(q[kept])
         paths = ReturnPaths.point_scatterers(self.points[idx], amp, o)
-        paths.kind[:] = DIFFUSE | REFRACTION
+        paths.kind[:] = DIFFUSE | REFRACTION | THROUGH_WALL
         return paths
+
+    def _face_table(self):
+        """Triangles of every planar face: (v0, e1, e2, unit normal [F, 3], face id [F], face area [F],
+        group [F]); a face is a set of adjacent coplanar triangles (trimesh facets, or one triangle)."""
+        if self._faces is None:
+            cols = {k: [] for k in ("v0", "e1", "e2", "n", "fid", "area", "group")}
+            next_id = 0
+            for gi, mesh in enumerate(self._room_meshes):
+                tri = np.asarray(mesh.triangles, np.float64)
+                nf = len(tri)
+                if nf == 0:
+                    continue
+                fid = np.full(nf, -1, np.int64)
+                area = np.asarray(mesh.area_faces, np.float64).copy()
+                for k, facet in enumerate(mesh.facets):
+                    fid[facet] = next_id + k
+                    area[facet] = mesh.facets_area[k]
+                next_id += len(mesh.facets)
+                single = fid < 0
+                fid[single] = next_id + np.arange(single.sum())
+                next_id += int(single.sum())
+                cols["v0"].append(tri[:, 0]); cols["e1"].append(tri[:, 1] - tri[:, 0])
+                cols["e2"].append(tri[:, 2] - tri[:, 0]); cols["n"].append(np.asarray(mesh.face_normals, np.float64))
+                cols["fid"].append(fid); cols["area"].append(area); cols["group"].append(np.full(nf, gi))
+            self._faces = tuple(np.concatenate(cols[k]) for k in ("v0", "e1", "e2", "n", "fid", "area", "group"))
+        return self._faces
+
+    def image_paths(self, world_T_radar, keep: str = "all", include_visible: bool = False,
+                    min_transmission: float = 1e-4) -> ReturnPaths:
+        """Specular (image-source) returns of the planar faces hidden behind non-metal surfaces.
+
+        A monostatic specular return from a plane comes from the foot of the perpendicular from the radar
+        (normal incidence): for every planar face whose foot point lies on the face, within ``max_range``
+        and in front of the radar, a ray finds the surfaces crossed on the way (``crossings``). Faces with
+        none in between are left to Sionna (``include_visible`` keeps them: used to check the amplitude
+        against Sionna's specular path); faces behind metal, or behind a two-way transmission below
+        ``min_transmission`` (concrete), are dropped. Amplitude (Sionna's convention, isotropic antennas):
+
+            a = R_slab sqrt(1 - S^2) T_2way lambda / (4 pi 2 d) * min(1, 2 A / (lambda d))
+
+        with R_slab the face material's slab reflection coefficient (as Sionna), T_2way the product of
+        T^2 over the crossed surfaces, d the distance to the face, and the last factor the far-field limit
+        of a face of area A (sigma = 4 pi A^2 / lambda^2) smaller than its first Fresnel zone. Both ends slide
+        (specular). Kind SPECULAR | REFRACTION | THROUGH_WALL (SPECULAR only for a visible face).
+        """
+        T = np.asarray(world_T_radar, np.float64)
+        o, boresight = T[:3, 3], T[:3, 0]
+        empty = ReturnPaths.point_scatterers(np.zeros((0, 3)), [], o)
+        if keep == "diffuse":
+            return empty
+        v0, e1, e2, n, fid, area, group = self._face_table()
+        s = np.einsum("ij,ij->i", o - v0, n)                    # signed distance of the radar to each plane
+        d = np.abs(s)
+        foot = o - s[:, None] * n
+        # barycentric test: is the foot point inside its triangle?
+        w = foot - v0
+        d00, d01, d11 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+        d20, d21 = (w * e1).sum(1), (w * e2).sum(1)
+        den = d00 * d11 - d01 * d01
+        ok = den > 1e-18
+        den = np.where(ok, den, 1.0)
+        bv = (d11 * d20 - d01 * d21) / den
+        bw = (d00 * d21 - d01 * d20) / den
+        tol = 1e-9
+        inside = ok & (bv >= -tol) & (bw >= -tol) & (bv + bw <= 1 + tol)
+        cand = np.flatnonzero(inside & (d > 0.05) & (d < self.max_range) & ((foot - o) @ boresight > 0))
+        if len(cand) == 0:
+            return empty
+        _, first = np.unique(fid[cand], return_index=True)      # one foot point per face (shared edges)
+        cand = cand[np.sort(first)]
+        count, trans, blocked = self.crossings(o, foot[cand])
+        keep_m = ~blocked & ((count > 0) | include_visible) & (np.abs(trans) >= min_transmission)
+        idx = cand[keep_m]
+        if len(idx) == 0:
+            return empty
+        lam, dist = self.wavelength, d[idx]
+        size = np.minimum(1.0, 2 * area[idx] / (lam * dist))
+        amp = self.specular_gamma[group[idx]] * trans[keep_m] * lam / (4 * np.pi * 2 * dist) * size
+        m = len(idx)
+        pts = foot[idx]
+        hidden = count[keep_m] > 0
+        kind = np.where(hidden, SPECULAR | REFRACTION | THROUGH_WALL, SPECULAR).astype(np.uint8)
+        return ReturnPaths(amp.astype(np.complex64), 2 * dist / C, o, pts, pts.copy(), np.ones(m, bool),
+                           np.ones(m, bool), kind, (1 + 2 * count[keep_m]).astype(np.int8))

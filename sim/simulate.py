@@ -11,9 +11,15 @@ Capture contents: ``adc`` at the radar config of ``radar_for(config)`` (IWR6843I
 4 by default instead of 16 to keep synthesis cheap; the frame period is 1/fps), ``t``, ``world_T_radar``
 (the *recorded* poses: true poses unless a pose-error model is set), ground truth = the room's
 ground-truth points visible along the true trajectory (``scenes.visible_points``), and per frame under
-``sim/``: ``path_counts`` int32 [4] and ``path_power`` float32 [4] (specular-only, with diffuse, with
-refraction, all; power = sum |a|^2 with isotropic antennas), ``hidden_paths`` int32 (scatterers behind
-walls), ``keyframe`` int32 (frame index whose pose was traced).
+``sim/``: ``path_counts`` int32 [4] and ``path_power`` float32 [4] with an attribute ``columns`` naming
+them (``sim.fmcw.PATH_STATS_COLUMNS``: specular, diffuse, through_wall, total; power = sum |a|^2 with
+isotropic antennas; read them by name with ``Capture.path_stats``), ``hidden_paths`` int32 (scatterers
+behind walls), ``keyframe`` int32 (frame index whose pose was traced).
+
+Behind walls: Sionna's refraction needs five interactions for a return from behind a stud wall (two
+faces each way plus the reflection), far beyond the default depth 2, so ``sim.hidden`` adds what lies
+behind non-metal walls analytically: the image-source return of every hidden planar face
+(``SimConfig.through_wall``, equal to Sionna's depth-5 path) and diffuse scatter (``SimConfig.hidden``).
 
 Resuming: the trajectory, traces (Sionna's deterministic solver) and noise (one generator per frame) are
 functions of the seed and frame index, so an interrupted run continues at its last committed frame and
@@ -32,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from millipcd.radar import IWR6843ISK, RadarConfig
-from sim.fmcw import FrontEnd, ReturnPaths, Synthesizer
+from sim.fmcw import PATH_STATS_COLUMNS, FrontEnd, ReturnPaths, Synthesizer
 from sim.raytrace import TraceOptions
 from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory
 
@@ -49,8 +55,11 @@ class SimConfig:
     trace: TraceOptions = field(default_factory=TraceOptions)
     front_end: FrontEnd = field(default_factory=FrontEnd)
     noise: bool = True
-    hidden: bool = True
+    hidden: bool = True                   # diffuse scatter from surfaces behind walls (sim.hidden)
     hidden_spacing: float = 0.08          # [m] between candidate scatter points on hidden surfaces
+    through_wall: bool = True             # image returns of faces behind non-metal walls (sim.hidden)
+    paths: str = "all"                    # synthesise only one class: specular | diffuse | through_wall
+                                          # (ReturnPaths.categories; the specularity study's switch)
     style: HandheldStyle = field(default_factory=HandheldStyle)
     pose_error: PoseErrorModel | None = None
     gt_fov: tuple[float, float] = (60.0, 30.0)
@@ -60,6 +69,8 @@ class SimConfig:
         if self.keyframe_every < 1 or self.num_loops < 1:
             raise ValueError(f"SimConfig: keyframe_every and num_loops must be >= 1 "
                              f"(got {self.keyframe_every}, {self.num_loops})")
+        if self.paths not in ("all", "specular", "diffuse", "through_wall"):
+            raise ValueError(f"SimConfig.paths must be all, specular, diffuse or through_wall (got {self.paths!r})")
         if not (self.fps > 0 and self.seconds > 0):
             raise ValueError(f"SimConfig: fps and seconds must be > 0 (got {self.fps:g}, {self.seconds:g})")
 
@@ -70,6 +81,9 @@ class SimConfig:
 def radar_for(config: SimConfig, base: RadarConfig = IWR6843ISK) -> RadarConfig:
     """The radar configuration of a simulated capture: ``base`` with the config's loops and frame rate."""
     return base.replace(num_loops=config.num_loops, frame_period=1.0 / config.fps)
+
+
+STATS_COLUMNS = {"path_counts": PATH_STATS_COLUMNS, "path_power": PATH_STATS_COLUMNS}
 
 
 def _trace_seed(seed: int, block: int) -> int:
@@ -114,7 +128,8 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
 
     traj = handheld_trajectory(room, config.seconds, config.fps, config.seed, config.style, config.pose_error)
     tracer = RoomTracer(room, radar.center_frequency, config.trace)
-    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if config.hidden else None
+    behind_walls = config.hidden or config.through_wall
+    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if behind_walls else None
     syn = Synthesizer(radar, config.front_end)
     n, K = len(traj), config.keyframe_every
     threads = torch.get_num_threads()
@@ -139,19 +154,26 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 key = min(block * K + K // 2, n - 1)
                 t0 = time.time()
                 paths = tracer.trace(traj.world_T_radar[key, :3, 3], seed=_trace_seed(config.seed, block))
-                stats = paths.stats()
                 n_hidden = 0
                 if hidden is not None:
-                    behind = hidden.paths(traj.world_T_radar[key], keep=config.trace.keep)
-                    n_hidden = len(behind)
-                    paths = ReturnPaths.concat([paths, behind], paths.origin)
+                    parts = [paths]
+                    if config.hidden:
+                        parts.append(hidden.paths(traj.world_T_radar[key], keep=config.trace.keep))
+                        n_hidden = len(parts[-1])
+                    if config.through_wall:
+                        parts.append(hidden.image_paths(traj.world_T_radar[key], keep=config.trace.keep))
+                    paths = ReturnPaths.concat(parts, paths.origin)
+                if config.paths != "all":
+                    paths = paths.select(paths.categories()[config.paths])
+                stats = paths.stats()
                 t1 = time.time()
                 t_trace += t1 - t0
                 for f in frames:
                     g = torch.Generator().manual_seed(int(np.random.SeedSequence([config.seed, f, 7]).generate_state(1)[0]))
                     adc = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g, noise=config.noise)
                     w.append(adc, traj.t[f], traj.recorded_T_radar[f],
-                             extras={**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)})
+                             extras={**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)},
+                             extras_columns=STATS_COLUMNS)
                     written += 1
                     if bar is not None:
                         bar.update(1)

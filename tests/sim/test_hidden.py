@@ -6,8 +6,8 @@ import trimesh
 
 from millipcd.imaging import range_fft
 from millipcd.radar import C, IWR6843ISK
-from sim.fmcw import DIFFUSE, Synthesizer
-from sim.hidden import HiddenScatterers, normal_incidence, permittivity
+from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, THROUGH_WALL, Synthesizer
+from sim.hidden import HiddenScatterers, normal_incidence, permittivity, slab_coefficients
 from sim.raytrace import RoomTracer, TraceOptions
 from millipcd.testing.rooms import METAL, PLASTER, plate_mesh, write_room_folder
 from scenes import load as load_room
@@ -90,3 +90,54 @@ def test_cabinet_behind_plasterboard_returns_at_its_range(drywall_rooms):
     syn = Synthesizer(RADAR)
     peak_counts = np.sqrt(p_with[k]) * syn.counts_per_unit
     assert peak_counts > 3 * syn.fe.adc_noise_rms / np.sqrt(RADAR.num_samples)
+
+
+def _db(x, y):
+    return 20 * np.log10(np.abs(x) / np.abs(y))
+
+
+@pytest.mark.parametrize("material", [PLASTER, METAL])
+def test_image_return_matches_sionna_specular_on_a_visible_face(plate_room, material):
+    """The analytic image return of a face the radar sees equals Sionna's own specular path."""
+    room = load_room(plate_room(2.5, 0.0, material))
+    tracer = RoomTracer(room, RADAR.center_frequency, TraceOptions(rays=20_000, diffuse=False))
+    traced = tracer.trace((0, 0, 0))
+    sionna = traced.select(traced.kind == SPECULAR)
+    assert len(sionna) == 1
+    model = HiddenScatterers(room, tracer)
+    assert len(model.image_paths(np.eye(4))) == (1 if material is PLASTER else 0)   # the plate's back face
+    image = model.image_paths(np.eye(4), include_visible=True)
+    front = image.select(image.kind == SPECULAR)
+    assert len(front) == 1
+    assert abs(_db(front.a[0], sionna.a[0])) < 1.0                            # within 1 dB (measured: 0.0)
+    assert abs(np.angle(front.a[0] / sionna.a[0])) < 0.1                      # and in phase
+    assert front.tau[0] == pytest.approx(sionna.tau[0], rel=1e-6)
+    assert front.first_slides.all() and front.last_slides.all()
+
+
+def test_image_return_through_a_stud_wall_against_closed_form_and_sionna_depth_5(drywall_rooms):
+    """A steel face behind a 0.1 m stud wall (two 12.5 mm plasterboard faces): the image return is the
+    visible return times T^4 (T per face, ITU-R P.2040 slab; two faces, both ways), the closed form; and it
+    equals the path Sionna finds at max_depth 5 (refraction, refraction, reflection, refraction, refraction)."""
+    with_cab, _ = drywall_rooms
+    f = RADAR.center_frequency
+    tracer = RoomTracer(with_cab, f, TraceOptions(rays=20_000, diffuse=False))
+    model = HiddenScatterers(with_cab, tracer)
+    image = model.image_paths(np.eye(4))
+    cab = image.select(np.abs(image.first[:, 0] - 3.0) < 1e-6)
+    assert len(cab) == 1 and cab.kind[0] == SPECULAR | REFRACTION | THROUGH_WALL and cab.depth[0] == 5
+    # known answer: |a| = |R_metal| sqrt(1 - S^2) |T|^4 lambda / (4 pi 2 d)
+    r_metal = slab_coefficients("metal", METAL["thickness_m"], f)[0]
+    t = slab_coefficients("plasterboard", PLASTER["thickness_m"], f)[2]
+    closed = abs(r_metal) * np.sqrt(1 - 0.3 ** 2) * abs(t) ** 4 * (C / f) / (4 * np.pi * 2 * 3.0)
+    assert abs(cab.a[0]) == pytest.approx(closed, rel=1e-4)
+    assert 20 * np.log10(abs(t) ** 4) == pytest.approx(-23.1, abs=0.3)       # two faces both ways: -23 dB
+    # the same path from Sionna's solver at depth 5 (which the default depth 2 never reaches)
+    deep = RoomTracer(with_cab, f, TraceOptions(rays=20_000, diffuse=False, max_depth=5)).trace((0, 0, 0))
+    sionna = deep.select((np.abs(deep.last[:, 0] - 3.0) < 1e-3) & (deep.depth == 5))
+    assert len(sionna) == 1
+    assert abs(_db(cab.a[0], sionna.a[0])) < 1.0 and abs(np.angle(cab.a[0] / sionna.a[0])) < 0.1
+    # the wall's own outer face returns through its inner face (depth 3), and nothing is found behind metal
+    outer = image.select(np.abs(image.first[:, 0] - 2.1) < 1e-6)
+    assert len(outer) == 1 and outer.depth[0] == 3
+    assert np.all(image.first[:, 0] <= 3.0 + 1e-6)

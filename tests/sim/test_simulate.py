@@ -36,8 +36,14 @@ def test_capture_contents(office_capture, office):
         assert cap.provenance["seed"] == 3 and "sionna-rt" in cap.provenance["versions"]
         assert np.allclose(np.diff(cap.t), 0.02)
         ex = cap.extras()
-        assert ex["path_counts"].shape == (50, 4) and np.all(ex["path_counts"][:, 3] > 0)
-        assert np.all(ex["path_counts"][:, 1] > 0)                  # diffuse scattering is on
+        assert ex["path_counts"].shape == (50, 4) and ex["path_power"].shape == (50, 4)
+        assert cap.extras_columns()["path_counts"] == ("specular", "diffuse", "through_wall", "total")
+        counts, power = cap.path_stats("path_counts"), cap.path_stats("path_power")
+        assert np.all(counts["total"] > 0) and np.all(counts["diffuse"] > 0)       # diffuse scattering is on
+        # the three classes partition the paths
+        assert np.array_equal(counts["specular"] + counts["diffuse"] + counts["through_wall"], counts["total"])
+        assert np.allclose(power["specular"] + power["diffuse"] + power["through_wall"], power["total"], rtol=1e-4)
+        assert np.all(counts["through_wall"] > 0)      # the office's plasterboard partitions: faces behind them
         assert set(np.unique(ex["keyframe"])) == {5, 15, 25, 35, 45}
         # ground truth: room points seen along the trajectory, a strict subset of the room's
         room = scenes.load(office)
@@ -106,9 +112,29 @@ def test_cli_specular_and_diffuse_only(office, tmp_path, capsys):
         assert main(["simulate", str(office), "-o", str(out), "--seconds", "0.1", "--quiet", "--json", flag]) == 0
         with Capture.open(out) as c:
             assert c.num_frames == 5
-            counts[flag] = c.extras()["path_counts"][0]
-    assert counts["--specular-only"][1] == 0 and counts["--specular-only"][0] > 0      # no diffuse paths
-    assert counts["--diffuse-only"][0] == 0 and counts["--diffuse-only"][1] > 0        # only diffuse paths
+            counts[flag] = {k: v[0] for k, v in c.path_stats("path_counts").items()}
+    assert counts["--specular-only"]["diffuse"] == 0 and counts["--specular-only"]["specular"] > 0   # no diffuse
+    assert counts["--diffuse-only"]["specular"] == 0 and counts["--diffuse-only"]["diffuse"] > 0     # only diffuse
     assert main(["simulate", str(tmp_path / "nowhere"), "-o", str(tmp_path / "x.capture.h5")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "room.json" in err[0]
+
+
+def test_old_captures_read_path_tables_in_the_old_order(tmp_path):
+    """Captures written before sim/path_counts named its columns: read in the old order, with a warning."""
+    from millipcd.capture import LEGACY_PATH_COLUMNS
+    from millipcd.radar import IWR6843ISK
+
+    radar = IWR6843ISK.replace(num_loops=1)
+    path = tmp_path / "old.capture.h5"
+    with CaptureWriter(path, radar=radar, source="sim") as w:
+        for i in range(2):
+            w.append(np.zeros(radar.frame_shape, np.complex64), 0.02 * i, np.eye(4),
+                     extras={"path_counts": np.array([1, 2, 0, 3 + i], np.int32)})
+    with Capture.open(path) as cap:
+        assert cap.extras_columns() == {}
+        with pytest.warns(UserWarning, match="old order"):
+            table = cap.path_stats("path_counts")
+        assert tuple(table) == LEGACY_PATH_COLUMNS and list(table["total"]) == [3, 4]
+        with pytest.raises(KeyError, match="path_power"):
+            cap.path_stats("path_power")
