@@ -40,7 +40,7 @@ import numpy as np
 from millipcd.radar import IWR6843ISK, RadarConfig
 from sim.fmcw import PATH_STATS_COLUMNS, FrontEnd, ReturnPaths, Synthesizer
 from sim.raytrace import TraceOptions
-from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory
+from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory, wall_scan_trajectory
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,7 @@ class SimConfig:
     paths: str = "all"                    # synthesise only one class: specular | diffuse | through_wall
                                           # (ReturnPaths.categories; the specularity study's switch)
     style: HandheldStyle = field(default_factory=HandheldStyle)
+    scan_wall: int | None = None          # None: a free-hand walk; N: a scan facing wall N (wall_scan_trajectory)
     pose_error: PoseErrorModel | None = None
     gt_fov: tuple[float, float] = (60.0, 30.0)
     gt_max_range: float = 10.0
@@ -102,8 +103,11 @@ def visible_ground_truth(room, poses, fov, max_range) -> np.ndarray | None:
 
 
 def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool = False, overwrite: bool = False,
-             progress: bool = True) -> dict:
+             progress: bool = True, on_block=None) -> dict:
     """Simulate a scan of the room in ``room_dir`` into ``out_path`` (a ``*.capture.h5``).
+
+    ``on_block(key, paths)``, if given, is called with each keyframe index and the ``ReturnPaths`` that
+    synthesise its block (after ``config.paths`` selected them): for studies of which path made what.
 
     Returns figures: frames written, wall and CPU time (all threads of this process) and frames per
     second of each, time spent tracing (+ hidden scatter) and synthesising (+ writing).
@@ -126,7 +130,11 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 raise ValueError(f"{out_path}: cannot resume, it was simulated with a different room or settings "
                                  "(use --overwrite to start again)")
 
-    traj = handheld_trajectory(room, config.seconds, config.fps, config.seed, config.style, config.pose_error)
+    if config.scan_wall is None:
+        traj = handheld_trajectory(room, config.seconds, config.fps, config.seed, config.style, config.pose_error)
+    else:
+        traj = wall_scan_trajectory(room, config.scan_wall, config.seconds, config.fps, config.seed,
+                                    pose_error=config.pose_error)
     tracer = RoomTracer(room, radar.center_frequency, config.trace)
     behind_walls = config.hidden or config.through_wall
     hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if behind_walls else None
@@ -166,6 +174,8 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 if config.paths != "all":
                     paths = paths.select(paths.categories()[config.paths])
                 stats = paths.stats()
+                if on_block is not None:
+                    on_block(key, paths)
                 t1 = time.time()
                 t_trace += t1 - t0
                 for f in frames:

@@ -206,3 +206,54 @@ class PoseErrorModel:
         T[:, :3, :3] = rotation_zyx(dang[:, 0], dang[:, 1], dang[:, 2]) @ T[:, :3, :3]
         T[:, :3, 3] += dpos
         return T
+
+
+def wall_scan_trajectory(room, wall: int, seconds: float, fps: float, seed: int, distance: float = 2.0,
+                         speed: float = 0.3, height: float = 1.3, pose_error: "PoseErrorModel | None" = None) -> Trajectory:
+    """A scan facing one wall: the radar is carried along the wall (polygon edge ``wall``, numbered as in
+    ``scenes.builtin``) ``distance`` m in front of it at about ``height``, back and forth over the middle
+    60 % of its length at ``speed`` m/s starting from its middle, boresight on the wall's normal with a slow +-10 deg yaw and +-5 deg
+    pitch sway and +-5 cm of height (smooth; all randomness from ``seed``). For studies of one wall (what
+    lies behind it): ``SimConfig.scan_wall``."""
+    if seconds <= 0 or fps <= 0:
+        raise ValueError(f"trajectory needs seconds > 0 and fps > 0 (got {seconds}, {fps})")
+    poly = np.asarray(room.floor_polygon, float)
+    if not 0 <= wall < len(poly):
+        raise ValueError(f"scan_wall {wall}: the room's floor polygon has walls 0..{len(poly) - 1}")
+    p0, p1 = poly[wall], poly[(wall + 1) % len(poly)]
+    length = float(np.linalg.norm(p1 - p0))
+    u = (p1 - p0) / length
+    outward = np.array([u[1], -u[0]])            # CCW polygon: the interior is on the left of an edge
+    distance = min(distance, 0.9 * _inner_depth(poly, p0, p1, -outward))
+    rng = np.random.default_rng([seed, 0x3A11])
+    n = int(round(seconds * fps))
+    dt = 1.0 / fps
+    t = np.arange(n) * dt
+    half = 0.3 * length
+    phase = rng.choice([0.0, np.pi])                                           # from the middle, either way
+    s = 0.5 * length + half * np.sin(phase + speed * t / max(half, 1e-6))     # back and forth
+    xy = p0 + np.outer(s, u) - distance * outward
+    yaw = np.arctan2(outward[1], outward[0]) + np.radians(_sweep(rng, t, 10.0, (3.0, 6.0)))
+    pitch = np.radians(_sweep(rng, t, 5.0, (3.0, 6.0)))
+    pos = np.column_stack([xy, height + 0.05 * _sweep(rng, t, 1.0, (4.0, 8.0))])
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = rotation_zyx(yaw, pitch, np.zeros(n))
+    T[:, :3, 3] = pos
+    velocity = np.gradient(pos, dt, axis=0) if n > 1 else np.zeros((n, 3))
+    recorded = T if pose_error is None else pose_error.apply(T, t, seed)
+    return Trajectory(t=t, world_T_radar=T, recorded_T_radar=recorded, velocity=velocity)
+
+
+def _inner_depth(poly, p0, p1, inward) -> float:
+    """How far the room reaches from the middle of edge p0-p1 along ``inward`` (to the nearest other edge)."""
+    mid = 0.5 * (p0 + p1)
+    best = np.inf
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        e = b - a
+        m = np.array([[inward[0], -e[0]], [inward[1], -e[1]]])
+        if abs(np.linalg.det(m)) < 1e-12:
+            continue
+        tt, ss = np.linalg.solve(m, a - mid)
+        if tt > 1e-6 and -1e-9 <= ss <= 1 + 1e-9:
+            best = min(best, tt)
+    return float(best) if np.isfinite(best) else 2.0

@@ -17,7 +17,7 @@ import sys
 
 # Order is the order of ``millipcd --help``. A module not present yet (its issue not landed) is skipped.
 COMMAND_MODULES = ["demo", "info", "image", "room", "simulate", "hw", "dataset", "train", "evaluate",
-                   "reconstruct", "view", "study"]
+                   "reconstruct", "view", "study", "specularity"]
 
 # Exceptions printed as one line (their messages name the file or option): see the module docstring.
 ONE_LINE_ERRORS = (ValueError, FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,

@@ -58,3 +58,16 @@ def test_pose_error_model_drifts_slowly(room):
     assert 0.001 < err[:50].mean() < 0.02          # jitter-sized at the start
     assert err.max() < 0.3                         # drift stays phone-like
     assert np.array_equal(tr.world_T_radar, handheld_trajectory(room, seconds=30, fps=50, seed=1).world_T_radar)
+
+
+def test_wall_scan_faces_its_wall():
+    import scenes
+    from sim.trajectory import wall_scan_trajectory
+
+    room = scenes.builtin("cabinet_behind_drywall")          # wall 1: the east wall, x = 4.0 m
+    traj = wall_scan_trajectory(room, 1, 4.0, 50.0, seed=2)
+    pos = traj.world_T_radar[:, :3, 3]
+    assert np.allclose(pos[:, 0], 2.0) and np.all((pos[:, 1] > 0.5) & (pos[:, 1] < 3.0))
+    assert abs(pos[0, 1] - 1.75) < 1e-6                       # starts at the wall's middle
+    assert np.all(traj.world_T_radar[:, 0, 0] > np.cos(np.radians(12)))   # boresight on +x within the sway
+    assert np.max(np.linalg.norm(traj.velocity, axis=1)) < 0.4
