@@ -1,24 +1,33 @@
-"""Diffuse scatter from surfaces behind walls, which Sionna's path solver leaves out.
+"""What Sionna's path solver leaves out at the default depth: returns from behind walls, and coherent diffuse scatter.
 
 Sionna connects a diffuse scatter point to the receiver only when the receiver is directly visible from
-it, so an object behind a plasterboard wall returns its specular path through the wall but almost no
-diffuse scatter. Real 60 GHz radars do see through drywall (the paper's Section 3.2). This model adds it:
+it, and a return from behind a stud wall needs refraction at each of its two faces both ways plus the
+reflection: five interactions, far beyond the default ``max_depth`` 2 (zero refracted paths are found
+there). Real 60 GHz radars do see through drywall (the paper's Section 3.2). This module adds, per radar
+position (``HiddenScatterers``):
 
-- scatter points are sampled once on every surface of the room (``spacing`` apart, each standing for an
-  area dA) with their material group;
-- for a radar position, candidates are points within ``max_range`` in the front hemisphere; one Mitsuba
-  ray per candidate, repeated past each hit, finds the surfaces between radar and point;
-- points with no surface in between are skipped (Sionna already scatters from them); points behind only
-  non-metal surfaces (at most ``max_crossings``; subsampled to about ``max_points``, see ``paths``)
-  become point scatterers with the radar-equation amplitude
-  |a| = lambda sqrt(sigma) / ((4 pi)^1.5 R^2) of a Lambertian patch, sigma = 4 S^2 |Gamma|^2 cos^2(theta) dA
-  (S the scattering coefficient, Gamma the normal-incidence reflection coefficient of its material),
-  times the two-way thin-slab transmission coefficient T^2 of every surface crossed (the same one-face,
-  one-slab model Sionna uses for refraction; normal incidence), and a fixed random phase per point
-  (surface roughness), so the speckle is the same from frame to frame.
+- Image returns (``image_paths``): the specular return of every planar face hidden behind non-metal
+  surfaces, at normal incidence (monostatic), with Sionna's slab reflection coefficient of the face and
+  Sionna's slab transmission coefficient T of every face crossed, both ways. Equal to the path Sionna finds
+  at ``max_depth`` 5 (tests: visible face against Sionna's specular path; a steel face behind a stud wall
+  against Sionna at depth 5 and the ITU-R P.2040 closed form |T|^4). Both ends slide (specular). Kind
+  SPECULAR | REFRACTION | THROUGH_WALL.
+- Diffuse scatter from world-fixed points (``paths``): scatter points are sampled once on every surface
+  of the room (``spacing`` apart, each standing for an area dA) with their material group; candidates are
+  points within ``max_range`` in the front hemisphere; one Mitsuba ray per candidate, repeated past each
+  hit, finds the surfaces between radar and point. Points behind only non-metal surfaces (at most
+  ``max_crossings``; subsampled to about ``max_points``) are hidden scatter (kind DIFFUSE | REFRACTION |
+  THROUGH_WALL); with ``include_visible`` the points the radar sees directly (subsampled to about
+  ``max_visible_points``, kind DIFFUSE) stand in for Sionna's single-bounce diffuse paths
+  (``SimConfig.diffuse = "fixed"``), so the speckle evolves with the radar's motion instead of being
+  redrawn at every trace. Amplitude: the radar equation |a| = lambda sqrt(sigma) / ((4 pi)^1.5 R^2) of a
+  Lambertian patch, sigma = 4 S^2 |R|^2 cos^2(theta) dA (S the scattering coefficient, R the slab
+  reflection coefficient of its material at normal incidence, as Sionna's diffuse model), times the
+  two-way transmission T^2 of every surface crossed, and a fixed random phase per point (roughness).
 
-``tests/sim/test_hidden.py`` checks the amplitude against Sionna's own diffuse scatter on a visible wall
-and that a metal cabinet behind plasterboard returns at its true range.
+``tests/sim/test_hidden.py`` checks the diffuse amplitude against Sionna's own diffuse scatter on a
+visible wall, the image returns against Sionna's specular paths, and that a metal cabinet behind
+plasterboard returns at its true range.
 """
 
 from __future__ import annotations
@@ -82,11 +91,12 @@ class HiddenScatterers:
     """Scatter points on every surface of a room, and the returns of those hidden from a radar position."""
 
     def __init__(self, room, tracer, spacing: float = 0.05, seed: int = 0, max_range: float = 10.0,
-                 max_crossings: int = 4, max_points: int = 500, min_relative_amplitude: float = 1e-3):
+                 max_crossings: int = 4, max_points: int = 500, min_relative_amplitude: float = 1e-3,
+                 max_visible_points: int = 600):
         import drjit as dr
 
         self.tracer, self.max_range, self.max_crossings, self.max_points = tracer, max_range, max_crossings, max_points
-        self.min_relative_amplitude = min_relative_amplitude
+        self.min_relative_amplitude, self.max_visible_points = min_relative_amplitude, max_visible_points
         f = tracer.scene.frequency
         self.frequency = float(f[0] if hasattr(f, "__len__") else f)
         self.wavelength = C / self.frequency
@@ -112,12 +122,13 @@ class HiddenScatterers:
         mats = [room.materials[g] for g in groups]
         self._room_meshes = [room.meshes[g] for g in groups]
         self._faces = None                                      # planar-face table of image_paths, lazily
-        coeffs = [normal_incidence(m.itu, m.thickness_m, self.frequency) for m in mats]
         # the specular reflection coefficient Sionna applies: slab, normal incidence (monostatic), reduced
         # by sqrt(1 - S^2) for roughness
         self.specular_gamma = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[0]
                                         * np.sqrt(1 - m.scattering_coefficient ** 2) for m in mats])
-        self.gamma = np.array([abs(c[0]) for c in coeffs])
+        # Lambertian sigma with the slab's reflection coefficient, as Sionna's diffuse model uses (multiple
+        # reflections inside a 12.5 mm board: |R_slab| = 1.29 |Gamma_half-space| for plasterboard at 62 GHz)
+        self.gamma = np.array([abs(slab_coefficients(m.itu, m.thickness_m, self.frequency)[0]) for m in mats])
         # one-face transmission as Sionna applies it (slab, normal incidence; phase as Sionna's)
         self.transmission = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[2] for m in mats])
         self.scattering = np.array([m.scattering_coefficient for m in mats])
@@ -175,8 +186,10 @@ class HiddenScatterers:
     def paths(self, world_T_radar, keep: str = "all", include_visible: bool = False) -> ReturnPaths:
         """Returns of the scatter points hidden from a radar at ``world_T_radar`` (float64 [4, 4]).
 
-        ``include_visible`` also returns the points the radar sees directly (which Sionna covers): used to
-        check this model's amplitude against Sionna's diffuse scattering."""
+        ``include_visible`` also returns the points the radar sees directly (kind DIFFUSE, subsampled to about
+        ``max_visible_points`` on their own): world-fixed diffuse scatter that stands in for Sionna's
+        single-bounce diffuse paths (``SimConfig.diffuse = "fixed"``), and checks this model's amplitude
+        against Sionna's. Hidden points have kind DIFFUSE | REFRACTION | THROUGH_WALL."""
         T = np.asarray(world_T_radar, np.float64)
         o, boresight = T[:3, 3], T[:3, 0]
         empty = ReturnPaths.point_scatterers(np.zeros((0, 3)), [], o)
@@ -192,31 +205,41 @@ class HiddenScatterers:
         idx = cand[keep_m]
         if len(idx) == 0:
             return empty
+        hidden = count[keep_m] > 0
         r_i = r[idx]
         cos = np.abs(np.einsum("ij,ij->i", self.normals[idx], d[idx])) / r_i
         g = self.group[idx]
         sigma = 4 * (self.scattering[g] * self.gamma[g]) ** 2 * cos ** 2 * self.area[idx]
         amp = self.wavelength * np.sqrt(sigma) / ((4 * np.pi) ** 1.5 * r_i ** 2) * trans[keep_m] \
             * np.exp(1j * self.phase[idx])
-        # Keep at most ~max_points (synthesis cost is linear in paths): drop the negligible ones (behind
-        # concrete T^2 ~ 1e-17), then keep point i with probability q_i = min(1, c |a_i|) and scale it by
-        # 1/sqrt(q_i), which keeps the expected power and lets weak-but-many surfaces (a cabinet behind a
-        # wall) survive next to strong-but-few ones. u_i is fixed per point, so the same points survive
-        # from one keyframe to the next.
+        parts = []
+        for mask, budget, kind in ((hidden, self.max_points, DIFFUSE | REFRACTION | THROUGH_WALL),
+                                   (~hidden, self.max_visible_points, DIFFUSE)):
+            if mask.any():
+                i, a = self._subsample(idx[mask], amp[mask], budget)
+                p = ReturnPaths.point_scatterers(self.points[i], a, o)
+                p.kind[:] = kind
+                parts.append(p)
+        return ReturnPaths.concat(parts, o) if parts else empty
+
+    def _subsample(self, idx, amp, budget):
+        """Keep at most ~``budget`` points (synthesis cost is linear in paths): drop the negligible ones
+        (behind concrete T^2 ~ 1e-17), then keep point i with probability q_i = min(1, c |a_i|) and scale it
+        by 1/sqrt(q_i), which keeps the expected power and lets weak-but-many surfaces (a cabinet behind a
+        wall) survive next to strong-but-few ones. u_i is fixed per point, so the same points survive from
+        one keyframe to the next."""
         mag = np.abs(amp)
         ok = mag >= self.min_relative_amplitude * mag.max()
         idx, amp, mag = idx[ok], amp[ok], mag[ok]
-        if len(idx) > self.max_points:
-            lo, hi = 0.0, self.max_points / mag.min()
+        if len(idx) > budget:
+            lo, hi = 0.0, budget / mag.min()
             for _ in range(50):
                 c = 0.5 * (lo + hi)
-                lo, hi = (c, hi) if np.minimum(1.0, c * mag).sum() < self.max_points else (lo, c)
+                lo, hi = (c, hi) if np.minimum(1.0, c * mag).sum() < budget else (lo, c)
             q = np.minimum(1.0, hi * mag)
             kept = self.keep_u[idx] < q
             idx, amp = idx[kept], amp[kept] / np.sqrt(q[kept])
-        paths = ReturnPaths.point_scatterers(self.points[idx], amp, o)
-        paths.kind[:] = DIFFUSE | REFRACTION | THROUGH_WALL
-        return paths
+        return idx, amp
 
     def _face_table(self):
         """Triangles of every planar face: (v0, e1, e2, unit normal [F, 3], face id [F], face area [F],

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from millipcd.radar import IWR6843ISK, RadarConfig
-from sim.fmcw import PATH_STATS_COLUMNS, FrontEnd, ReturnPaths, Synthesizer
+from sim.fmcw import DIFFUSE, PATH_STATS_COLUMNS, THROUGH_WALL, FrontEnd, ReturnPaths, Synthesizer
 from sim.raytrace import TraceOptions
 from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory, wall_scan_trajectory
 
@@ -58,6 +58,9 @@ class SimConfig:
     hidden: bool = True                   # diffuse scatter from surfaces behind walls (sim.hidden)
     hidden_spacing: float = 0.08          # [m] between candidate scatter points on hidden surfaces
     through_wall: bool = True             # image returns of faces behind non-metal walls (sim.hidden)
+    diffuse: str = "fixed"                # single-bounce diffuse scatter: "fixed" (world-fixed points of
+                                          # sim.hidden, coherent as the radar moves) | "sionna" (the solver's,
+                                          # a fresh random draw at every keyframe); higher orders: Sionna's
     paths: str = "all"                    # synthesise only one class: specular | diffuse | through_wall
                                           # (ReturnPaths.categories; the specularity study's switch)
     style: HandheldStyle = field(default_factory=HandheldStyle)
@@ -70,6 +73,8 @@ class SimConfig:
         if self.keyframe_every < 1 or self.num_loops < 1:
             raise ValueError(f"SimConfig: keyframe_every and num_loops must be >= 1 "
                              f"(got {self.keyframe_every}, {self.num_loops})")
+        if self.diffuse not in ("fixed", "sionna"):
+            raise ValueError(f"SimConfig.diffuse must be 'fixed' or 'sionna' (got {self.diffuse!r})")
         if self.paths not in ("all", "specular", "diffuse", "through_wall"):
             raise ValueError(f"SimConfig.paths must be all, specular, diffuse or through_wall (got {self.paths!r})")
         if not (self.fps > 0 and self.seconds > 0):
@@ -135,8 +140,9 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     else:
         traj = wall_scan_trajectory(room, config.scan_wall, config.seconds, config.fps, config.seed,
                                     pose_error=config.pose_error)
+    fixed_diffuse = config.diffuse == "fixed" and config.trace.diffuse
     tracer = RoomTracer(room, radar.center_frequency, config.trace)
-    behind_walls = config.hidden or config.through_wall
+    behind_walls = config.hidden or config.through_wall or fixed_diffuse
     hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if behind_walls else None
     syn = Synthesizer(radar, config.front_end)
     n, K = len(traj), config.keyframe_every
@@ -164,10 +170,20 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 paths = tracer.trace(traj.world_T_radar[key, :3, 3], seed=_trace_seed(config.seed, block))
                 n_hidden = 0
                 if hidden is not None:
+                    if fixed_diffuse:
+                        # Sionna's single-bounce diffuse paths (a fresh random draw at each trace) give way to
+                        # world-fixed scatter points; its higher-order diffuse paths (~18 % of the diffuse
+                        # power in the small office) stay
+                        paths = paths.select(~((paths.kind == DIFFUSE) & (paths.depth == 1)))
                     parts = [paths]
-                    if config.hidden:
-                        parts.append(hidden.paths(traj.world_T_radar[key], keep=config.trace.keep))
-                        n_hidden = len(parts[-1])
+                    if config.hidden or fixed_diffuse:
+                        scatter = hidden.paths(traj.world_T_radar[key], keep=config.trace.keep,
+                                               include_visible=fixed_diffuse)
+                        behind = (scatter.kind & THROUGH_WALL) > 0
+                        if not config.hidden:
+                            scatter = scatter.select(~behind)
+                        parts.append(scatter)
+                        n_hidden = int(behind.sum()) if config.hidden else 0
                     if config.through_wall:
                         parts.append(hidden.image_paths(traj.world_T_radar[key], keep=config.trace.keep))
                     paths = ReturnPaths.concat(parts, paths.origin)

@@ -32,22 +32,19 @@ def test_model_amplitude_matches_sionna_diffuse_on_a_visible_wall(plate_room):
     tracer = RoomTracer(room, RADAR.center_frequency, TraceOptions(rays=100_000))
     p = tracer.trace((0, 0, 0))
     sionna_power = np.sum(np.abs(p.select((p.kind & DIFFUSE) > 0).a) ** 2)
-    model = HiddenScatterers(room, tracer, spacing=0.03, max_points=10 ** 6, min_relative_amplitude=0.0)
+    model = HiddenScatterers(room, tracer, spacing=0.03, max_points=10 ** 6, max_visible_points=10 ** 6,
+                             min_relative_amplitude=0.0)
     everything = model.paths(np.eye(4), include_visible=True)
     hidden = model.paths(np.eye(4))
     visible_power = np.sum(np.abs(everything.a) ** 2) - np.sum(np.abs(hidden.a) ** 2)
-    # Known answer: the model's Lambertian sigma uses the half-space reflection coefficient, Sionna the
-    # 12.5 mm slab's (multiple reflections inside the board), so the model returns |G_half / G_slab|^2 =
-    # 0.616 (at 62 GHz) of Sionna's diffuse power: a known shortfall of sim.hidden, kept so that simulated
-    # datasets stay as built. Tolerance: Sionna's diffuse sampling, measured 0.60-0.75 over
-    # seeds 0-3 at 1e5 rays (0.60-0.68 at 4e5).
+    # Known answer: the model's Lambertian sigma uses the 12.5 mm slab's reflection coefficient, as Sionna
+    # does (multiple reflections inside the board: |R_slab| = 1.29 |Gamma_half-space| at 62 GHz), so the two
+    # agree. Tolerance: Sionna's diffuse sampling (the ratio measured 0.60-0.75 of the slab/half-space
+    # factor 1 / 0.616 over seeds 0-3 at 1e5 rays, i.e. 0.97-1.22).
     g_half, _ = normal_incidence("plasterboard", 0.0125, RADAR.center_frequency)
-    n = np.sqrt(permittivity("plasterboard", RADAR.center_frequency))      # n' - j n'' (decaying wave)
-    e = np.exp(-2j * np.pi * RADAR.center_frequency / C * 0.0125 * n)
-    g_slab = g_half * (1 - e * e) / (1 - g_half ** 2 * e * e)
-    expected = abs(g_half) ** 2 / abs(g_slab) ** 2
-    assert expected == pytest.approx(0.616, abs=0.005)
-    assert visible_power / sionna_power == pytest.approx(expected, rel=0.25)
+    r_slab = slab_coefficients("plasterboard", 0.0125, RADAR.center_frequency)[0]
+    assert abs(g_half) ** 2 / abs(r_slab) ** 2 == pytest.approx(0.616, abs=0.005)
+    assert visible_power / sionna_power == pytest.approx(1.0, rel=0.25)
     # what is hidden lies behind the front face (the back and side faces of the 2 cm plate)
     assert len(hidden) > 0 and np.all(hidden.first[:, 0] > 2.5 + 1e-3)
 

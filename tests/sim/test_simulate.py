@@ -62,7 +62,7 @@ def test_backprojection_lands_on_the_room(office_capture, office):
 
     path, _ = office_capture
     cloud = image_capture(path, mode="frame", progress=False)
-    assert len(cloud.xyz) > 100
+    assert len(cloud.xyz) > 60       # 98 measured (world-fixed diffuse: fewer scattered single detections)
     surfaces = cKDTree(scenes.load(office).ground_truth[0])
     d = surfaces.query(cloud.xyz)[0]
     lo, hi = scenes.load(office).bounds
@@ -138,3 +138,35 @@ def test_old_captures_read_path_tables_in_the_old_order(tmp_path):
         assert tuple(table) == LEGACY_PATH_COLUMNS and list(table["total"]) == [3, 4]
         with pytest.raises(KeyError, match="path_power"):
             cap.path_stats("path_power")
+
+
+def _consecutive_correlation(path):
+    """|<x_f, x_f+1>| / (|x_f| |x_f+1|) of the complex range profiles (all channels) of consecutive frames,
+    within blocks and across keyframe boundaries."""
+    from millipcd.imaging import range_fft
+
+    with Capture.open(path) as c:
+        prof = np.stack([range_fft(np.asarray(c.adc[i]), c.radar)[0].ravel() for i in range(c.num_frames)])
+        key = c.extras()["keyframe"]
+    cor = np.abs(np.sum(prof[1:] * prof[:-1].conj(), 1)) / (np.linalg.norm(prof[1:], axis=1) * np.linalg.norm(prof[:-1], axis=1))
+    boundary = key[1:] != key[:-1]
+    return cor[~boundary].mean(), cor[boundary].mean()
+
+
+def test_fixed_diffuse_scatter_stays_coherent_across_keyframes(office, tmp_path):
+    """Single-bounce diffuse scatter from world-fixed points (the default) evolves with the radar's motion
+    across a keyframe boundary as within a block; Sionna's diffuse paths are a fresh random draw at every
+    trace and decorrelate there. (Depth 1: Sionna's second-order diffuse paths, which the default keeps,
+    are still redrawn per trace: with them, measured 0.37 within and 0.23 across.)"""
+    from sim.raytrace import TraceOptions
+
+    figures = {}
+    for mode in ("fixed", "sionna"):
+        out = tmp_path / f"{mode}.capture.h5"
+        simulate(office, out, SimConfig(seconds=1.0, seed=1, noise=False, diffuse=mode, paths="diffuse",
+                                        trace=TraceOptions(max_depth=1)), progress=False)
+        figures[mode] = _consecutive_correlation(out)
+    within, across = figures["fixed"]
+    assert across > 0.85 * within                        # measured 0.323 across, 0.333 within
+    s_within, s_across = figures["sionna"]
+    assert s_across < 0.6 * s_within                     # measured 0.173 across, 0.403 within
