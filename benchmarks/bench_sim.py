@@ -1,10 +1,13 @@
-"""Simulator speed and convergence on a built-in room (``small_office``).
+"""Simulator speed and convergence on a built-in room (``small_office``), and before/after issue 16.
 
 Prints, for this machine: seconds per ray-traced pose and paths per pose at 2e4 / 1e5 / 2e5 rays (depth 2)
 and at depth 3; the returned power against rays (convergence of the diffuse part) and the share of power a
 third bounce adds; synthesis time per frame; end-to-end frames/s of ``simulate`` with default settings
 (one trace per 10 frames) and with 10x more rays, in wall time and in CPU time (the machine may be
-shared); and keyframe carry against tracing every frame. Ends with one JSON line of the figures.
+shared); keyframe carry against tracing every frame; the cost of the through-wall image returns and of the
+world-fixed diffuse scatter; and end to end "before" (Sionna's per-trace diffuse, no image returns: main
+before issue 16) against the default, on the small office and on ``cabinet_behind_drywall`` scanned facing
+its east wall. Ends with one JSON line of the figures.
 
     .venv/bin/python benchmarks/bench_sim.py [--seconds 3] [--quick]
 """
@@ -36,6 +39,7 @@ def machine() -> dict:
 
 
 def trace_figures(room, radar, poses, rays, depth, repeats):
+    from sim.fmcw import PATH_STATS_COLUMNS
     from sim.raytrace import RoomTracer, TraceOptions
 
     tracer = RoomTracer(room, radar.center_frequency, TraceOptions(rays=rays, max_depth=depth))
@@ -48,8 +52,8 @@ def trace_figures(room, radar, poses, rays, depth, repeats):
         times.append(time.perf_counter() - t0)
         st = paths.stats()
         counts.append(len(paths))
-        power.append(float(st["path_power"][3]))
-        diffuse.append(float(st["path_power"][1]))
+        power.append(float(st["path_power"][PATH_STATS_COLUMNS.index("total")]))
+        diffuse.append(float(st["path_power"][PATH_STATS_COLUMNS.index("diffuse")]))
     return {"s_per_pose": float(np.median(times)), "paths": float(np.mean(counts)),
             "power": float(np.mean(power)), "diffuse_power": float(np.mean(diffuse))}, tracer
 
@@ -100,10 +104,21 @@ def main():
           f"{figures['trace_100k_d2']['diffuse_power_vs_200k']:.2f} of 2e5; a third bounce adds "
           f"{100 * figures['depth3_extra_power_share']:.1f} % of the power")
 
-    hidden = HiddenScatterers(room, tracer)
+    hidden = HiddenScatterers(room, tracer, spacing=cfg.hidden_spacing)
     t0 = time.perf_counter()
     hp = [hidden.paths(T) for T in poses[:reps]]
     figures["hidden_s_per_pose"] = (time.perf_counter() - t0) / reps
+    t0 = time.perf_counter()
+    fixed = [hidden.paths(T, include_visible=True) for T in poses[:reps]]
+    figures["fixed_diffuse_s_per_pose"] = (time.perf_counter() - t0) / reps
+    t0 = time.perf_counter()
+    images = [hidden.image_paths(T) for T in poses[:reps]]
+    figures["image_returns_s_per_pose"] = (time.perf_counter() - t0) / reps
+    figures["image_returns_per_pose"] = float(np.mean([len(p) for p in images]))
+    figures["fixed_diffuse_paths_per_pose"] = float(np.mean([len(p) for p in fixed]))
+    print(f"world-fixed diffuse (visible + hidden): {figures['fixed_diffuse_s_per_pose'] * 1e3:.1f} ms/pose, "
+          f"{figures['fixed_diffuse_paths_per_pose']:.0f} paths; through-wall image returns: "
+          f"{figures['image_returns_s_per_pose'] * 1e3:.1f} ms/pose, {figures['image_returns_per_pose']:.1f} paths")
     syn = Synthesizer(radar)
     paths = ReturnPaths.concat([tracer.trace(poses[0][:3, 3]), hp[0]], poses[0][:3, 3])
     syn.frame(paths, poses[0])
@@ -133,14 +148,27 @@ def main():
     print("carried vs re-traced (specular paths), coherence |<a,b>|/|a||b| by frames from the keyframe: "
           + ", ".join(f"{k}: {coh[k]:.3f} ({100 * moved[k]:.1f} cm)" for k in coh))
 
-    for name, c, secs in (("default", cfg, args.seconds),
-                          ("rays_10x", SimConfig(trace=TraceOptions(rays=200_000)), max(1.0, args.seconds / 3))):
+    # before/after in one run on this machine: "before" = the settings of main before issue 16 (Sionna's
+    # per-trace diffuse, no through-wall image returns); "default" = everything on. The cabinet room is
+    # scanned facing its east wall (the hidden cabinet behind it).
+    cab_dir = tmp / "cabinet_behind_drywall"
+    scenes.builtin("cabinet_behind_drywall").save(cab_dir, preview=False)
+    before = {"diffuse": "sionna", "through_wall": False}
+    for name, rdir, c, secs in (("before", room_dir, SimConfig(**before), args.seconds),
+                                ("default", room_dir, cfg, args.seconds),
+                                ("cabinet_before", cab_dir, SimConfig(scan_wall=1, **before), args.seconds),
+                                ("cabinet_default", cab_dir, SimConfig(scan_wall=1), args.seconds),
+                                ("rays_10x", room_dir, SimConfig(trace=TraceOptions(rays=200_000)), max(1.0, args.seconds / 3))):
         c = SimConfig(**{**c.__dict__, "seconds": secs})
-        r = simulate(room_dir, tmp / f"{name}.capture.h5", c, overwrite=True, progress=False)
+        r = simulate(rdir, tmp / f"{name}.capture.h5", c, overwrite=True, progress=False)
         figures[f"end_to_end_{name}"] = r
         print(f"simulate {name}: {r['frames']} frames in {r['wall_s']:.1f} s = {r['frames_per_s']:.1f} frames/s wall, "
               f"{r['frames_per_cpu_s']:.1f} frames per CPU-second (trace+hidden {r['trace_s']:.1f} s, "
-              f"synthesis+write {r['synth_and_write_s']:.1f} s)")
+              f"synthesis+write {r['synth_and_write_s']:.1f} s; load {os.getloadavg()[0]:.1f})")
+    for room_name, b, a in (("small_office", "before", "default"), ("cabinet_behind_drywall", "cabinet_before", "cabinet_default")):
+        ratio = figures[f"end_to_end_{a}"]["cpu_s"] / figures[f"end_to_end_{b}"]["cpu_s"]
+        figures[f"cpu_time_after_over_before_{room_name}"] = ratio
+        print(f"{room_name}: CPU time with everything on / before = {ratio:.2f}")
     per_frame = figures["end_to_end_default"]["cpu_s"] / figures["end_to_end_default"]["frames"]
     print(f"real time (50 frames/s) needs {per_frame / 0.02:.1f}x less CPU time per frame: e.g. a CUDA GPU for tracing and "
           "synthesis, a trace every 20-25 frames, or fewer diffuse/hidden paths per frame.")

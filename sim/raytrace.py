@@ -8,7 +8,9 @@ applied afterwards by ``sim.fmcw`` from each path's geometry, which is also what
 keyframe be carried to the frames around it.
 
 Defaults (benchmarks/bench_sim.py checks convergence on the built-in small office): max_depth 2 (a third
-bounce adds ~4 % of the returned power), 2e4 rays per pose (the returned diffuse power is within 1 % of
+bounce adds ~4 % of the returned power; but a return from behind a stud wall needs five interactions, two
+refractions each way and the reflection, so at depth 2 the solver finds no refracted path at all: those
+returns come from ``sim.hidden``, whose image returns equal Sionna's depth-5 paths), 2e4 rays per pose (the returned diffuse power is within 1 % of
 that at 2e5 rays; more rays give more, weaker diffuse paths, i.e. a denser but not stronger speckle, at
 a cost linear in rays for tracing and in paths for synthesis). With co-located TX and RX Sionna drops the line-of-sight path, which for a radar is
 the desired behaviour (TX->RX leakage is modelled in ``sim.fmcw``).

@@ -27,6 +27,9 @@ def register(sub):
     p.add_argument("--no-hidden", action="store_true", help="no diffuse scatter from surfaces behind walls (sim.hidden)")
     p.add_argument("--no-through-wall", action="store_true",
                    help="no image returns of faces behind non-metal walls (sim.hidden; Sionna needs depth 5 for them)")
+    p.add_argument("--sionna-diffuse", action="store_true",
+                   help="single-bounce diffuse scatter from Sionna's solver (redrawn at every keyframe) instead of "
+                        "world-fixed scatter points that stay coherent as the radar moves")
     p.add_argument("--no-noise", action="store_true", help="no thermal noise (quantisation stays)")
     p.add_argument("--pose-error", action="store_true",
                    help="record poses with phone-like drift and jitter (true poses still drive the tracer)")
@@ -45,7 +48,8 @@ def config_from_args(args):
     trace = TraceOptions(max_depth=args.max_depth, rays=args.rays, diffuse=not args.specular_only, keep=keep)
     return SimConfig(seconds=args.seconds, fps=args.fps, seed=args.seed, num_loops=args.loops,
                      keyframe_every=args.keyframe_every, trace=trace, noise=not args.no_noise,
-                     hidden=not args.no_hidden, through_wall=not args.no_through_wall, pose_error=PoseErrorModel() if args.pose_error else None)
+                     hidden=not args.no_hidden, through_wall=not args.no_through_wall,
+                     diffuse="sionna" if args.sionna_diffuse else "fixed", pose_error=PoseErrorModel() if args.pose_error else None)
 
 
 def run(args):
