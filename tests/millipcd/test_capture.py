@@ -169,3 +169,21 @@ def test_info_cli(tmp_path, capsys):
     assert "5 over" in capsys.readouterr().out
     assert main(["info", str(tmp_path / "missing.h5")]) == 1
     assert "missing.h5: no such file" in capsys.readouterr().err
+
+
+def test_extras_columns_are_named_and_survive_resume(tmp_path):
+    path = tmp_path / "cols.capture.h5"
+    cols = {"path_counts": ("specular", "diffuse", "through_wall", "total")}
+    with CaptureWriter(path, radar=RADAR, source="sim") as w:
+        w.append(frame(0), 0.0, pose(0), extras={"path_counts": np.array([1, 2, 3, 6]), "keyframe": 0},
+                 extras_columns=cols)
+    with CaptureWriter(path, radar=RADAR, source="sim", resume=True) as w:
+        w.append(frame(1), 0.1, pose(1), extras={"path_counts": np.array([0, 1, 1, 2]), "keyframe": 0})
+    with Capture.open(path) as cap:
+        assert cap.extras_columns() == cols
+        table = cap.path_stats("path_counts")
+        assert list(table["through_wall"]) == [3, 1] and list(table["total"]) == [6, 2]
+    with pytest.raises(ValueError, match="names 3 columns"):
+        with CaptureWriter(tmp_path / "bad.capture.h5", radar=RADAR, source="sim") as w:
+            w.append(frame(0), 0.0, pose(0), extras={"path_counts": np.arange(4)},
+                     extras_columns={"path_counts": ("a", "b", "c")})
