@@ -212,6 +212,8 @@ class HiddenScatterers:
         sigma = 4 * (self.scattering[g] * self.gamma[g]) ** 2 * cos ** 2 * self.area[idx]
         amp = self.wavelength * np.sqrt(sigma) / ((4 * np.pi) ** 1.5 * r_i ** 2) * trans[keep_m] \
             * np.exp(1j * self.phase[idx])
+        crossed = np.zeros(len(self.points), int)
+        crossed[idx] = count[keep_m]
         parts = []
         for mask, budget, kind in ((hidden, self.max_points, DIFFUSE | REFRACTION | THROUGH_WALL),
                                    (~hidden, self.max_visible_points, DIFFUSE)):
@@ -219,6 +221,7 @@ class HiddenScatterers:
                 i, a = self._subsample(idx[mask], amp[mask], budget)
                 p = ReturnPaths.point_scatterers(self.points[i], a, o)
                 p.kind[:] = kind
+                p.depth[:] = 1 + 2 * crossed[i]          # each surface crossed both ways, and the scatter
                 parts.append(p)
         return ReturnPaths.concat(parts, o) if parts else empty
 
