@@ -170,3 +170,23 @@ def test_fixed_diffuse_scatter_stays_coherent_across_keyframes(office, tmp_path)
     assert across > 0.85 * within                        # measured 0.323 across, 0.333 within
     s_within, s_across = figures["sionna"]
     assert s_across < 0.6 * s_within                     # measured 0.173 across, 0.403 within
+
+
+def test_default_scan_facing_the_drywall_images_the_hidden_cabinet(tmp_path):
+    """At default settings a scan facing the east wall of cabinet_behind_drywall puts coarse points on the
+    steel cabinet behind the stud wall (front face x = 4.15 m; the wall's back board is at 4.10 m), about
+    twice as many as without the through-wall image returns (4 s: 69 against 20)."""
+    import scenes
+    from millipcd.imaging import image_capture
+
+    room = tmp_path / "cabinet"
+    scenes.builtin("cabinet_behind_drywall").save(room, preview=False)
+    counts = {}
+    for name, kw in (("default", {}), ("no_image_returns", {"through_wall": False})):
+        out = tmp_path / f"{name}.capture.h5"
+        simulate(room, out, SimConfig(seconds=1.0, seed=0, scan_wall=1, **kw), progress=False)
+        xyz = image_capture(out, progress=False).xyz
+        on_cabinet = (xyz[:, 0] > 4.125) & (xyz[:, 0] < 4.45) & (np.abs(xyz[:, 1] - 1.75) < 0.6) \
+            & (xyz[:, 2] > 0) & (xyz[:, 2] < 2.0)
+        counts[name] = int(on_cabinet.sum())
+    assert counts["default"] >= 10 and counts["default"] > 1.5 * counts["no_image_returns"]   # measured 22 and 10
