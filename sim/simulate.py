@@ -20,6 +20,11 @@ Behind walls: Sionna's refraction needs five interactions for a return from behi
 faces each way plus the reflection), far beyond the default depth 2, so ``sim.hidden`` adds what lies
 behind non-metal walls analytically: the image-source return of every hidden planar face
 (``SimConfig.through_wall``, equal to Sionna's depth-5 path) and diffuse scatter (``SimConfig.hidden``).
+Single-bounce diffuse scatter comes by default from world-fixed points on every surface (``SimConfig.diffuse
+= "fixed"``, ``sim.hidden``): Sionna's own diffuse paths are a fresh random draw at every trace, so the
+speckle jumped at each keyframe; the fixed points' returns evolve with the radar's motion across keyframes
+(``tests/sim/test_simulate.py``). Sionna's higher-order diffuse paths are kept (about 18 % of the diffuse
+power seen through the antennas in the small office; they are still redrawn per trace).
 
 Resuming: the trajectory, traces (Sionna's deterministic solver) and noise (one generator per frame) are
 functions of the seed and frame index, so an interrupted run continues at its last committed frame and
