@@ -1,24 +1,33 @@
-"""Diffuse scatter from surfaces behind walls, which Sionna's path solver leaves out.
+"""What Sionna's path solver leaves out at the default depth: returns from behind walls, and coherent diffuse scatter.
 
 Sionna connects a diffuse scatter point to the receiver only when the receiver is directly visible from
-it, so an object behind a plasterboard wall returns its specular path through the wall but almost no
-diffuse scatter. Real 60 GHz radars do see through drywall (the paper's Section 3.2). This model adds it:
+it, and a return from behind a stud wall needs refraction at each of its two faces both ways plus the
+reflection: five interactions, far beyond the default ``max_depth`` 2 (zero refracted paths are found
+there). Real 60 GHz radars do see through drywall (the paper's Section 3.2). This module adds, per radar
+position (``HiddenScatterers``):
 
-- scatter points are sampled once on every surface of the room (``spacing`` apart, each standing for an
-  area dA) with their material group;
-- for a radar position, candidates are points within ``max_range`` in the front hemisphere; one Mitsuba
-  ray per candidate, repeated past each hit, finds the surfaces between radar and point;
-- points with no surface in between are skipped (Sionna already scatters from them); points behind only
-  non-metal surfaces (at most ``max_crossings``; subsampled to about ``max_points``, see ``paths``)
-  become point scatterers with the radar-equation amplitude
-  |a| = lambda sqrt(sigma) / ((4 pi)^1.5 R^2) of a Lambertian patch, sigma = 4 S^2 |Gamma|^2 cos^2(theta) dA
-  (S the scattering coefficient, Gamma the normal-incidence reflection coefficient of its material),
-  times the two-way thin-slab transmission coefficient T^2 of every surface crossed (the same one-face,
-  one-slab model Sionna uses for refraction; normal incidence), and a fixed random phase per point
-  (surface roughness), so the speckle is the same from frame to frame.
+- Image returns (``image_paths``): the specular return of every planar face hidden behind non-metal
+  surfaces, at normal incidence (monostatic), with Sionna's slab reflection coefficient of the face and
+  Sionna's slab transmission coefficient T of every face crossed, both ways. Equal to the path Sionna finds
+  at ``max_depth`` 5 (tests: visible face against Sionna's specular path; a steel face behind a stud wall
+  against Sionna at depth 5 and the ITU-R P.2040 closed form |T|^4). Both ends slide (specular). Kind
+  SPECULAR | REFRACTION | THROUGH_WALL.
+- Diffuse scatter from world-fixed points (``paths``): scatter points are sampled once on every surface
+  of the room (``spacing`` apart, each standing for an area dA) with their material group; candidates are
+  points within ``max_range`` in the front hemisphere; one Mitsuba ray per candidate, repeated past each
+  hit, finds the surfaces between radar and point. Points behind only non-metal surfaces (at most
+  ``max_crossings``; subsampled to about ``max_points``) are hidden scatter (kind DIFFUSE | REFRACTION |
+  THROUGH_WALL); with ``include_visible`` the points the radar sees directly (subsampled to about
+  ``max_visible_points``, kind DIFFUSE) stand in for Sionna's single-bounce diffuse paths
+  (``SimConfig.diffuse = "fixed"``), so the speckle evolves with the radar's motion instead of being
+  redrawn at every trace. Amplitude: the radar equation |a| = lambda sqrt(sigma) / ((4 pi)^1.5 R^2) of a
+  Lambertian patch, sigma = 4 S^2 |R|^2 cos^2(theta) dA (S the scattering coefficient, R the slab
+  reflection coefficient of its material at normal incidence, as Sionna's diffuse model), times the
+  two-way transmission T^2 of every surface crossed, and a fixed random phase per point (roughness).
 
-``tests/sim/test_hidden.py`` checks the amplitude against Sionna's own diffuse scatter on a visible wall
-and that a metal cabinet behind plasterboard returns at its true range.
+``tests/sim/test_hidden.py`` checks the diffuse amplitude against Sionna's own diffuse scatter on a
+visible wall, the image returns against Sionna's specular paths, and that a metal cabinet behind
+plasterboard returns at its true range.
 """
 
 from __future__ import annotations
@@ -27,7 +36,7 @@ import numpy as np
 import trimesh
 
 from millipcd.radar import C
-from sim.fmcw import DIFFUSE, REFRACTION, ReturnPaths
+from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, THROUGH_WALL, ReturnPaths
 
 EPS0 = 8.8541878128e-12  # [F/m]
 
@@ -55,15 +64,39 @@ def normal_incidence(itu: str, thickness: float, frequency: float) -> tuple[comp
     return complex(g), complex(t)
 
 
+def slab_coefficients(itu: str, thickness: float, frequency: float, cos_theta: float = 1.0):
+    """(r_te, r_tm, t_te, t_tm): reflection and transmission coefficients of a single-layer slab of
+    ``thickness`` [m] at incidence cos(theta), ITU-R P.2040 eqs. (43)-(44) exactly as Sionna RT evaluates
+    them (``itu_coefficients_single_layer_slab``; transmission phase not referred to free space)."""
+    eta = permittivity(itu, frequency)
+    cos = float(cos_theta)
+    sin2 = 1.0 - cos * cos
+    a = np.sqrt(eta - sin2 + 0j)
+    r_te_p = (cos - a) / (cos + a)
+    r_tm_p = (eta * cos - a) / (eta * cos + a)
+    q = 2 * np.pi * thickness * frequency / C * a
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        e1, e2 = np.exp(-1j * q), np.exp(-2j * q)
+    if not np.isfinite(e1):
+        e1 = e2 = 0j
+    out = []
+    for r in (r_te_p, r_tm_p):
+        den = 1 - r * r * e2
+        out.append((r * (1 - e2) / den, (1 - r * r) * e1 / den))
+    (r_te, t_te), (r_tm, t_tm) = out
+    return complex(r_te), complex(r_tm), complex(t_te), complex(t_tm)
+
+
 class HiddenScatterers:
     """Scatter points on every surface of a room, and the returns of those hidden from a radar position."""
 
     def __init__(self, room, tracer, spacing: float = 0.05, seed: int = 0, max_range: float = 10.0,
-                 max_crossings: int = 4, max_points: int = 500, min_relative_amplitude: float = 1e-3):
+                 max_crossings: int = 4, max_points: int = 500, min_relative_amplitude: float = 1e-3,
+                 max_visible_points: int = 600):
         import drjit as dr
 
         self.tracer, self.max_range, self.max_crossings, self.max_points = tracer, max_range, max_crossings, max_points
-        self.min_relative_amplitude = min_relative_amplitude
+        self.min_relative_amplitude, self.max_visible_points = min_relative_amplitude, max_visible_points
         f = tracer.scene.frequency
         self.frequency = float(f[0] if hasattr(f, "__len__") else f)
         self.wavelength = C / self.frequency
@@ -87,9 +120,17 @@ class HiddenScatterers:
         self.phase = rng.uniform(0, 2 * np.pi, len(self.points))    # roughness phase of each point
         self.keep_u = rng.uniform(0, 1, len(self.points))           # fixed draw for the subsampling below
         mats = [room.materials[g] for g in groups]
-        coeffs = [normal_incidence(m.itu, m.thickness_m, self.frequency) for m in mats]
-        self.gamma = np.array([abs(c[0]) for c in coeffs])
-        self.transmission = np.array([c[1] for c in coeffs])
+        self._room_meshes = [room.meshes[g] for g in groups]
+        self._faces = None                                      # planar-face table of image_paths, lazily
+        # the specular reflection coefficient Sionna applies: slab, normal incidence (monostatic), reduced
+        # by sqrt(1 - S^2) for roughness
+        self.specular_gamma = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[0]
+                                        * np.sqrt(1 - m.scattering_coefficient ** 2) for m in mats])
+        # Lambertian sigma with the slab's reflection coefficient, as Sionna's diffuse model uses (multiple
+        # reflections inside a 12.5 mm board: |R_slab| = 1.29 |Gamma_half-space| for plasterboard at 62 GHz)
+        self.gamma = np.array([abs(slab_coefficients(m.itu, m.thickness_m, self.frequency)[0]) for m in mats])
+        # one-face transmission as Sionna applies it (slab, normal incidence; phase as Sionna's)
+        self.transmission = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[2] for m in mats])
         self.scattering = np.array([m.scattering_coefficient for m in mats])
         self.opaque = np.array([m.itu == "metal" for m in mats])
         # Mitsuba shape pointer -> group index, to know what a ray crossed
@@ -145,8 +186,10 @@ class HiddenScatterers:
     def paths(self, world_T_radar, keep: str = "all", include_visible: bool = False) -> ReturnPaths:
         """Returns of the scatter points hidden from a radar at ``world_T_radar`` (float64 [4, 4]).
 
-        ``include_visible`` also returns the points the radar sees directly (which Sionna covers): used to
-        check this model's amplitude against Sionna's diffuse scattering."""
+        ``include_visible`` also returns the points the radar sees directly (kind DIFFUSE, subsampled to about
+        ``max_visible_points`` on their own): world-fixed diffuse scatter that stands in for Sionna's
+        single-bounce diffuse paths (``SimConfig.diffuse = "fixed"``), and checks this model's amplitude
+        against Sionna's. Hidden points have kind DIFFUSE | REFRACTION | THROUGH_WALL."""
         T = np.asarray(world_T_radar, np.float64)
         o, boresight = T[:3, 3], T[:3, 0]
         empty = ReturnPaths.point_scatterers(np.zeros((0, 3)), [], o)
@@ -162,28 +205,125 @@ class HiddenScatterers:
         idx = cand[keep_m]
         if len(idx) == 0:
             return empty
+        hidden = count[keep_m] > 0
         r_i = r[idx]
         cos = np.abs(np.einsum("ij,ij->i", self.normals[idx], d[idx])) / r_i
         g = self.group[idx]
         sigma = 4 * (self.scattering[g] * self.gamma[g]) ** 2 * cos ** 2 * self.area[idx]
         amp = self.wavelength * np.sqrt(sigma) / ((4 * np.pi) ** 1.5 * r_i ** 2) * trans[keep_m] \
             * np.exp(1j * self.phase[idx])
-        # Keep at most ~max_points (synthesis cost is linear in paths): drop the negligible ones (behind
-        # concrete T^2 ~ 1e-17), then keep point i with probability q_i = min(1, c |a_i|) and scale it by
-        # 1/sqrt(q_i), which keeps the expected power and lets weak-but-many surfaces (a cabinet behind a
-        # wall) survive next to strong-but-few ones. u_i is fixed per point, so the same points survive
-        # from one keyframe to the next.
+        crossed = np.zeros(len(self.points), int)
+        crossed[idx] = count[keep_m]
+        parts = []
+        for mask, budget, kind in ((hidden, self.max_points, DIFFUSE | REFRACTION | THROUGH_WALL),
+                                   (~hidden, self.max_visible_points, DIFFUSE)):
+            if mask.any():
+                i, a = self._subsample(idx[mask], amp[mask], budget)
+                p = ReturnPaths.point_scatterers(self.points[i], a, o)
+                p.kind[:] = kind
+                p.depth[:] = 1 + 2 * crossed[i]          # each surface crossed both ways, and the scatter
+                parts.append(p)
+        return ReturnPaths.concat(parts, o) if parts else empty
+
+    def _subsample(self, idx, amp, budget):
+        """Keep at most ~``budget`` points (synthesis cost is linear in paths): drop the negligible ones
+        (behind concrete T^2 ~ 1e-17), then keep point i with probability q_i = min(1, c |a_i|) and scale it
+        by 1/sqrt(q_i), which keeps the expected power and lets weak-but-many surfaces (a cabinet behind a
+        wall) survive next to strong-but-few ones. u_i is fixed per point, so the same points survive from
+        one keyframe to the next."""
         mag = np.abs(amp)
         ok = mag >= self.min_relative_amplitude * mag.max()
         idx, amp, mag = idx[ok], amp[ok], mag[ok]
-        if len(idx) > self.max_points:
-            lo, hi = 0.0, self.max_points / mag.min()
+        if len(idx) > budget:
+            lo, hi = 0.0, budget / mag.min()
             for _ in range(50):
                 c = 0.5 * (lo + hi)
-                lo, hi = (c, hi) if np.minimum(1.0, c * mag).sum() < self.max_points else (lo, c)
+                lo, hi = (c, hi) if np.minimum(1.0, c * mag).sum() < budget else (lo, c)
             q = np.minimum(1.0, hi * mag)
             kept = self.keep_u[idx] < q
             idx, amp = idx[kept], amp[kept] / np.sqrt(q[kept])
-        paths = ReturnPaths.point_scatterers(self.points[idx], amp, o)
-        paths.kind[:] = DIFFUSE | REFRACTION
-        return paths
+        return idx, amp
+
+    def _face_table(self):
+        """Triangles of every planar face: (v0, e1, e2, unit normal [F, 3], face id [F], face area [F],
+        group [F]); a face is a set of adjacent coplanar triangles (trimesh facets, or one triangle)."""
+        if self._faces is None:
+            cols = {k: [] for k in ("v0", "e1", "e2", "n", "fid", "area", "group")}
+            next_id = 0
+            for gi, mesh in enumerate(self._room_meshes):
+                tri = np.asarray(mesh.triangles, np.float64)
+                nf = len(tri)
+                if nf == 0:
+                    continue
+                fid = np.full(nf, -1, np.int64)
+                area = np.asarray(mesh.area_faces, np.float64).copy()
+                for k, facet in enumerate(mesh.facets):
+                    fid[facet] = next_id + k
+                    area[facet] = mesh.facets_area[k]
+                next_id += len(mesh.facets)
+                single = fid < 0
+                fid[single] = next_id + np.arange(single.sum())
+                next_id += int(single.sum())
+                cols["v0"].append(tri[:, 0]); cols["e1"].append(tri[:, 1] - tri[:, 0])
+                cols["e2"].append(tri[:, 2] - tri[:, 0]); cols["n"].append(np.asarray(mesh.face_normals, np.float64))
+                cols["fid"].append(fid); cols["area"].append(area); cols["group"].append(np.full(nf, gi))
+            self._faces = tuple(np.concatenate(cols[k]) for k in ("v0", "e1", "e2", "n", "fid", "area", "group"))
+        return self._faces
+
+    def image_paths(self, world_T_radar, keep: str = "all", include_visible: bool = False,
+                    min_transmission: float = 1e-4) -> ReturnPaths:
+        """Specular (image-source) returns of the planar faces hidden behind non-metal surfaces.
+
+        A monostatic specular return from a plane comes from the foot of the perpendicular from the radar
+        (normal incidence): for every planar face whose foot point lies on the face, within ``max_range``
+        and in front of the radar, a ray finds the surfaces crossed on the way (``crossings``). Faces with
+        none in between are left to Sionna (``include_visible`` keeps them: used to check the amplitude
+        against Sionna's specular path); faces behind metal, or behind a two-way transmission below
+        ``min_transmission`` (concrete), are dropped. Amplitude (Sionna's convention, isotropic antennas):
+
+            a = R_slab sqrt(1 - S^2) T_2way lambda / (4 pi 2 d) * min(1, 2 A / (lambda d))
+
+        with R_slab the face material's slab reflection coefficient (as Sionna), T_2way the product of
+        T^2 over the crossed surfaces, d the distance to the face, and the last factor the far-field limit
+        of a face of area A (sigma = 4 pi A^2 / lambda^2) smaller than its first Fresnel zone. Both ends slide
+        (specular). Kind SPECULAR | REFRACTION | THROUGH_WALL (SPECULAR only for a visible face).
+        """
+        T = np.asarray(world_T_radar, np.float64)
+        o, boresight = T[:3, 3], T[:3, 0]
+        empty = ReturnPaths.point_scatterers(np.zeros((0, 3)), [], o)
+        if keep == "diffuse":
+            return empty
+        v0, e1, e2, n, fid, area, group = self._face_table()
+        s = np.einsum("ij,ij->i", o - v0, n)                    # signed distance of the radar to each plane
+        d = np.abs(s)
+        foot = o - s[:, None] * n
+        # barycentric test: is the foot point inside its triangle?
+        w = foot - v0
+        d00, d01, d11 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+        d20, d21 = (w * e1).sum(1), (w * e2).sum(1)
+        den = d00 * d11 - d01 * d01
+        ok = den > 1e-18
+        den = np.where(ok, den, 1.0)
+        bv = (d11 * d20 - d01 * d21) / den
+        bw = (d00 * d21 - d01 * d20) / den
+        tol = 1e-9
+        inside = ok & (bv >= -tol) & (bw >= -tol) & (bv + bw <= 1 + tol)
+        cand = np.flatnonzero(inside & (d > 0.05) & (d < self.max_range) & ((foot - o) @ boresight > 0))
+        if len(cand) == 0:
+            return empty
+        _, first = np.unique(fid[cand], return_index=True)      # one foot point per face (shared edges)
+        cand = cand[np.sort(first)]
+        count, trans, blocked = self.crossings(o, foot[cand])
+        keep_m = ~blocked & ((count > 0) | include_visible) & (np.abs(trans) >= min_transmission)
+        idx = cand[keep_m]
+        if len(idx) == 0:
+            return empty
+        lam, dist = self.wavelength, d[idx]
+        size = np.minimum(1.0, 2 * area[idx] / (lam * dist))
+        amp = self.specular_gamma[group[idx]] * trans[keep_m] * lam / (4 * np.pi * 2 * dist) * size
+        m = len(idx)
+        pts = foot[idx]
+        hidden = count[keep_m] > 0
+        kind = np.where(hidden, SPECULAR | REFRACTION | THROUGH_WALL, SPECULAR).astype(np.uint8)
+        return ReturnPaths(amp.astype(np.complex64), 2 * dist / C, o, pts, pts.copy(), np.ones(m, bool),
+                           np.ones(m, bool), kind, (1 + 2 * count[keep_m]).astype(np.int8))

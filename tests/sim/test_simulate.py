@@ -36,8 +36,14 @@ def test_capture_contents(office_capture, office):
         assert cap.provenance["seed"] == 3 and "sionna-rt" in cap.provenance["versions"]
         assert np.allclose(np.diff(cap.t), 0.02)
         ex = cap.extras()
-        assert ex["path_counts"].shape == (50, 4) and np.all(ex["path_counts"][:, 3] > 0)
-        assert np.all(ex["path_counts"][:, 1] > 0)                  # diffuse scattering is on
+        assert ex["path_counts"].shape == (50, 4) and ex["path_power"].shape == (50, 4)
+        assert cap.extras_columns()["path_counts"] == ("specular", "diffuse", "through_wall", "total")
+        counts, power = cap.path_stats("path_counts"), cap.path_stats("path_power")
+        assert np.all(counts["total"] > 0) and np.all(counts["diffuse"] > 0)       # diffuse scattering is on
+        # the three classes partition the paths
+        assert np.array_equal(counts["specular"] + counts["diffuse"] + counts["through_wall"], counts["total"])
+        assert np.allclose(power["specular"] + power["diffuse"] + power["through_wall"], power["total"], rtol=1e-4)
+        assert np.all(counts["through_wall"] > 0)      # the office's plasterboard partitions: faces behind them
         assert set(np.unique(ex["keyframe"])) == {5, 15, 25, 35, 45}
         # ground truth: room points seen along the trajectory, a strict subset of the room's
         room = scenes.load(office)
@@ -56,7 +62,7 @@ def test_backprojection_lands_on_the_room(office_capture, office):
 
     path, _ = office_capture
     cloud = image_capture(path, mode="frame", progress=False)
-    assert len(cloud.xyz) > 100
+    assert len(cloud.xyz) > 60       # 98 measured (world-fixed diffuse: fewer scattered single detections)
     surfaces = cKDTree(scenes.load(office).ground_truth[0])
     d = surfaces.query(cloud.xyz)[0]
     lo, hi = scenes.load(office).bounds
@@ -106,9 +112,82 @@ def test_cli_specular_and_diffuse_only(office, tmp_path, capsys):
         assert main(["simulate", str(office), "-o", str(out), "--seconds", "0.1", "--quiet", "--json", flag]) == 0
         with Capture.open(out) as c:
             assert c.num_frames == 5
-            counts[flag] = c.extras()["path_counts"][0]
-    assert counts["--specular-only"][1] == 0 and counts["--specular-only"][0] > 0      # no diffuse paths
-    assert counts["--diffuse-only"][0] == 0 and counts["--diffuse-only"][1] > 0        # only diffuse paths
+            counts[flag] = {k: v[0] for k, v in c.path_stats("path_counts").items()}
+    assert counts["--specular-only"]["diffuse"] == 0 and counts["--specular-only"]["specular"] > 0   # no diffuse
+    assert counts["--diffuse-only"]["specular"] == 0 and counts["--diffuse-only"]["diffuse"] > 0     # only diffuse
     assert main(["simulate", str(tmp_path / "nowhere"), "-o", str(tmp_path / "x.capture.h5")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "room.json" in err[0]
+
+
+def test_old_captures_read_path_tables_in_the_old_order(tmp_path):
+    """Captures written before sim/path_counts named its columns: read in the old order, with a warning."""
+    from millipcd.capture import LEGACY_PATH_COLUMNS
+    from millipcd.radar import IWR6843ISK
+
+    radar = IWR6843ISK.replace(num_loops=1)
+    path = tmp_path / "old.capture.h5"
+    with CaptureWriter(path, radar=radar, source="sim") as w:
+        for i in range(2):
+            w.append(np.zeros(radar.frame_shape, np.complex64), 0.02 * i, np.eye(4),
+                     extras={"path_counts": np.array([1, 2, 0, 3 + i], np.int32)})
+    with Capture.open(path) as cap:
+        assert cap.extras_columns() == {}
+        with pytest.warns(UserWarning, match="old order"):
+            table = cap.path_stats("path_counts")
+        assert tuple(table) == LEGACY_PATH_COLUMNS and list(table["total"]) == [3, 4]
+        with pytest.raises(KeyError, match="path_power"):
+            cap.path_stats("path_power")
+
+
+def _consecutive_correlation(path):
+    """|<x_f, x_f+1>| / (|x_f| |x_f+1|) of the complex range profiles (all channels) of consecutive frames,
+    within blocks and across keyframe boundaries."""
+    from millipcd.imaging import range_fft
+
+    with Capture.open(path) as c:
+        prof = np.stack([range_fft(np.asarray(c.adc[i]), c.radar)[0].ravel() for i in range(c.num_frames)])
+        key = c.extras()["keyframe"]
+    cor = np.abs(np.sum(prof[1:] * prof[:-1].conj(), 1)) / (np.linalg.norm(prof[1:], axis=1) * np.linalg.norm(prof[:-1], axis=1))
+    boundary = key[1:] != key[:-1]
+    return cor[~boundary].mean(), cor[boundary].mean()
+
+
+def test_fixed_diffuse_scatter_stays_coherent_across_keyframes(office, tmp_path):
+    """Single-bounce diffuse scatter from world-fixed points (the default) evolves with the radar's motion
+    across a keyframe boundary as within a block; Sionna's diffuse paths are a fresh random draw at every
+    trace and decorrelate there. (Depth 1: Sionna's second-order diffuse paths, which the default keeps,
+    are still redrawn per trace: with them, measured 0.37 within and 0.23 across.)"""
+    from sim.raytrace import TraceOptions
+
+    figures = {}
+    for mode in ("fixed", "sionna"):
+        out = tmp_path / f"{mode}.capture.h5"
+        simulate(office, out, SimConfig(seconds=1.0, seed=1, noise=False, diffuse=mode, paths="diffuse",
+                                        trace=TraceOptions(max_depth=1)), progress=False)
+        figures[mode] = _consecutive_correlation(out)
+    within, across = figures["fixed"]
+    assert across > 0.85 * within                        # measured 0.323 across, 0.333 within
+    s_within, s_across = figures["sionna"]
+    assert s_across < 0.6 * s_within                     # measured 0.173 across, 0.403 within
+
+
+def test_default_scan_facing_the_drywall_images_the_hidden_cabinet(tmp_path):
+    """At default settings a scan facing the east wall of cabinet_behind_drywall puts coarse points on the
+    steel cabinet behind the stud wall (front face x = 4.15 m; the wall's back board is at 4.10 m), about
+    twice as many as without the through-wall image returns (a 4 s scan: 69 at default, 20 with the
+    settings before issue 16)."""
+    import scenes
+    from millipcd.imaging import image_capture
+
+    room = tmp_path / "cabinet"
+    scenes.builtin("cabinet_behind_drywall").save(room, preview=False)
+    counts = {}
+    for name, kw in (("default", {}), ("no_image_returns", {"through_wall": False})):
+        out = tmp_path / f"{name}.capture.h5"
+        simulate(room, out, SimConfig(seconds=1.0, seed=0, scan_wall=1, **kw), progress=False)
+        xyz = image_capture(out, progress=False).xyz
+        on_cabinet = (xyz[:, 0] > 4.125) & (xyz[:, 0] < 4.45) & (np.abs(xyz[:, 1] - 1.75) < 0.6) \
+            & (xyz[:, 2] > 0) & (xyz[:, 2] < 2.0)
+        counts[name] = int(on_cabinet.sum())
+    assert counts["default"] >= 10 and counts["default"] > 1.5 * counts["no_image_returns"]   # measured 22 and 10
