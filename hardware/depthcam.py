@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from millipcd.radar import in_field_of_view
+
 # columns: the optical axes (x right, y down, z forward) in radar axes (+x forward, +y left, +z up)
 OPTICAL_TO_RADAR = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
@@ -80,9 +82,8 @@ def depth_to_points(depth, camera: Pinhole, offset=(0.0, 0.0, 0.0), stride: int 
 
 def crop_to_view(points, fov_deg=(60.0, 30.0), r_min: float = 0.0, r_max: float = 10.0) -> np.ndarray:
     """bool [M]: points [M, 3] (radar frame) with |azimuth| <= fov_deg[0], |elevation| <= fov_deg[1] and
-    range in [r_min, r_max] [m]."""
+    range in [r_min, r_max] [m]: :func:`millipcd.radar.in_field_of_view` (the project's one field-of-view
+    test) of a radar at the origin, and the near bound r_min."""
     p = np.asarray(points, dtype=np.float64)
-    r = np.linalg.norm(p, axis=1)
-    az = np.degrees(np.arctan2(p[:, 1], p[:, 0]))
-    el = np.degrees(np.arcsin(np.clip(p[:, 2] / np.maximum(r, 1e-12), -1, 1)))
-    return (p[:, 0] > 0) & (np.abs(az) <= fov_deg[0]) & (np.abs(el) <= fov_deg[1]) & (r >= r_min) & (r <= r_max)
+    inside = in_field_of_view(p, np.eye(4), fov_deg, r_max)
+    return inside & (np.einsum("ij,ij->i", p, p) >= r_min * r_min) & (p[:, 0] > 0)

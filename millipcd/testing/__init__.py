@@ -8,6 +8,7 @@
 - :mod:`millipcd.testing.reference_imaging`: the paper's Algorithm 1 transcribed, the reference that
   ``millipcd.imaging.Backprojector`` is tested and benchmarked against.
 - :mod:`millipcd.testing.rooms`: minimal scene folders from trimesh meshes (a lone plate, a box room).
+- :mod:`millipcd.testing.models`: networks small enough for quick tests (``tiny_millipcd``).
 - :mod:`millipcd.testing.browser`: load a viewer page in headless Chromium and report what it drew.
 
 Like ``millipcd.cli`` and ``millipcd.workflows`` it may import scenes/, sim/ and hardware/; the library

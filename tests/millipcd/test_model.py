@@ -9,6 +9,7 @@ from millipcd.model import MilliPCD, PRESETS, load_checkpoint, preset, save_chec
 from millipcd.model.extractor import FeatureExtractor
 from millipcd.model.generator import SeedGenerator, UpsamplingBlock
 from millipcd.model.score import ScorePredictor
+from millipcd.testing.models import tiny_millipcd as _tiny
 
 
 @pytest.fixture(autouse=True)
@@ -18,14 +19,6 @@ def one_thread():
     torch.manual_seed(0)
     yield
     torch.set_num_threads(n)
-
-
-def _tiny(**kw):
-    """A model small enough for quick tests: 64 points in, 128 out."""
-    cfg = dict(input_points=64, output_points=128, num_seeds=16, input_seeds=8, ratios=(2, 2, 2),
-               sa=((32, 0.5, 8, (16, 16)), (8, 1.0, 8, (32,))))
-    cfg.update(kw)
-    return MilliPCD(preset("small", **cfg))
 
 
 def test_score_predictor_shape_range_and_permutation_equivariance():

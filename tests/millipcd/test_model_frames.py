@@ -5,7 +5,7 @@ import torch
 
 from millipcd.model import ModelConfig, normalise, preset
 from millipcd.model.network import select_input_seeds
-from tests.millipcd.test_model import _tiny
+from millipcd.testing.models import tiny_millipcd as _tiny
 
 
 @pytest.fixture(autouse=True)

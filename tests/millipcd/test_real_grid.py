@@ -67,6 +67,24 @@ def test_crop_to_view():
     np.testing.assert_array_equal(crop_to_view(pts, (40, 30), 0.5, 5.0), [True, False, False, False, False])
 
 
+def test_crop_to_view_agrees_with_the_radar_field_of_view():
+    """crop_to_view (radar frame, near bound r_min) is millipcd.radar.in_field_of_view of a radar at the
+    origin: the same points, the old trigonometric test's answer included (off the boundaries)."""
+    from millipcd.radar import in_field_of_view
+
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-6, 6, (20000, 3))
+    for fov, r_min, r_max in (((60.0, 30.0), 0.0, 10.0), ((40.0, 25.0), 0.5, 4.0), ((89.0, 80.0), 1.0, 8.0)):
+        got = crop_to_view(pts, fov, r_min, r_max)
+        r = np.linalg.norm(pts, axis=1)
+        np.testing.assert_array_equal(got, in_field_of_view(pts, np.eye(4), fov, r_max) & (r >= r_min))
+        az = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+        el = np.degrees(np.arcsin(pts[:, 2] / r))
+        trig = (pts[:, 0] > 0) & (np.abs(az) <= fov[0]) & (np.abs(el) <= fov[1]) & (r >= r_min) & (r <= r_max)
+        np.testing.assert_array_equal(got, trig)
+        assert 0 < got.sum() < len(pts)
+
+
 def test_precision_recall_f_known_answer():
     gt = np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]])
     pred = np.array([[0.05, 0, 0], [1.5, 0, 0]])
