@@ -2,6 +2,10 @@
 L1-Chamfer, checkpoints that resume exactly, fine-tuning from a checkpoint, DDP under ``torchrun``.
 
 ``train(data_dir, run_dir, preset="small", epochs=..., ...)`` is the API; ``millipcd train`` wraps it.
+It is :func:`train_loop`, the project's one training loop (run folder, resume, checkpoints, metrics,
+validation, best/last, DDP), with :class:`MilliPCDStep`: a :class:`ModelStep` is all a model adds to it
+(build, one optimisation step, predictions for validation, checkpoint writing); DeepPoint's is
+:class:`millipcd.baselines.deeppoint.DeepPointStep`.
 A run directory holds ``last.pt``, ``best.pt`` (highest validation F@0.2 m, or lowest validation L1-Chamfer
 with ``select_by="l1_chamfer"``), ``metrics.jsonl`` (one JSON object per epoch: training losses, and at each
 validation the L1-Chamfer and precision / recall / F at 0.2 m of validation patches and of up to 32
@@ -62,8 +66,7 @@ class TrainConfig:
     select_by: str = "f"                 # best.pt by "f" (validation F@0.2 m, higher) or "l1_chamfer" (lower)
 
     def __post_init__(self):
-        if self.select_by not in ("f", "l1_chamfer"):
-            raise ValueError(f"select_by must be 'f' or 'l1_chamfer', got {self.select_by!r}")
+        check_select_by(self.select_by)
 
 
 def _derived_seed(*parts: int) -> int:
@@ -99,18 +102,22 @@ def evaluate_l1_chamfer(model: MilliPCD, ds: PatchDataset, batch_size: int, devi
 
 
 @torch.no_grad()
-def evaluate_patches(model: MilliPCD, ds: PatchDataset, batch_size: int, device, limit: int | None = None) -> dict:
+def evaluate_patches(model: MilliPCD, ds: PatchDataset, batch_size: int, device, limit: int | None = None,
+                     predict=None) -> dict:
     """Means over the first ``limit`` (default all) patches of ``ds``, eval mode: ``l1_chamfer`` [m] of the
     fixed-size dense output, and ``precision``, ``recall``, ``f`` at F_THRESHOLD of what
-    ``model.reconstruct`` returns (for the local decoder: the children of the confident points)."""
+    ``model.reconstruct`` returns (for the local decoder: the children of the confident points).
+    ``predict(x, intensity) -> (dense [B, M, 3], clouds)``: another model's outputs (a ModelStep's)."""
+    predict = predict or (lambda x, inten: (model(x, inten)["dense"], model.reconstruct(x, intensity=inten)))
     was = model.training
     model.eval()
     n = len(ds) if limit is None else min(limit, len(ds))
     sums, count = {"l1_chamfer": 0.0, "precision": 0.0, "recall": 0.0, "f": 0.0}, 0
     for batch in _loader(ds, [list(range(i, min(i + batch_size, n))) for i in range(0, n, batch_size)], 0):
         x, gt, inten = batch["input"].to(device), batch["gt"].to(device), batch["intensity"].to(device)
-        sums["l1_chamfer"] += l1_chamfer(model(x, inten)["dense"], gt).sum().item()
-        for pred, g in zip(model.reconstruct(x, intensity=inten), gt):
+        dense, clouds = predict(x, inten)
+        sums["l1_chamfer"] += l1_chamfer(dense, gt).sum().item()
+        for pred, g in zip(clouds, gt):
             prf = precision_recall_f(pred.cpu().numpy(), g.cpu().numpy(), F_THRESHOLD)
             for key, v in zip(("precision", "recall", "f"), prf):
                 sums[key] += v
@@ -119,18 +126,13 @@ def evaluate_patches(model: MilliPCD, ds: PatchDataset, batch_size: int, device,
     return {k: v / max(count, 1) for k, v in sums.items()}
 
 
-def _validation_row(model, val_ds, train_eval_ds, batch_size, device) -> dict:
+def _validation_row(model, val_ds, train_eval_ds, batch_size, device, predict=None) -> dict:
     """The validation entries of a metrics row: ``val_l1_chamfer``, ``val_precision/recall/f`` and the same
     ``train_...`` on up to 32 unaugmented training patches (the fit, for the learning curves)."""
-    row = {f"val_{k}": v for k, v in evaluate_patches(model, val_ds, batch_size, device).items()}
-    row.update({f"train_{k}": v for k, v in evaluate_patches(model, train_eval_ds, batch_size, device, 32).items()})
+    row = {f"val_{k}": v for k, v in evaluate_patches(model, val_ds, batch_size, device, None, predict).items()}
+    row.update({f"train_{k}": v for k, v in
+                evaluate_patches(model, train_eval_ds, batch_size, device, 32, predict).items()})
     return row
-
-
-def _better(cfg, row: dict, best: float) -> tuple[bool, float]:
-    """Whether this validation beats ``best`` (a score where higher is better), and its score."""
-    score = row["val_f"] if cfg.select_by == "f" else -row["val_l1_chamfer"]
-    return score > best, score
 
 
 def _apply_freeze(model: MilliPCD, freeze) -> None:
@@ -203,22 +205,187 @@ def _read_metrics(path: Path, up_to_epoch: int) -> list[dict]:
     return [r for r in rows if r["epoch"] <= up_to_epoch]
 
 
-def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, batch_size: int | None = None,
-          device: str = "cpu", resume: bool = False, init=None, freeze=(), progress: bool = True,
-          **options) -> dict:
-    """Train (or resume) a run; returns a summary dict (``run_dir``, ``epoch``, ``best_epoch`` and that
-    epoch's ``best_val_l1_chamfer`` and ``best_val_f``, ``final_val_l1_chamfer``, ``final_val_f``, ``last``,
-    ``best``).
+def check_select_by(select_by: str) -> None:
+    if select_by not in ("f", "l1_chamfer"):
+        raise ValueError(f"select_by must be 'f' or 'l1_chamfer', got {select_by!r}")
 
-    ``data_dir``: a patch dataset (docs/CONTRACTS.md); may be None on resume (the stored one is used).
-    ``epochs``: total epochs of the run (default 700 for ``paper``, 100 for ``small``); on resume a larger
-    value extends the run. ``init``: checkpoint to start from (fine-tuning; its model config is used);
-    ``freeze``: blocks of ``init`` kept fixed (``score``, ``extractor``, ``seed``). ``options``: other
-    :class:`TrainConfig` fields (``lr``, ``alpha``, ``beta``, ``emd_points``, ``val_every``, ``seed``, ...).
-    Under ``torchrun`` (WORLD_SIZE > 1) trains with DistributedDataParallel (gloo on CPU, NCCL on CUDA);
-    only rank 0 writes the run directory. ``millipcd train`` also keeps freed memory in its process
-    (:func:`millipcd.heap.retain_freed_memory`: 7-10 % of a paper-preset step on CPU); this function leaves
-    the process's malloc alone.
+
+def average_gradients(params) -> None:
+    """All-reduce mean of the gradients of ``params`` over the process group (data parallel by hand, for a
+    step that DistributedDataParallel cannot wrap, such as a GAN's two optimisers)."""
+    world = torch.distributed.get_world_size()
+    for p in params:
+        if p.grad is not None:
+            torch.distributed.all_reduce(p.grad)
+            p.grad /= world
+
+
+class ModelStep:
+    """What :func:`train_loop` needs of a model: build it, take one optimisation step, predict for
+    validation, and write / read its checkpoints. The loop owns everything else (run folder, resume,
+    metrics.jsonl, validation, best.pt/last.pt, loss_curve.png, DDP, the seeds of every random draw).
+
+    A step's training config is a dataclass with at least ``epochs``, ``batch_size``, ``val_every``,
+    ``seed``, ``augment``, ``max_translation`` (and optionally ``num_workers``, ``select_by``); it is
+    stored in every checkpoint as ``train_config`` (plain JSON) and reused on resume.
+
+    Subclasses set ``name`` (the progress bar's label) and ``model`` (the :class:`torch.nn.Module` that
+    is validated and saved) in :meth:`build`, and implement the methods that raise here.
+    """
+
+    name = "train"
+    model: torch.nn.Module
+
+    def read_checkpoint(self, path) -> dict:
+        """The checkpoint dict at ``path`` (one-line errors naming the file)."""
+        raise NotImplementedError
+
+    def new_config(self, epochs: int | None, batch_size: int | None, options: dict):
+        """The training config of a new run (``options``: other fields of the config)."""
+        raise NotImplementedError
+
+    def config_from_checkpoint(self, train_config: dict):
+        """The training config stored in a checkpoint (its ``train_config``)."""
+        raise NotImplementedError
+
+    def check_config(self, cfg, resume: bool) -> None:
+        """Settings that contradict each other: a one-line ValueError (before any data is read)."""
+
+    def build(self, cfg, train_ds: PatchDataset, data_dir: Path, state: dict | None, device) -> None:
+        """Build the model(s) and optimiser(s) on ``device`` (seeded by the loop); ``state``: the checkpoint
+        of a resumed run, whose weights and optimiser states are restored."""
+        raise NotImplementedError
+
+    def distribute(self, device, world: int) -> None:
+        """Under DDP (``world`` > 1 processes): wrap what :meth:`train_step` runs."""
+
+    def train_mode(self) -> None:
+        self.model.train()
+
+    def train_step(self, batch: dict, gen: torch.Generator) -> dict:
+        """One optimisation step on ``batch`` (the dataset's dict, on the model's device) -> the batch's
+        mean loss values by name (tensors or floats; ``total`` is the one shown in the progress bar).
+        ``gen``: the step's random source (seeded by seed, step and rank)."""
+        raise NotImplementedError
+
+    def end_epoch(self) -> None:
+        """After each epoch (a learning-rate schedule steps here)."""
+
+    def lr(self) -> float:
+        raise NotImplementedError
+
+    def predict(self, x: torch.Tensor, intensity: torch.Tensor):
+        """Eval-mode outputs for validation: ``(dense [B, M, 3], clouds)``: L1-Chamfer is taken of
+        ``dense``, precision / recall / F of each cloud of ``clouds``."""
+        raise NotImplementedError
+
+    def save(self, path: Path, **entries) -> None:
+        """Write a checkpoint holding the model, its optimisers and the loop's ``entries`` (epoch,
+        global_step, train_config, data_dir, dataset_hash, best_val_l1_chamfer, best_val_f, best_epoch)."""
+        raise NotImplementedError
+
+
+class MilliPCDStep(ModelStep):
+    """The MilliPCD network (paper Section 5.2): Adam with a step-decayed learning rate, the loss
+    alpha * L_score + L_EMD + L_ChD + beta * L_seed, fine-tuning from ``init`` with ``freeze``."""
+
+    name = "train"
+
+    def __init__(self, preset: str = "small", init=None, freeze=()):
+        self.preset, self.init, self.freeze = preset, init, tuple(freeze)
+
+    def read_checkpoint(self, path) -> dict:
+        return read_checkpoint(path)
+
+    def new_config(self, epochs, batch_size, options) -> TrainConfig:
+        cfg = TrainConfig(preset=self.preset, epochs=epochs or DEFAULT_EPOCHS.get(self.preset, 100),
+                          freeze=self.freeze, init=None if self.init is None else str(self.init), **options)
+        if batch_size is not None:
+            cfg.batch_size = batch_size
+        return cfg
+
+    def config_from_checkpoint(self, train_config: dict) -> TrainConfig:
+        return TrainConfig(**{**train_config, "freeze": tuple(train_config["freeze"])})
+
+    def check_config(self, cfg, resume: bool) -> None:
+        if cfg.freeze and not (cfg.init or resume):
+            raise ValueError("freeze needs init (a pretrained checkpoint to keep fixed)")
+
+    def build(self, cfg, train_ds, data_dir, state, device) -> None:
+        self.cfg = cfg
+        if state is not None:
+            model_cfg = ModelConfig.from_dict(state["model_config"])
+        elif cfg.init:
+            init_state = read_checkpoint(cfg.init)
+            model_cfg = ModelConfig.from_dict(init_state["model_config"])
+        else:
+            try:
+                model_cfg = model_preset(cfg.preset, **{**cfg.model_options, "input_points": train_ds.input_points,
+                                         "output_points": train_ds.output_points, "use_score": cfg.use_score})
+            except ValueError as e:
+                raise ValueError(f"{data_dir / 'dataset.json'}: {e}") from None
+        if (model_cfg.input_points, model_cfg.output_points) != (train_ds.input_points, train_ds.output_points):
+            raise ValueError(f"{data_dir / 'dataset.json'}: {train_ds.input_points} -> {train_ds.output_points} "
+                             f"points, the model takes {model_cfg.input_points} -> {model_cfg.output_points}")
+        self.model_cfg = model_cfg
+        self.model = self.net = MilliPCD(model_cfg).to(device)
+        if state is None and cfg.init:
+            self.model.load_state_dict(init_state["model"])
+        _apply_freeze(self.model, cfg.freeze)
+        params = [p for p in self.model.parameters() if p.requires_grad]
+        self.optimizer = torch.optim.Adam(params, lr=cfg.lr)
+        self.scheduler = torch.optim.lr_scheduler.StepLR(self.optimizer, step_size=cfg.lr_step_epochs,
+                                                         gamma=cfg.lr_gamma)
+        if state is not None:
+            self.model.load_state_dict(state["model"])
+            self.optimizer.load_state_dict(state["optimizer"])
+            self.scheduler.load_state_dict(state["scheduler"])
+        self.weights = LossWeights(cfg.alpha, cfg.beta, cfg.emd_points, cfg.score_target)
+
+    def distribute(self, device, world: int) -> None:
+        self.net = torch.nn.parallel.DistributedDataParallel(
+            self.model, device_ids=[device.index] if device.type == "cuda" else None)
+
+    def train_mode(self) -> None:
+        _set_train_mode(self.model, self.cfg.freeze)
+
+    def train_step(self, batch, gen) -> dict:
+        x, gt = batch["input"], batch["gt"]
+        parts = total_loss(self.net(x, batch["intensity"]), x, gt, self.weights, gen, self.model_cfg)
+        self.optimizer.zero_grad(set_to_none=True)
+        parts["total"].backward()
+        self.optimizer.step()
+        return parts
+
+    def end_epoch(self) -> None:
+        self.scheduler.step()
+
+    def lr(self) -> float:
+        return self.optimizer.param_groups[0]["lr"]
+
+    def predict(self, x, intensity):
+        return self.model(x, intensity)["dense"], self.model.reconstruct(x, intensity=intensity)
+
+    def save(self, path, **entries) -> None:
+        save_checkpoint(path, self.model, optimizer=self.optimizer.state_dict(),
+                        scheduler=self.scheduler.state_dict(), **entries)
+
+
+def _value(v) -> float:
+    return v.item() if isinstance(v, torch.Tensor) else float(v)
+
+
+def train_loop(step: ModelStep, data_dir, run_dir, epochs: int | None = None, batch_size: int | None = None,
+               device: str = "cpu", resume: bool = False, progress: bool = True, options: dict | None = None) -> dict:
+    """Train (or resume) the model of ``step`` in ``run_dir``; the one training loop of the project (MilliPCD:
+    :func:`train`; DeepPoint: :func:`millipcd.baselines.deeppoint.train_deeppoint`). Returns the summary
+    dict of :func:`train`.
+
+    ``data_dir``: a patch dataset (may be None on resume: the stored one). ``epochs``: total epochs (on
+    resume a larger value extends the run). ``options``: other fields of the step's training config (new
+    runs only). Under ``torchrun`` (WORLD_SIZE > 1): DistributedDataParallel (gloo on CPU, NCCL on CUDA),
+    each process takes ``batch_size`` samples per step, only rank 0 writes the run directory, and every rank
+    refuses a run folder that already holds a run (so none is left waiting for the others).
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise ValueError(f"device {device!r}: CUDA is not available on this machine")
@@ -234,25 +401,22 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     last_path, best_path, metrics_path = run_dir / "last.pt", run_dir / "best.pt", run_dir / "metrics.jsonl"
 
     if resume:
-        state = read_checkpoint(last_path)
-        cfg = TrainConfig(**{**state["train_config"], "freeze": tuple(state["train_config"]["freeze"])})
+        state = step.read_checkpoint(last_path)
+        cfg = step.config_from_checkpoint(state["train_config"])
         if epochs is not None:
             cfg.epochs = epochs
         data_dir = Path(data_dir or state["data_dir"])
         if manifest_hash(data_dir) != state["dataset_hash"]:
             raise ValueError(f"{data_dir / 'dataset.json'}: differs from the dataset {last_path} was trained on")
-        model_cfg = ModelConfig.from_dict(state["model_config"])
     else:
         if last_path.exists() or best_path.exists():  # every rank: one raising alone leaves the others hanging
             raise FileExistsError(f"{run_dir}: already holds a run (use resume to continue it)")
-        cfg = TrainConfig(preset=preset, epochs=epochs or DEFAULT_EPOCHS.get(preset, 100),
-                          freeze=tuple(freeze), init=None if init is None else str(init), **options)
-        if batch_size is not None:
-            cfg.batch_size = batch_size
+        cfg = step.new_config(epochs, batch_size, dict(options or {}))
         data_dir = Path(data_dir)
         state = None
-    if cfg.freeze and not (cfg.init or resume):
-        raise ValueError("freeze needs init (a pretrained checkpoint to keep fixed)")
+    step.check_config(cfg, resume)
+    select_by = getattr(cfg, "select_by", "f")
+    check_select_by(select_by)
 
     train_ds = PatchDataset(data_dir, "train", cfg.augment, cfg.seed, cfg.max_translation)
     val_ds = PatchDataset(data_dir, "val")
@@ -267,47 +431,26 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
         raise ValueError(f"{data_dir / 'dataset.json'}: {len(train_ds)} training patches for {world} processes")
 
     torch.manual_seed(cfg.seed)
-    if state is None and cfg.init:
-        init_state = read_checkpoint(cfg.init)
-        model_cfg = ModelConfig.from_dict(init_state["model_config"])
-    elif state is None:
-        try:
-            model_cfg = model_preset(cfg.preset, **{**cfg.model_options, "input_points": train_ds.input_points,
-                                     "output_points": train_ds.output_points, "use_score": cfg.use_score})
-        except ValueError as e:
-            raise ValueError(f"{data_dir / 'dataset.json'}: {e}") from None
-    if (model_cfg.input_points, model_cfg.output_points) != (train_ds.input_points, train_ds.output_points):
-        raise ValueError(f"{data_dir / 'dataset.json'}: {train_ds.input_points} -> {train_ds.output_points} points, "
-                         f"the model takes {model_cfg.input_points} -> {model_cfg.output_points}")
-    model = MilliPCD(model_cfg).to(device)
-    if state is None and cfg.init:
-        model.load_state_dict(init_state["model"])
-    _apply_freeze(model, cfg.freeze)
-    params = [p for p in model.parameters() if p.requires_grad]
-    optimizer = torch.optim.Adam(params, lr=cfg.lr)
-    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=cfg.lr_step_epochs, gamma=cfg.lr_gamma)
-    start_epoch, step, best_score, best_epoch = 0, 0, -float("inf"), -1
+    step.build(cfg, train_ds, data_dir, state, device)
+    model = step.model
+    start_epoch, global_step, best_score, best_epoch = 0, 0, -float("inf"), -1
     best_val = {"l1_chamfer": float("inf"), "f": 0.0}
     if state is not None:
-        model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        scheduler.load_state_dict(state["scheduler"])
-        start_epoch, step = state["epoch"], state["global_step"]
+        start_epoch, global_step = state["epoch"], state["global_step"]
         best_epoch = state["best_epoch"]
         best_val = {"l1_chamfer": state["best_val_l1_chamfer"], "f": state.get("best_val_f", 0.0)}
-        best_score = best_val["f"] if cfg.select_by == "f" else -best_val["l1_chamfer"]
-    net = model
+        best_score = best_val["f"] if select_by == "f" else -best_val["l1_chamfer"]
     if world > 1:
-        net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    weights = LossWeights(cfg.alpha, cfg.beta, cfg.emd_points, cfg.score_target)
+        step.distribute(device, world)
     dataset_hash = manifest_hash(data_dir)
 
+    def validation_row() -> dict:
+        return _validation_row(model, val_ds, train_eval_ds, cfg.batch_size, device, step.predict)
+
     def checkpoint(path: Path, epoch: int) -> None:
-        save_checkpoint(path, model, optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(),
-                        epoch=epoch, global_step=step, train_config=dataclasses.asdict(cfg),
-                        data_dir=str(data_dir), dataset_hash=dataset_hash,
-                        best_val_l1_chamfer=best_val["l1_chamfer"], best_val_f=best_val["f"],
-                        best_epoch=best_epoch)
+        step.save(path, epoch=epoch, global_step=global_step, train_config=dataclasses.asdict(cfg),
+                  data_dir=str(data_dir), dataset_hash=dataset_hash, best_val_l1_chamfer=best_val["l1_chamfer"],
+                  best_val_f=best_val["f"], best_epoch=best_epoch)
 
     metrics = []
     if rank == 0:
@@ -315,36 +458,35 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
         metrics = _read_metrics(metrics_path, start_epoch)
         metrics_path.write_text("".join(json.dumps(m) + "\n" for m in metrics))
         if state is None:  # epoch 0: the starting point of the curves
-            metrics.append({"epoch": 0, "step": 0, **_validation_row(model, val_ds, train_eval_ds, cfg.batch_size, device)})
+            metrics.append({"epoch": 0, "step": 0, **validation_row()})
             with metrics_path.open("a") as f:
                 f.write(json.dumps(metrics[-1]) + "\n")
 
     from tqdm import tqdm
 
+    num_workers = getattr(cfg, "num_workers", 0)
     steps_per_epoch = len(_epoch_batches(len(train_ds), cfg.batch_size, cfg.seed, 0, world, rank))
-    bar = tqdm(total=(cfg.epochs - start_epoch) * steps_per_epoch, disable=not progress or rank != 0,
-               desc=f"train {run_dir.name}", unit="step", file=sys.stderr)
+    bar = tqdm(total=max(cfg.epochs - start_epoch, 0) * steps_per_epoch, disable=not progress or rank != 0,
+               desc=f"{step.name} {run_dir.name}", unit="step", file=sys.stderr)
     val = None
     for epoch in range(start_epoch, cfg.epochs):
-        _set_train_mode(model, cfg.freeze)
+        step.train_mode()
         train_ds.set_epoch(epoch)
         sums, n_samples, t0 = {}, 0, time.perf_counter()
         for batch in _loader(train_ds, _epoch_batches(len(train_ds), cfg.batch_size, cfg.seed, epoch, world, rank),
-                             cfg.num_workers):
-            x, gt = batch["input"].to(device), batch["gt"].to(device)
-            gen = torch.Generator().manual_seed(_derived_seed(cfg.seed, step, rank))
-            parts = total_loss(net(x, batch["intensity"].to(device)), x, gt, weights, gen, model_cfg)
-            optimizer.zero_grad(set_to_none=True)
-            parts["total"].backward()
-            optimizer.step()
-            step += 1
+                             num_workers):
+            batch = {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+            n = len(batch["input"])
+            gen = torch.Generator().manual_seed(_derived_seed(cfg.seed, global_step, rank))
+            parts = step.train_step(batch, gen)
+            global_step += 1
             for k, v in parts.items():
-                sums[k] = sums.get(k, 0.0) + v.item() * len(x)
-            n_samples += len(x)
+                sums[k] = sums.get(k, 0.0) + _value(v) * n
+            n_samples += n
             bar.update(1)
-            bar.set_postfix(epoch=epoch + 1, loss=f"{parts['total'].item():.4f}",
+            bar.set_postfix(epoch=epoch + 1, loss=f"{_value(parts['total']):.4f}",
                             samples_s=f"{n_samples / (time.perf_counter() - t0):.1f}")
-        scheduler.step()
+        step.end_epoch()
         if world > 1:  # epoch means over all processes
             t = torch.tensor([sums[k] for k in sorted(sums)] + [n_samples], dtype=torch.float64)
             torch.distributed.all_reduce(t)
@@ -352,14 +494,14 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
         elapsed = time.perf_counter() - t0
         done = epoch + 1
         if rank == 0:
-            row = {"epoch": done, "step": step, "lr": optimizer.param_groups[0]["lr"],
+            row = {"epoch": done, "step": global_step, "lr": step.lr(),
                    "train": {k: v / n_samples for k, v in sums.items()},
                    "samples_per_s": n_samples / elapsed, "epoch_s": elapsed}
             if done % cfg.val_every == 0 or done == cfg.epochs:
-                row.update(_validation_row(model, val_ds, train_eval_ds, cfg.batch_size, device))
+                row.update(validation_row())
                 val = {"l1_chamfer": row["val_l1_chamfer"], "f": row["val_f"]}
-                better, score = _better(cfg, row, best_score)
-                if better:
+                score = row["val_f"] if select_by == "f" else -row["val_l1_chamfer"]
+                if score > best_score:
                     best_score, best_val, best_epoch = score, val, done
                     checkpoint(best_path, done)
             checkpoint(last_path, done)
@@ -376,6 +518,28 @@ def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, b
     return {"run_dir": str(run_dir), "epoch": max(cfg.epochs, start_epoch),
             "best_val_l1_chamfer": best_val["l1_chamfer"], "best_val_f": best_val["f"], "best_epoch": best_epoch,
             "final_val_l1_chamfer": None if val is None else val["l1_chamfer"],
-            "final_val_f": None if val is None else val["f"], "select_by": cfg.select_by,
+            "final_val_f": None if val is None else val["f"], "select_by": select_by,
             "validated_on": validated_on,
             "last": str(last_path), "best": str(best_path)}
+
+
+def train(data_dir, run_dir, preset: str = "small", epochs: int | None = None, batch_size: int | None = None,
+          device: str = "cpu", resume: bool = False, init=None, freeze=(), progress: bool = True,
+          **options) -> dict:
+    """Train (or resume) a MilliPCD run; returns a summary dict (``run_dir``, ``epoch``, ``best_epoch`` and
+    that epoch's ``best_val_l1_chamfer`` and ``best_val_f``, ``final_val_l1_chamfer``, ``final_val_f``,
+    ``select_by``, ``validated_on``, ``last``, ``best``).
+
+    ``data_dir``: a patch dataset (docs/CONTRACTS.md); may be None on resume (the stored one is used).
+    ``epochs``: total epochs of the run (default 30 for ``surface``, 700 for ``paper``, 100 for ``small``);
+    on resume a larger value extends the run. ``init``: checkpoint to start from (fine-tuning; its model
+    config is used); ``freeze``: blocks of ``init`` kept fixed (``score``, ``extractor``, ``seed``).
+    ``options``: other :class:`TrainConfig` fields (``lr``, ``alpha``, ``beta``, ``emd_points``,
+    ``val_every``, ``seed``, ...). The loop is :func:`train_loop` with a :class:`MilliPCDStep`.
+    Under ``torchrun`` (WORLD_SIZE > 1) trains with DistributedDataParallel (gloo on CPU, NCCL on CUDA);
+    only rank 0 writes the run directory. ``millipcd train`` also keeps freed memory in its process
+    (:func:`millipcd.heap.retain_freed_memory`: 7-10 % of a paper-preset step on CPU); this function leaves
+    the process's malloc alone.
+    """
+    return train_loop(MilliPCDStep(preset, init, freeze), data_dir, run_dir, epochs=epochs, batch_size=batch_size,
+                      device=device, resume=resume, progress=progress, options=options)

@@ -1,4 +1,5 @@
-"""DeepPoint baseline: shapes, a training loss that falls on a toy set, exact resume, checkpoints, CLI hook."""
+"""DeepPoint baseline: shapes, a training loss that falls on a toy set, exact resume, checkpoints, CLI hook;
+its training is the shared loop's (millipcd.train.train_loop with DeepPointStep)."""
 
 import json
 
@@ -68,6 +69,32 @@ def test_resume_reproduces_the_uninterrupted_run_exactly(tiny_data, tmp_path):
     assert ra[2]["train"] == rb[2]["train"] and ra[2]["val_l1_chamfer"] == rb[2]["val_l1_chamfer"]
     with pytest.raises(FileExistsError, match="already holds a run"):
         train_deeppoint(tiny_data, tmp_path / "a", epochs=1, **fast)
+
+
+VALIDATION_KEYS = {f"{split}_{k}" for split in ("val", "train") for k in ("l1_chamfer", "precision", "recall", "f")}
+
+
+def test_deeppoint_runs_in_the_shared_training_loop(tiny_data, tmp_path):
+    """DeepPoint's run folder is the one training loop's (millipcd.train.train_loop): MilliPCD's metrics
+    fields, loss_curve.png, best.pt by validation L1-Chamfer, the summary's keys."""
+    from millipcd.train import train_loop
+    from millipcd.baselines.deeppoint import DeepPointStep
+
+    summary = train_loop(DeepPointStep(), tiny_data, tmp_path / "run", epochs=2, batch_size=2, progress=False,
+                         options=dict(val_every=1, model=TINY))
+    rows = _rows(tmp_path / "run")
+    assert set(rows[0]) == {"epoch", "step"} | VALIDATION_KEYS
+    assert set(rows[1]) == set(rows[2]) == {"epoch", "step", "lr", "train", "samples_per_s", "epoch_s"} | VALIDATION_KEYS
+    assert rows[2]["lr"] == 1e-3 and rows[2]["step"] == 4
+    assert (tmp_path / "run" / "loss_curve.png").stat().st_size > 1000
+    assert summary["select_by"] == "l1_chamfer" and summary["validated_on"] == "val"
+    best = min(rows[1:], key=lambda r: r["val_l1_chamfer"])
+    assert summary["best_epoch"] == best["epoch"] and summary["best_val_l1_chamfer"] == best["val_l1_chamfer"]
+    assert summary["final_val_f"] == rows[2]["val_f"]
+    state = torch.load(tmp_path / "run" / "best.pt", weights_only=True)
+    assert state["format"] == "deeppoint-checkpoint" and state["epoch"] == best["epoch"]
+    assert {"opt_g", "opt_d", "train_config", "dataset_hash", "best_val_f"} <= set(state)
+    json.dumps(state["train_config"])   # plain JSON
 
 
 def test_checkpoint_loader_and_foreign_files(tiny_data, tmp_path):

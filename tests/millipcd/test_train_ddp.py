@@ -78,3 +78,39 @@ def test_every_rank_refuses_an_existing_run_folder(tmp_path):
     assert proc.returncode != 0
     assert proc.stdout.count("REFUSED") == 2, (proc.stdout, proc.stderr[-3000:])
     assert "already holds a run" in proc.stdout
+
+
+DEEPPOINT_SCRIPT = textwrap.dedent("""
+    import json, sys, torch
+    torch.set_num_threads(1)
+    from millipcd.baselines.deeppoint import train_deeppoint
+    s = train_deeppoint(sys.argv[1], sys.argv[2], epochs=2, batch_size=int(sys.argv[3]), val_every=1,
+                        progress=False, model=dict(encoder=(32, 64), decoder=(64,), disc_encoder=(32, 64),
+                                                   disc_head=(32,)))
+    print("SUMMARY", json.dumps(s))
+""")
+
+
+@pytest.mark.slow
+def test_deeppoint_trains_under_ddp_through_the_shared_loop(tmp_path):
+    """DeepPoint's GAN step under the shared loop's DDP (gradients averaged per optimiser): the same run as
+    one process with the global batch, up to float rounding."""
+    data = write_toy_dataset(tmp_path / "ds", n_train=8, n_val=2, input_points=64, output_points=128, seed=4)
+    script = tmp_path / "ddp_deeppoint.py"
+    script.write_text(DEEPPOINT_SCRIPT)
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+           str(script), str(data), str(tmp_path / "ddp"), "2"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.count("SUMMARY") == 2
+    single = subprocess.run([sys.executable, str(script), str(data), str(tmp_path / "single"), "4"],
+                            capture_output=True, text=True, timeout=240)
+    assert single.returncode == 0, single.stderr[-3000:]
+    ddp, one = (torch.load(tmp_path / r / "last.pt", weights_only=True) for r in ("ddp", "single"))
+    assert ddp["global_step"] == one["global_step"] == 4
+    for k in one["model"]:
+        assert torch.allclose(ddp["model"][k], one["model"][k], atol=1e-4, rtol=1e-3), k
+    rows = [json.loads(l) for l in (tmp_path / "ddp" / "metrics.jsonl").read_text().splitlines()]
+    srows = [json.loads(l) for l in (tmp_path / "single" / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [0, 1, 2]
+    assert rows[-1]["train"]["total"] == pytest.approx(srows[-1]["train"]["total"], rel=1e-4)
