@@ -24,7 +24,6 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,38 +34,7 @@ from millipcd.losses import LossWeights, l1_chamfer, total_loss
 from millipcd.metrics import precision_recall_f
 from millipcd.model import MilliPCD, preset as model_preset, read_checkpoint, save_checkpoint
 from millipcd.model.network import ModelConfig
-
-DEFAULT_EPOCHS = {"paper": 700, "small": 100, "surface": 30}
-FREEZABLE = ("score", "extractor", "seed")
-
-
-@dataclass
-class TrainConfig:
-    """Training settings (stored in checkpoints; a resumed run reuses them)."""
-
-    preset: str = "small"
-    epochs: int = 100
-    batch_size: int = 16                 # per process under DDP
-    lr: float = 1e-4
-    lr_step_epochs: int = 100            # learning rate x lr_gamma every lr_step_epochs epochs
-    lr_gamma: float = 0.5
-    alpha: float = 1.0
-    beta: float = 0.5
-    emd_points: int = 512
-    score_target: str = "exp"
-    use_score: bool = True               # False: the ablation without the score predictor
-    val_every: int = 5
-    seed: int = 0
-    augment: bool = True
-    max_translation: float = 0.2         # [m]
-    freeze: tuple = ()                   # subset of FREEZABLE, for fine-tuning
-    init: str | None = None              # checkpoint whose weights start the run
-    num_workers: int = 0
-    model_options: dict = field(default_factory=dict)   # ModelConfig fields over the preset's
-    select_by: str = "f"                 # best.pt by "f" (validation F@0.2 m, higher) or "l1_chamfer" (lower)
-
-    def __post_init__(self):
-        check_select_by(self.select_by)
+from millipcd.train_config import DEFAULT_EPOCHS, FREEZABLE, TrainConfig, check_select_by  # noqa: F401 (API)
 
 
 def _derived_seed(*parts: int) -> int:
@@ -203,11 +171,6 @@ def _read_metrics(path: Path, up_to_epoch: int) -> list[dict]:
         return []
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     return [r for r in rows if r["epoch"] <= up_to_epoch]
-
-
-def check_select_by(select_by: str) -> None:
-    if select_by not in ("f", "l1_chamfer"):
-        raise ValueError(f"select_by must be 'f' or 'l1_chamfer', got {select_by!r}")
 
 
 def average_gradients(params) -> None:

@@ -33,7 +33,8 @@ from millipcd.model import normalise
 from millipcd.model.network import as_point_batch
 from millipcd.model.checkpoint import build_model, read_checkpoint, save_atomic
 from millipcd.model.ops import shared_mlp
-from millipcd.train import ModelStep, average_gradients, check_select_by, evaluate_patches, train_loop
+from millipcd.baselines.deeppoint_config import DeepPointTrainConfig  # noqa: F401 (API)
+from millipcd.train import ModelStep, average_gradients, evaluate_patches, train_loop
 
 CHECKPOINT_FORMAT = "deeppoint-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -147,27 +148,6 @@ def load_deeppoint(path, device="cpu") -> tuple[DeepPoint, DeepPointConfig]:
 
 
 # --- training ---------------------------------------------------------------------------------------
-
-@dataclass
-class DeepPointTrainConfig:
-    """Training settings (stored in checkpoints; a resumed run reuses them)."""
-
-    epochs: int = 100
-    batch_size: int = 16                 # per process under DDP
-    lr: float = 1e-3                     # generator (Adam, betas 0.5/0.999 as usual for GANs)
-    lr_d: float = 1e-4                   # discriminator: slower, so it does not win outright
-    adv_weight: float = 0.01             # GAN loss weight beside the (normalised) Chamfer loss
-    val_every: int = 5
-    seed: int = 0
-    augment: bool = True
-    max_translation: float = 0.2         # [m]
-    model: dict = dataclasses.field(default_factory=dict)   # DeepPointConfig overrides
-    num_workers: int = 0
-    select_by: str = "l1_chamfer"        # best.pt by "l1_chamfer" (validation, lower) or "f" (F@0.2 m, higher)
-
-    def __post_init__(self):
-        check_select_by(self.select_by)
-
 
 @torch.no_grad()
 def evaluate_l1_chamfer(model: DeepPoint, ds: PatchDataset, batch_size: int, device) -> float:

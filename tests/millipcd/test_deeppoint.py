@@ -8,7 +8,6 @@ import pytest
 import torch
 
 from millipcd.baselines.deeppoint import DeepPoint, DeepPointConfig, load_deeppoint, train_deeppoint
-from millipcd.baselines.deeppoint_cli import run_deeppoint
 from millipcd.data import write_toy_dataset
 
 TINY = dict(encoder=(32, 64), decoder=(64,), disc_encoder=(32, 64), disc_head=(32,))
@@ -130,24 +129,61 @@ def test_cli_train_deeppoint_through_the_real_parser(tiny_data, tmp_path, capsys
     assert state["train_config"]["lr"] == 1e-4          # given explicitly, though it is MilliPCD's default
     assert main(["train", "--model", "deeppoint", "--resume", str(run), "--epochs", "2", "--quiet"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["epoch"] == 2
-    with pytest.raises(ValueError, match="--data DIR and -o RUN are required"):
-        run_deeppoint(_train_args(["--model", "deeppoint", "--data", str(tiny_data)]))
+    assert main(["train", "--model", "deeppoint", "--data", str(tiny_data)]) == 1
+    assert "--data DIR and -o RUN are required" in capsys.readouterr().err
 
 
 def test_cli_train_deeppoint_defaults(tiny_data, tmp_path, capsys):
     """Without --lr/--lr-d/--adv-weight DeepPoint keeps its own defaults (DeepPointTrainConfig)."""
-    args = _train_args(["--model", "deeppoint", "--data", str(tiny_data), "-o", str(tmp_path / "run"),
-                        "--epochs", "1", "--batch-size", "2", "--quiet"])
-    assert (args.lr, args.lr_d, args.adv_weight) == (None, None, None)
-    assert run_deeppoint(args) == 0
-    capsys.readouterr()
-    cfg = torch.load(tmp_path / "run" / "last.pt", weights_only=True)["train_config"]
-    assert (cfg["lr"], cfg["lr_d"], cfg["adv_weight"]) == (1e-3, 1e-4, 0.01)
-
-
-def test_cli_deeppoint_options_with_the_millipcd_model_are_an_error(tiny_data, tmp_path, capsys):
     from millipcd.cli.main import main
 
-    assert main(["train", "--data", str(tiny_data), "-o", str(tmp_path / "run"), "--adv-weight", "0.1"]) == 1
-    assert "--adv-weight applies to --model deeppoint only" in capsys.readouterr().err
+    args = _train_args(["--model", "deeppoint", "--data", str(tiny_data), "-o", str(tmp_path / "run")])
+    assert args.lr is None                              # the models' defaults differ: each keeps its own
+    assert (args.lr_d, args.adv_weight) == (1e-4, 0.01)
+    assert main(["train", "--model", "deeppoint", "--data", str(tiny_data), "-o", str(tmp_path / "run"),
+                 "--epochs", "1", "--batch-size", "2", "--quiet"]) == 0
+    capsys.readouterr()
+    cfg = torch.load(tmp_path / "run" / "last.pt", weights_only=True)["train_config"]
+    assert (cfg["lr"], cfg["lr_d"], cfg["adv_weight"], cfg["select_by"]) == (1e-3, 1e-4, 0.01, "l1_chamfer")
+
+
+@pytest.mark.parametrize("model, argv, text", [
+    ("millipcd", ["--adv-weight", "0.1"], "--adv-weight applies to --model deeppoint only"),
+    ("millipcd", ["--lr-d", "1e-4", "--adv-weight", "0.01"], "--lr-d and --adv-weight apply to --model deeppoint only"),
+    ("deeppoint", ["--alpha", "1"], "--alpha applies to --model millipcd only"),      # the default value too
+    ("deeppoint", ["--preset", "small"], "--preset applies to --model millipcd only"),
+    ("deeppoint", ["--model-option", "input_seeds=8"], "--model-option applies to --model millipcd only"),
+    ("deeppoint", ["--no-score-predictor"], "--no-score-predictor applies to --model millipcd only"),
+])
+def test_cli_options_of_the_other_model_are_a_one_line_error(tiny_data, tmp_path, capsys, model, argv, text):
+    from millipcd.cli.main import main
+
+    assert main(["train", "--model", model, "--data", str(tiny_data), "-o", str(tmp_path / "run"), *argv]) == 1
+    err = capsys.readouterr().err
+    assert err == f"millipcd train: error: {text}\n"
     assert not (tmp_path / "run").exists()
+
+
+def test_cli_deeppoint_options_are_checked_for_type(tiny_data, tmp_path, capsys):
+    from millipcd.cli.main import main
+
+    for argv, text in ((["--lr-d", "0"], "argument --lr-d: must be > 0"),
+                       (["--adv-weight", "-1"], "argument --adv-weight: must be >= 0"),
+                       (["--adv-weight", "x"], "argument --adv-weight: expected a number")):
+        with pytest.raises(SystemExit) as e:
+            main(["train", "--model", "deeppoint", "--data", str(tiny_data), "-o", str(tmp_path / "run"), *argv])
+        assert e.value.code == 2
+        err = capsys.readouterr().err
+        assert text in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_cli_resume_refuses_settings_it_would_ignore(tiny_data, tmp_path, capsys):
+    from millipcd.cli.main import main
+
+    run = tmp_path / "run"
+    assert main(["train", "--model", "deeppoint", "--data", str(tiny_data), "-o", str(run), "--epochs", "1",
+                 "--batch-size", "2", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["train", "--model", "deeppoint", "--resume", str(run), "--epochs", "2", "--lr", "1e-2"]) == 1
+    assert "--lr: a resumed run keeps the settings it was started with" in capsys.readouterr().err
+    assert torch.load(run / "last.pt", weights_only=True)["epoch"] == 1

@@ -1,0 +1,74 @@
+"""Training settings, torch-free: :class:`TrainConfig` (MilliPCD) and :func:`option`, the metadata of a
+config field that the command line turns into an option (``millipcd train --field-name``, built by
+:func:`millipcd.cli.types.add_config_options`, so that defaults, types and help live here only).
+
+A config is stored in every checkpoint as plain JSON (``dataclasses.asdict``); the metadata is not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+DEFAULT_EPOCHS = {"paper": 700, "small": 100, "surface": 30}
+FREEZABLE = ("score", "extractor", "seed")
+PRESET_NAMES = ("surface", "paper", "small")
+SELECT_BY = ("f", "l1_chamfer")
+
+
+def option(help: str, *, flag: str | None = None, lo: float | None = None, lo_open: bool = False,
+           choices=None, metavar: str | None = None, default_help: str | None = None, cli: bool = True) -> dict:
+    """Field metadata for the field's command-line option: ``help`` (the default is added to it, or
+    ``default_help``), ``flag`` (the option's name when not ``--field-name``; for a bool field that is True
+    by default, the ``--no-...`` flag that sets it False), ``lo`` / ``lo_open`` (the lowest value allowed,
+    excluded when lo_open), ``choices``, ``metavar``; ``cli=False``: no option."""
+    return {"cli": cli, "help": help, "flag": flag, "lo": lo, "lo_open": lo_open, "choices": choices,
+            "metavar": metavar, "default_help": default_help}
+
+
+def check_select_by(select_by: str) -> None:
+    if select_by not in SELECT_BY:
+        raise ValueError(f"select_by must be 'f' or 'l1_chamfer', got {select_by!r}")
+
+
+@dataclass
+class TrainConfig:
+    """Training settings of MilliPCD (stored in checkpoints; a resumed run reuses them). The defaults are
+    those of ``millipcd train``; :func:`millipcd.train.train` passes its own ``preset`` (default small)."""
+
+    preset: str = field(default="surface", metadata=option(
+        "network: surface (the local surface decoder of the shipped weights), paper (the paper's network) or "
+        "small (the paper's decoder at CPU size)", choices=PRESET_NAMES))
+    epochs: int | None = field(default=None, metadata=option(
+        "total epochs", lo=1, default_help="the preset's: " + ", ".join(f"{k} {v}" for k, v in DEFAULT_EPOCHS.items())))
+    batch_size: int = field(default=16, metadata=option("samples per step and process", lo=1))
+    lr: float = field(default=1e-4, metadata=option("Adam learning rate", lo=0, lo_open=True))
+    lr_step_epochs: int = field(default=100, metadata=option(
+        "the learning rate is multiplied by --lr-gamma every this many epochs", lo=1))
+    lr_gamma: float = field(default=0.5, metadata=option("learning rate decay factor", lo=0, lo_open=True))
+    alpha: float = field(default=1.0, metadata=option("weight of the score loss", lo=0))
+    beta: float = field(default=0.5, metadata=option("weight of the seed Chamfer loss", lo=0))
+    emd_points: int = field(default=512, metadata=option("subsample size of the EMD matching", lo=1))
+    score_target: str = field(default="exp", metadata=option(
+        "score target of an input point at distance d from the ground truth (exp: exp(-d))",
+        choices=("exp", "fractional", "normalised")))
+    use_score: bool = field(default=True, metadata=option(
+        "ablation: drop the score predictor", flag="--no-score-predictor"))
+    val_every: int = field(default=5, metadata=option("validate every N epochs", lo=1))
+    seed: int = field(default=0, metadata=option("seed of every random draw of the run", lo=0))
+    augment: bool = field(default=True, metadata=option("no rotation/translation augmentation", flag="--no-augment"))
+    max_translation: float = field(default=0.2, metadata=option("augmentation: largest shift per axis [m]", lo=0))
+    freeze: tuple = field(default=(), metadata=option(
+        "blocks of --init to keep fixed (fine-tuning)", choices=FREEZABLE))
+    init: str | None = field(default=None, metadata=option(
+        "start from this checkpoint's weights (fine-tuning)", metavar="CKPT"))
+    num_workers: int = field(default=0, metadata=option("data loader processes", flag="--workers", lo=0))
+    model_options: dict = field(default_factory=dict, metadata=option(
+        "override a model config field of the preset, e.g. input_seeds=16 or frame='\"centroid\"' "
+        "(repeatable; fields: millipcd.model.ModelConfig)", flag="--model-option", metavar="FIELD=JSON"))
+    select_by: str = field(default="f", metadata=option(
+        "best.pt by f (validation F@0.2 m, higher) or l1_chamfer (validation L1-Chamfer, lower)", choices=SELECT_BY))
+
+    def __post_init__(self):
+        check_select_by(self.select_by)
+        if self.epochs is None:
+            self.epochs = DEFAULT_EPOCHS.get(self.preset, 100)
