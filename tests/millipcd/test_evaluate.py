@@ -68,19 +68,48 @@ def test_a_shifted_copy_scores_the_shift(tmp_path):
     assert in_two["methods"] == res["methods"]
 
 
-def test_clouds_are_resampled_to_the_ground_truth_size():
+def test_clouds_are_resampled_to_the_ground_truth_size_for_the_emd():
     from millipcd.metrics import emd, l1_chamfer, resample_to
 
     gt = np.random.default_rng(1).random((50, 3)) * 40
-    # 25 points are topped up to 50 by repeating some of them: the point set, hence Chamfer, is unchanged
+    # Chamfer of the 25 points as they are; the EMD tops them up to 50 by repeating some (seed + 1)
     s = score_patch(gt[:25], gt, seed=0)
     assert s["l1_chamfer"] == pytest.approx(l1_chamfer(gt[:25], gt)) and s["l1_chamfer"] > 0
-    assert s["emd"] == pytest.approx(emd(resample_to(gt[:25], 50, 0), gt))
+    assert s["emd"] == pytest.approx(emd(gt, resample_to(gt[:25], 50, 1)))
     same = score_patch(gt[::-1], gt, seed=0)
     assert (same["l1_chamfer"], same["emd"]) == (0.0, pytest.approx(0.0, abs=1e-12)) and same["f_0.1"] == 1.0
     assert (s["precision_0.1"], s["recall_0.1"], s["points"]) == (1.0, 0.5, 25)   # half the gt is missing
     empty = score_patch(np.zeros((0, 3)), gt, seed=0)
     assert np.isnan(empty["l1_chamfer"]) and empty["f_0.2"] == 0.0 and empty["points"] == 0
+
+
+def test_patches_and_scans_share_one_metric_protocol(tmp_path):
+    """evaluate's per-patch rows and the scan-level cloud_metrics are both millipcd.metrics.score_cloud:
+    the same numbers for the same pair (cloud_metrics rounds them to 4 decimals, None for no distance)."""
+    from millipcd.data import PatchDataset
+    from millipcd.metrics import cloud_metrics, score_cloud
+
+    data = _dataset(tmp_path / "ds", shift=(0.03, 0.0, -0.04))
+    res = evaluate(data, tmp_path / "rep", gallery=0, seed=5, progress=False)
+    ds = PatchDataset(data, "test")
+    for i, row in enumerate(res["per_patch"]):
+        x, gt = ds.load(i)
+        want = score_cloud(np.unique(x, axis=0), gt, seed=5 + i)
+        assert row["traditional_ungated_l1_chamfer_m"] == pytest.approx(score_cloud(x, gt, seed=5 + i)["l1_chamfer"])
+        assert row["traditional_l1_chamfer_m"] == want["l1_chamfer"] and row["traditional_emd_m"] == want["emd"]
+        assert all(row[f"traditional_{k}"] == want[k] for k in want if k not in ("l1_chamfer", "emd"))
+        scan = cloud_metrics(np.unique(x, axis=0), gt, n=len(gt), seed=5 + i)
+        assert scan == {k: v if k == "points" else round(v, 4) for k, v in want.items()}
+    assert cloud_metrics(np.zeros((0, 3)), gt)["emd"] is None
+
+
+def test_methods_come_from_the_registry():
+    """No model is a special case of the protocol: each learned method is a registry entry."""
+    from millipcd.evaluate import LABELS, LEARNED, METHODS
+
+    assert METHODS == ("traditional", "deeppoint", "millipcd")
+    assert LEARNED["millipcd"].reads_intensity and not LEARNED["deeppoint"].reads_intensity
+    assert all(LABELS[m] for m in METHODS)
 
 
 def test_traditional_is_gated_to_the_ground_truths_range(tmp_path):
