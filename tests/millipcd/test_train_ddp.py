@@ -55,17 +55,19 @@ def test_two_process_ddp_equals_one_process_with_the_global_batch(tmp_path):
 
 
 @pytest.mark.slow
-def test_every_rank_refuses_an_existing_run_folder(tmp_path):
+@pytest.mark.parametrize("fit", ["millipcd.train import train", "millipcd.baselines.deeppoint import train_deeppoint as train"])
+def test_every_rank_refuses_an_existing_run_folder(tmp_path, fit):
     # Before the fix only rank 0 raised; rank 1 went on to the DDP constructor and waited there for ever
-    # (the subprocess timeout is the guard against that hang, not a timed assertion).
+    # (the subprocess timeout is the guard against that hang, not a timed assertion). Both models: the
+    # check is the shared loop's (millipcd.train.train_loop).
     data = write_toy_dataset(tmp_path / "ds", n_train=4, n_val=0, input_points=64, output_points=128, seed=4)
     run = tmp_path / "run"
     run.mkdir()
     (run / "last.pt").write_bytes(b"")
     script = tmp_path / "ddp_train.py"
-    script.write_text(textwrap.dedent("""
+    script.write_text(textwrap.dedent(f"""
         import sys
-        from millipcd.train import train
+        from {fit}
         try:
             train(sys.argv[1], sys.argv[2], epochs=1, batch_size=2, progress=False)
         except FileExistsError as e:
