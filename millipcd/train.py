@@ -235,6 +235,7 @@ class ModelStep:
         """After each epoch (a learning-rate schedule steps here)."""
 
     def lr(self) -> float:
+        """The learning rate that the epoch's metrics row reports (``lr``)."""
         raise NotImplementedError
 
     def predict(self, x: torch.Tensor, intensity: torch.Tensor):
