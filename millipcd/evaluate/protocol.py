@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from millipcd.evaluate.methods import EXTRA_METHODS, LABELS, METHODS, load_models, predict
+from millipcd.evaluate.methods import EXTRA_METHODS, LABELS, LEARNED, METHODS, load_models, predict
 from millipcd.evaluate.plots import plot_cdf, render_gallery
 from millipcd.evaluate.report import METRICS, PRF, median_ratios, report_markdown
 from millipcd.metrics import gate_to_range, score_cloud, summarize
@@ -60,10 +60,13 @@ def _score_all(tasks: list[tuple], workers: int, progress: bool) -> list[dict]:
 
 def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, split: str = "test",
              gallery: int = 4, batch_size: int = 8, seed: int = 0, device: str = "cpu",
-             max_patches: int | None = None, workers: int = 1, progress: bool = True) -> dict:
+             max_patches: int | None = None, workers: int = 1, progress: bool = True,
+             checkpoints: dict | None = None) -> dict:
     """Evaluate the methods on every patch of ``split`` of ``data_dir``; writes the report files (module
     docstring) into ``out_dir`` and returns the contents of ``results.json``. A method whose checkpoint is
-    None is left out (Traditional is always there). ``workers``: processes for the metrics."""
+    None is left out (Traditional is always there). ``checkpoints``: {method of the registry
+    (:data:`millipcd.evaluate.methods.LEARNED`): checkpoint}, over ``checkpoint`` (MilliPCD) and
+    ``deeppoint_checkpoint``. ``workers``: processes for the metrics."""
     from millipcd.data import PatchDataset, read_manifest
 
     t0 = time.perf_counter()
@@ -73,7 +76,12 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
     if len(ds) == 0:
         raise ValueError(f"{data_dir / 'dataset.json'}: no patches in split '{split}'")
     n = len(ds) if max_patches is None else min(len(ds), max_patches)
-    models = load_models({"millipcd": checkpoint, "deeppoint": deeppoint_checkpoint}, device)
+    checkpoints = {"millipcd": checkpoint, "deeppoint": deeppoint_checkpoint, **(checkpoints or {})}
+    unknown = sorted(set(checkpoints) - set(LEARNED))
+    if unknown:
+        raise ValueError(f"evaluate: no method {unknown[0]!r} (methods: {', '.join(LEARNED)})")
+    checkpoint, deeppoint_checkpoint = checkpoints["millipcd"], checkpoints["deeppoint"]
+    models = load_models(checkpoints, device)
     methods = [m for m in METHODS if m == "traditional" or m in models]
     entries = [p for p in manifest["patches"] if p["split"] == split][:n]
 
@@ -111,6 +119,7 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
                "input_points": manifest["input_points"], "output_points": manifest["output_points"],
                "checkpoint": None if checkpoint is None else str(checkpoint),
                "deeppoint_checkpoint": None if deeppoint_checkpoint is None else str(deeppoint_checkpoint),
+               "checkpoints": {m: None if c is None else str(c) for m, c in checkpoints.items()},
                "seed": seed, "methods": stats, "ratios": median_ratios(stats),
                "traditional_gate_m": max_range if positions_known else None,
                "per_patch": rows}   # the rows of patches.csv

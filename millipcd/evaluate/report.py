@@ -59,10 +59,16 @@ def report_markdown(results: dict) -> str:
                                    "range-gated (rebuild with `dataset derive` to gate it)."), "",
              prf_table(results["methods"]), ""]
     text += ["", "Paper, Table 6 (real data):", "", table6(paper), "",
-             f"Checkpoints: MilliPCD `{results['checkpoint']}`, DeepPoint `{results['deeppoint_checkpoint']}`.",
+             "Checkpoints: " + ", ".join(f"{LABELS[m]} `{c}`" for m, c in _checkpoints(results).items()) + ".",
              "Files: `patches.csv` (per patch), `cdf_l1_chamfer.png`, `cdf_emd.png`, `gallery.png`, "
              "`results.json`.", ""]
     return "\n".join(text)
+
+
+def _checkpoints(results: dict) -> dict:
+    """{method: checkpoint} of a results dict (results of before ``checkpoints``: the two named keys)."""
+    return results.get("checkpoints") or {"millipcd": results.get("checkpoint"),
+                                          "deeppoint": results.get("deeppoint_checkpoint")}
 
 
 def prf_table(stats: dict) -> str:

@@ -103,13 +103,15 @@ def test_patches_and_scans_share_one_metric_protocol(tmp_path):
     assert cloud_metrics(np.zeros((0, 3)), gt)["emd"] is None
 
 
-def test_methods_come_from_the_registry():
+def test_methods_come_from_the_registry(tmp_path):
     """No model is a special case of the protocol: each learned method is a registry entry."""
     from millipcd.evaluate import LABELS, LEARNED, METHODS
 
     assert METHODS == ("traditional", "deeppoint", "millipcd")
     assert LEARNED["millipcd"].reads_intensity and not LEARNED["deeppoint"].reads_intensity
     assert all(LABELS[m] for m in METHODS)
+    with pytest.raises(ValueError, match="no method 'nosuch'"):
+        evaluate(_dataset(tmp_path / "ds"), tmp_path / "rep", checkpoints={"nosuch": "x.pt"}, progress=False)
 
 
 def test_traditional_is_gated_to_the_ground_truths_range(tmp_path):
