@@ -11,9 +11,20 @@ Capture contents: ``adc`` at the radar config of ``radar_for(config)`` (IWR6843I
 4 by default instead of 16 to keep synthesis cheap; the frame period is 1/fps), ``t``, ``world_T_radar``
 (the *recorded* poses: true poses unless a pose-error model is set), ground truth = the room's
 ground-truth points visible along the true trajectory (``scenes.visible_points``), and per frame under
-``sim/``: ``path_counts`` int32 [4] and ``path_power`` float32 [4] (specular-only, with diffuse, with
-refraction, all; power = sum |a|^2 with isotropic antennas), ``hidden_paths`` int32 (scatterers behind
-walls), ``keyframe`` int32 (frame index whose pose was traced).
+``sim/``: ``path_counts`` int32 [4] and ``path_power`` float32 [4] with an attribute ``columns`` naming
+them (``sim.fmcw.PATH_STATS_COLUMNS``: specular, diffuse, through_wall, total; power = sum |a|^2 with
+isotropic antennas; read them by name with ``Capture.path_stats``), ``hidden_paths`` int32 (scatterers
+behind walls), ``keyframe`` int32 (frame index whose pose was traced).
+
+Behind walls: Sionna's refraction needs five interactions for a return from behind a stud wall (two
+faces each way plus the reflection), far beyond the default depth 2, so ``sim.hidden`` adds what lies
+behind non-metal walls analytically: the image-source return of every hidden planar face
+(``SimConfig.through_wall``, equal to Sionna's depth-5 path) and diffuse scatter (``SimConfig.hidden``).
+Single-bounce diffuse scatter comes by default from world-fixed points on every surface (``SimConfig.diffuse
+= "fixed"``, ``sim.hidden``): Sionna's own diffuse paths are a fresh random draw at every trace, so the
+speckle jumped at each keyframe; the fixed points' returns evolve with the radar's motion across keyframes
+(``tests/sim/test_simulate.py``). Sionna's higher-order diffuse paths are kept (about 18 % of the diffuse
+power seen through the antennas in the small office; they are still redrawn per trace).
 
 Resuming: the trajectory, traces (Sionna's deterministic solver) and noise (one generator per frame) are
 functions of the seed and frame index, so an interrupted run continues at its last committed frame and
@@ -32,9 +43,9 @@ from pathlib import Path
 import numpy as np
 
 from millipcd.radar import IWR6843ISK, RadarConfig
-from sim.fmcw import FrontEnd, ReturnPaths, Synthesizer
+from sim.fmcw import DIFFUSE, PATH_STATS_COLUMNS, THROUGH_WALL, FrontEnd, ReturnPaths, Synthesizer
 from sim.raytrace import TraceOptions
-from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory
+from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory, wall_scan_trajectory
 
 
 @dataclass(frozen=True)
@@ -49,9 +60,16 @@ class SimConfig:
     trace: TraceOptions = field(default_factory=TraceOptions)
     front_end: FrontEnd = field(default_factory=FrontEnd)
     noise: bool = True
-    hidden: bool = True
+    hidden: bool = True                   # diffuse scatter from surfaces behind walls (sim.hidden)
     hidden_spacing: float = 0.08          # [m] between candidate scatter points on hidden surfaces
+    through_wall: bool = True             # image returns of faces behind non-metal walls (sim.hidden)
+    diffuse: str = "fixed"                # single-bounce diffuse scatter: "fixed" (world-fixed points of
+                                          # sim.hidden, coherent as the radar moves) | "sionna" (the solver's,
+                                          # a fresh random draw at every keyframe); higher orders: Sionna's
+    paths: str = "all"                    # synthesise only one class: specular | diffuse | through_wall
+                                          # (ReturnPaths.categories; the specularity study's switch)
     style: HandheldStyle = field(default_factory=HandheldStyle)
+    scan_wall: int | None = None          # None: a free-hand walk; N: a scan facing wall N (wall_scan_trajectory)
     pose_error: PoseErrorModel | None = None
     gt_fov: tuple[float, float] = (60.0, 30.0)
     gt_max_range: float = 10.0
@@ -60,6 +78,10 @@ class SimConfig:
         if self.keyframe_every < 1 or self.num_loops < 1:
             raise ValueError(f"SimConfig: keyframe_every and num_loops must be >= 1 "
                              f"(got {self.keyframe_every}, {self.num_loops})")
+        if self.diffuse not in ("fixed", "sionna"):
+            raise ValueError(f"SimConfig.diffuse must be 'fixed' or 'sionna' (got {self.diffuse!r})")
+        if self.paths not in ("all", "specular", "diffuse", "through_wall"):
+            raise ValueError(f"SimConfig.paths must be all, specular, diffuse or through_wall (got {self.paths!r})")
         if not (self.fps > 0 and self.seconds > 0):
             raise ValueError(f"SimConfig: fps and seconds must be > 0 (got {self.fps:g}, {self.seconds:g})")
 
@@ -70,6 +92,9 @@ class SimConfig:
 def radar_for(config: SimConfig, base: RadarConfig = IWR6843ISK) -> RadarConfig:
     """The radar configuration of a simulated capture: ``base`` with the config's loops and frame rate."""
     return base.replace(num_loops=config.num_loops, frame_period=1.0 / config.fps)
+
+
+STATS_COLUMNS = {"path_counts": PATH_STATS_COLUMNS, "path_power": PATH_STATS_COLUMNS}
 
 
 def _trace_seed(seed: int, block: int) -> int:
@@ -88,8 +113,11 @@ def visible_ground_truth(room, poses, fov, max_range) -> np.ndarray | None:
 
 
 def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool = False, overwrite: bool = False,
-             progress: bool = True) -> dict:
+             progress: bool = True, on_block=None) -> dict:
     """Simulate a scan of the room in ``room_dir`` into ``out_path`` (a ``*.capture.h5``).
+
+    ``on_block(key, paths)``, if given, is called with each keyframe index and the ``ReturnPaths`` that
+    synthesise its block (after ``config.paths`` selected them): for studies of which path made what.
 
     Returns figures: frames written, wall and CPU time (all threads of this process) and frames per
     second of each, time spent tracing (+ hidden scatter) and synthesising (+ writing).
@@ -112,9 +140,15 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 raise ValueError(f"{out_path}: cannot resume, it was simulated with a different room or settings "
                                  "(use --overwrite to start again)")
 
-    traj = handheld_trajectory(room, config.seconds, config.fps, config.seed, config.style, config.pose_error)
+    if config.scan_wall is None:
+        traj = handheld_trajectory(room, config.seconds, config.fps, config.seed, config.style, config.pose_error)
+    else:
+        traj = wall_scan_trajectory(room, config.scan_wall, config.seconds, config.fps, config.seed,
+                                    pose_error=config.pose_error)
+    fixed_diffuse = config.diffuse == "fixed" and config.trace.diffuse
     tracer = RoomTracer(room, radar.center_frequency, config.trace)
-    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if config.hidden else None
+    behind_walls = config.hidden or config.through_wall or fixed_diffuse
+    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if behind_walls else None
     syn = Synthesizer(radar, config.front_end)
     n, K = len(traj), config.keyframe_every
     threads = torch.get_num_threads()
@@ -139,19 +173,38 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 key = min(block * K + K // 2, n - 1)
                 t0 = time.time()
                 paths = tracer.trace(traj.world_T_radar[key, :3, 3], seed=_trace_seed(config.seed, block))
-                stats = paths.stats()
                 n_hidden = 0
                 if hidden is not None:
-                    behind = hidden.paths(traj.world_T_radar[key], keep=config.trace.keep)
-                    n_hidden = len(behind)
-                    paths = ReturnPaths.concat([paths, behind], paths.origin)
+                    if fixed_diffuse:
+                        # Sionna's single-bounce diffuse paths (a fresh random draw at each trace) give way to
+                        # world-fixed scatter points; its higher-order diffuse paths (~18 % of the diffuse
+                        # power in the small office) stay
+                        paths = paths.select(~((paths.kind == DIFFUSE) & (paths.depth == 1)))
+                    parts = [paths]
+                    if config.hidden or fixed_diffuse:
+                        scatter = hidden.paths(traj.world_T_radar[key], keep=config.trace.keep,
+                                               include_visible=fixed_diffuse)
+                        behind = (scatter.kind & THROUGH_WALL) > 0
+                        if not config.hidden:
+                            scatter = scatter.select(~behind)
+                        parts.append(scatter)
+                        n_hidden = int(behind.sum()) if config.hidden else 0
+                    if config.through_wall:
+                        parts.append(hidden.image_paths(traj.world_T_radar[key], keep=config.trace.keep))
+                    paths = ReturnPaths.concat(parts, paths.origin)
+                if config.paths != "all":
+                    paths = paths.select(paths.categories()[config.paths])
+                stats = paths.stats()
+                if on_block is not None:
+                    on_block(key, paths)
                 t1 = time.time()
                 t_trace += t1 - t0
                 for f in frames:
                     g = torch.Generator().manual_seed(int(np.random.SeedSequence([config.seed, f, 7]).generate_state(1)[0]))
                     adc = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g, noise=config.noise)
                     w.append(adc, traj.t[f], traj.recorded_T_radar[f],
-                             extras={**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)})
+                             extras={**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)},
+                             extras_columns=STATS_COLUMNS)
                     written += 1
                     if bar is not None:
                         bar.update(1)
