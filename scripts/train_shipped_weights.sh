@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
-# How millipcd/weights/millipcd_surface_sim_AB.pt (weights 0.3.0) was made (see millipcd/weights/MODEL_CARD.md),
-# on the project's 2-core CPU machine: about 20 min of simulation and patch cutting for the 67 rooms (2 workers;
-# 16-20 s a room measured on the idle machine), 8 min of training, 10-20 min of evaluation. Every step resumes
-# (or is skipped) when run again.
-# (The release's 37 + 10 seed-0 rooms were simulated with 1024 -> 2048 point patches and re-cut to these settings
-# with `dataset derive`, which gives the same patches as building them directly, as below.)
+# How millipcd/weights/millipcd_surface_sim_AB.pt (weights 0.4.0) was made (see millipcd/weights/MODEL_CARD.md),
+# on the project's 2-core CPU machine, with the simulator after the realism issue (#16: receiver impairments,
+# through-wall returns, world-fixed diffuse scatter): about 25 min of simulation and patch cutting for the 90 rooms
+# (2 workers, 13-17 s a room), 10-15 min of training, 10 min of held-out scans, 10-20 min of patch evaluation.
+# Every step resumes (or is skipped) when run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 M=.venv/bin/millipcd
@@ -13,21 +12,19 @@ R=${RUNS:-runs}
 # points within 5 m of a pose (the range the ground truth covers) -> 4096 ground-truth points; rooms split 8:1:1
 PATCH="--poses 250 --stride 125 --patches-per-room 2 --loops 2 --gt-max-range 5 --input-points 2048 --output-points 4096 --input-max-range 5"
 
-$M dataset build -o $R/sA0 --style A --rooms 37 --seed 0 $PATCH --workers 2
-$M dataset build -o $R/sB0 --style B --rooms 10 --seed 0 $PATCH --workers 2
-$M dataset build -o $R/sA1 --style A --rooms 10 --seed 1 $PATCH --workers 2
-$M dataset build -o $R/sB1 --style B --rooms 10 --seed 1 $PATCH --workers 2
-$M dataset merge $R/sA0 $R/sB0 $R/sA1 $R/sB1 -o $R/sAB
+$M dataset build -o $R/sA --style A --rooms 50 --seed 0 $PATCH --workers 2
+$M dataset build -o $R/sB --style B --rooms 40 --seed 0 $PATCH --workers 2
+$M dataset merge $R/sA $R/sB -o $R/sAB
 
 # the local surface decoder (preset surface), 30 epochs, best.pt by validation F@0.2 m
 $M train --data $R/sAB -o $R/train_surface --preset surface --epochs 30 --batch-size 8 --lr 1e-3 --val-every 3
 
 .venv/bin/python -c "
 from millipcd.weights import pack
-pack('$R/train_surface/best.pt', 'millipcd/weights/millipcd_surface_sim_AB.pt', '$R/sAB', weights_version='0.3.0',
+pack('$R/train_surface/best.pt', 'millipcd/weights/millipcd_surface_sim_AB.pt', '$R/sAB', weights_version='0.4.0',
      ground_truth_max_range_m=5.0)"
 
 # rooms no dataset used (seeds 90001/90002 of both styles) and the built-ins, whole scans, against the coarse cloud
 .venv/bin/python benchmarks/heldout_scans.py --out $R/heldout --checkpoint millipcd/weights/millipcd_surface_sim_AB.pt
 # the patches of the test rooms (A and B), with the coarse cloud range-gated beside them
-$M evaluate --data $R/sAB --split test --checkpoint millipcd/weights/millipcd_surface_sim_AB.pt -o $R/eval_AB
+$M evaluate --data $R/sAB --split test --checkpoint millipcd/weights/millipcd_surface_sim_AB.pt -o $R/eval_AB --emd-points 2048 --workers 2

@@ -19,6 +19,9 @@ def register(sub) -> None:
     p.add_argument("--gallery", type=nonneg_int, default=4, help="patches in gallery.png (0: none; default 4)")
     p.add_argument("--max-patches", type=positive_int, help="evaluate only the first N patches of the split")
     p.add_argument("--seed", type=nonneg_int, default=0, help="resampling seed")
+    p.add_argument("--emd-points", type=positive_int, metavar="N",
+                   help="resample both clouds of a patch to N points for the exact EMD (default: the ground "
+                        "truth's size; 2048 is 8x faster than 4096)")
     p.add_argument("--workers", type=positive_int, default=1, help="processes for the exact EMD (default 1)")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -34,7 +37,7 @@ def run(args) -> int:
         checkpoint = default_checkpoint()
     results = evaluate(args.data, args.output, checkpoint, args.checkpoint_deeppoint, split=args.split,
                        gallery=args.gallery, seed=args.seed, device=args.device, max_patches=args.max_patches,
-                       workers=args.workers, progress=not args.quiet)
+                       workers=args.workers, progress=not args.quiet, emd_points=args.emd_points)
     print(table6(results["methods"]))
     from millipcd.errors import plural
 

@@ -20,11 +20,12 @@ from millipcd.evaluate.report import METRICS, PRF, median_ratios, report_markdow
 from millipcd.metrics import gate_to_range, score_cloud, summarize
 
 
-def score_patch(pred, gt, seed: int) -> dict:
+def score_patch(pred, gt, seed: int, emd_points: int | None = None) -> dict:
     """:func:`millipcd.metrics.score_cloud` of ``pred float [N, 3]`` against a patch's ``gt float [M, 3]``
-    (the EMD at M points): ``l1_chamfer``, ``emd`` [m] (NaN for an empty ``pred``), ``precision_t``,
-    ``recall_t``, ``f_t`` at each of THRESHOLDS, ``points`` (the protocol of the scan-level metrics too)."""
-    return score_cloud(pred, gt, seed=seed)
+    (the EMD at ``emd_points`` points, default M): ``l1_chamfer``, ``emd`` [m] (NaN for an empty ``pred``),
+    ``precision_t``, ``recall_t``, ``f_t`` at each of THRESHOLDS, ``points`` (the protocol of the scan-level
+    metrics too)."""
+    return score_cloud(pred, gt, n=emd_points, seed=seed)
 
 
 def gate_patch_input(path, x: np.ndarray, max_range: float | None) -> tuple[np.ndarray, bool]:
@@ -39,12 +40,12 @@ def gate_patch_input(path, x: np.ndarray, max_range: float | None) -> tuple[np.n
 
 
 def _score_task(task: tuple) -> dict:
-    pred, gt, seed = task
-    return score_patch(pred, gt, seed)
+    pred, gt, seed, emd_points = task
+    return score_patch(pred, gt, seed, emd_points)
 
 
 def _score_all(tasks: list[tuple], workers: int, progress: bool) -> list[dict]:
-    """score_patch over ``(pred, gt, seed)`` tasks, in ``workers`` processes (exact EMD at 2048 points
+    """score_patch over ``(pred, gt, seed, emd_points)`` tasks, in ``workers`` processes (exact EMD at 2048 points
     takes seconds per pair, so this is where evaluation spends its time)."""
     from tqdm import tqdm
 
@@ -61,12 +62,14 @@ def _score_all(tasks: list[tuple], workers: int, progress: bool) -> list[dict]:
 def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, split: str = "test",
              gallery: int = 4, batch_size: int = 8, seed: int = 0, device: str = "cpu",
              max_patches: int | None = None, workers: int = 1, progress: bool = True,
-             checkpoints: dict | None = None) -> dict:
+             checkpoints: dict | None = None, emd_points: int | None = None) -> dict:
     """Evaluate the methods on every patch of ``split`` of ``data_dir``; writes the report files (module
     docstring) into ``out_dir`` and returns the contents of ``results.json``. A method whose checkpoint is
     None is left out (Traditional is always there). ``checkpoints``: {method of the registry
     (:data:`millipcd.evaluate.methods.LEARNED`): checkpoint}, over ``checkpoint`` (MilliPCD) and
-    ``deeppoint_checkpoint``. ``workers``: processes for the metrics."""
+    ``deeppoint_checkpoint``. ``workers``: processes for the metrics. ``emd_points``: both clouds of a patch
+    resampled to this many points for the exact EMD (default: the ground truth's size; the exact matching
+    grows as its cube, about a minute a pair at 4096 points on this project's CPU, 8x less at 2048)."""
     from millipcd.data import PatchDataset, read_manifest
 
     t0 = time.perf_counter()
@@ -94,7 +97,9 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
     for name, model in models.items():
         preds[name] = predict(name, model, list(inputs), batch_size, intensities)
     all_methods = methods + list(EXTRA_METHODS)
-    tasks = [(preds[m][i], gts[i].astype(np.float64), seed + i) for i in range(n) for m in all_methods]
+    if emd_points is not None and emd_points < 1:
+        raise ValueError(f"evaluate: emd_points must be >= 1, got {emd_points}")
+    tasks = [(preds[m][i], gts[i].astype(np.float64), seed + i, emd_points) for i in range(n) for m in all_methods]
     scores = iter(_score_all(tasks, workers, progress))
     rows = []
     for i in range(n):
@@ -120,7 +125,7 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
                "checkpoint": None if checkpoint is None else str(checkpoint),
                "deeppoint_checkpoint": None if deeppoint_checkpoint is None else str(deeppoint_checkpoint),
                "checkpoints": {m: None if c is None else str(c) for m, c in checkpoints.items()},
-               "seed": seed, "methods": stats, "ratios": median_ratios(stats),
+               "seed": seed, "emd_points": emd_points or manifest["output_points"], "methods": stats, "ratios": median_ratios(stats),
                "traditional_gate_m": max_range if positions_known else None,
                "per_patch": rows}   # the rows of patches.csv
     for key, label in METRICS.items():

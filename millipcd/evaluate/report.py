@@ -41,8 +41,8 @@ def report_markdown(results: dict) -> str:
     paper = {m: {k: {"median": v[0], "p90": v[1]} for k, v in d.items()} for m, d in PAPER.items()}
     style = f", style {results['style']}" if results.get("style") else ""
     text = [f"# Evaluation: `{results['data_dir']}` ({results['split']} split{style}, {results['patches']} patches)",
-            "", "L1 Chamfer of the clouds as they are, exact EMD of both resampled to the ground truth's "
-            f"{results['output_points']} points (seeded; millipcd.metrics.score_cloud); metres, lower is better.", "", table6(results["methods"]), ""]
+            "", "L1 Chamfer of the clouds as they are, exact EMD of both resampled to "
+            f"{results.get('emd_points', results['output_points'])} points (seeded; millipcd.metrics.score_cloud); metres, lower is better.", "", table6(results["methods"]), ""]
     for key, value in results["ratios"].items():
         base = key.split("_over_")[1].split("_median")[0]
         if key.endswith("l1_chamfer"):

@@ -66,6 +66,12 @@ def test_a_shifted_copy_scores_the_shift(tmp_path):
     assert len(rows) == 3 and all(float(r["traditional_emd_m"]) == pytest.approx(0.05, rel=1e-5) for r in rows)
     in_two = evaluate(data, tmp_path / "rep2", gallery=0, workers=2, progress=False)
     assert in_two["methods"] == res["methods"]
+    # EMD at 16 points: two independent 16-point subsamples of clouds whose points lie metres apart, so
+    # the matching pairs other points than the shifted copies (EMD of metres), while L1-ChD keeps the shift
+    few = evaluate(data, tmp_path / "rep3", gallery=0, progress=False, emd_points=16)
+    assert few["emd_points"] == 16 and "resampled to 16 points" in (tmp_path / "rep3" / "report.md").read_text()
+    assert few["methods"]["traditional"]["emd"]["median"] > 1.0
+    assert few["methods"]["traditional"]["l1_chamfer"]["median"] == pytest.approx(0.05, rel=1e-5)
 
 
 def test_clouds_are_resampled_to_the_ground_truth_size_for_the_emd():
