@@ -19,6 +19,9 @@ def register(sub):
     p.add_argument("--wall", type=nonneg_int, default=None, metavar="N",
                    help="scan facing wall N (floor-polygon edge; 1 = east in the built-in rectangular rooms) "
                         "instead of a free-hand walk")
+    p.add_argument("--ideal-receiver", action="store_true",
+                   help="no receiver impairments (leakage, static floor, DC, I/Q image; symmetric antenna pattern): "
+                        "every point then comes from the paths alone")
     p.add_argument("--quiet", action="store_true", help="no progress bars (stage lines only)")
     p.set_defaults(func=run)
 
@@ -27,5 +30,5 @@ def run(args):
     from millipcd.workflows.specularity import run_specularity
 
     run_specularity(args.room, args.output, seconds=args.seconds, seed=args.seed, scan_wall=args.wall,
-                    progress=not args.quiet)
+                    progress=not args.quiet, ideal_receiver=args.ideal_receiver)
     return 0

@@ -143,13 +143,19 @@ def _variant_figures(room, cloud, frames: int, gt_points, surfaces_tree, keyfram
 
 
 def run_specularity(room_dir, out, seconds: float = 4.0, seed: int = 0, scan_wall: int | None = None,
-                    num_loops: int = 2, progress: bool = True, echo=print) -> dict:
-    """Run the study of ``room_dir`` into folder ``out``; returns the figures written to specularity.json."""
+                    num_loops: int = 2, progress: bool = True, echo=print, ideal_receiver: bool = False) -> dict:
+    """Run the study of ``room_dir`` into folder ``out``; returns the figures written to specularity.json.
+
+    ``ideal_receiver``: simulate without the receiver's impairments (``sim.receiver.Receiver.off()``: no
+    leakage, static floor, DC, I/Q image; symmetric antenna pattern), so that every point comes from the
+    propagation paths alone; by default the IWR6843ISK receiver model is on, as in every simulated scan."""
     import scenes
     from scipy.spatial import cKDTree
 
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
+    from sim.fmcw import FrontEnd
+    from sim.receiver import Receiver
     from sim.simulate import SimConfig, radar_for, simulate
 
     room_dir = Path(room_dir)
@@ -159,10 +165,13 @@ def run_specularity(room_dir, out, seconds: float = 4.0, seed: int = 0, scan_wal
     t_start = time.time()
     surfaces = cKDTree(_surface_points(room))
     figures = {"room": room.name, "room_dir": str(room_dir.resolve()), "seconds": seconds, "seed": seed,
-               "scan_wall": scan_wall, "variants": {}}
+               "scan_wall": scan_wall, "receiver": "ideal" if ideal_receiver else "IWR6843ISK (sim.receiver defaults)",
+               "variants": {}}
+    front_end = FrontEnd(receiver=Receiver.off()) if ideal_receiver else FrontEnd()
     power_shares = None
     for i, variant in enumerate(VARIANTS):
-        cfg = SimConfig(seconds=seconds, seed=seed, num_loops=num_loops, paths=variant, scan_wall=scan_wall)
+        cfg = SimConfig(seconds=seconds, seed=seed, num_loops=num_loops, paths=variant, scan_wall=scan_wall,
+                        front_end=front_end)
         radar = radar_for(cfg)
         path = out / f"{variant}.capture.h5"
         echo(f"[specularity] {i + 1}/{len(VARIANTS)} {variant}: simulate {seconds:g} s -> {path.name}")
@@ -258,6 +267,7 @@ def report_text(f: dict) -> str:
     lines = [f"# Specularity study: {f['room']}", "",
              f"Scan: {f['seconds']:g} s, seed {f['seed']}" + (f", facing wall {f['scan_wall']}" if f["scan_wall"] is not None
                                                                else ", free-hand walk")
+             + f", receiver {f.get('receiver', 'IWR6843ISK (sim.receiver defaults)')}"
              + ". The same scan simulated with one class of paths at a time, imaged in frame mode "
                "(`millipcd.workflows.specularity`; figures in specularity.json, picture specularity.png).", "",
              "| paths | points/frame | per visible wall and frame | outside the room | of those on a real surface "

@@ -17,9 +17,11 @@ def cabinet_room(tmp_path_factory):
     return d
 
 
-def test_specularity_on_the_cabinet_behind_drywall(cabinet_room, tmp_path, capsys):
+@pytest.mark.parametrize("ideal", [False, True], ids=["receiver", "ideal-receiver"])
+def test_specularity_on_the_cabinet_behind_drywall(cabinet_room, tmp_path, capsys, ideal):
     out = tmp_path / "study"
-    assert main(["specularity", str(cabinet_room), "-o", str(out), "--seconds", "0.4", "--wall", "1", "--quiet"]) == 0
+    assert main(["specularity", str(cabinet_room), "-o", str(out), "--seconds", "0.4", "--wall", "1", "--quiet"]
+                + ["--ideal-receiver"] * ideal) == 0
     printed = capsys.readouterr().out
     assert "[specularity] 4/4 all" in printed                               # progress, stage by stage
     f = json.loads((out / "specularity.json").read_text())
@@ -34,7 +36,13 @@ def test_specularity_on_the_cabinet_behind_drywall(cabinet_room, tmp_path, capsy
     # wall's outer face, i.e. outside the room but on real surfaces
     tw = v["through_wall"]
     assert tw["points"] > 0 and tw["outside_share"] > 0.1 and tw["outside_on_a_surface_share"] > 0.5
-    assert v["specular"]["outside_share"] == 0.0
+    # with the paths alone a specular return lies on the wall it came from; with the receiver model on, its
+    # impairments add points off the walls (13 % of the specular-only points outside the room here)
+    assert f["receiver"] == ("ideal" if ideal else "IWR6843ISK (sim.receiver defaults)")
+    if ideal:
+        assert v["specular"]["outside_share"] == 0.0
+    else:
+        assert v["specular"]["outside_share"] < tw["outside_share"]
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
 
