@@ -158,13 +158,18 @@ def test_fixed_diffuse_scatter_stays_coherent_across_keyframes(office, tmp_path)
     across a keyframe boundary as within a block; Sionna's diffuse paths are a fresh random draw at every
     trace and decorrelate there. (Depth 1: Sionna's second-order diffuse paths, which the default keeps,
     are still redrawn per trace: with them, measured 0.37 within and 0.23 across.)"""
+    from sim.fmcw import FrontEnd
     from sim.raytrace import TraceOptions
+    from sim.receiver import Receiver
 
     figures = {}
     for mode in ("fixed", "sionna"):
         out = tmp_path / f"{mode}.capture.h5"
+        # the ideal receiver: its static floor is mostly a board-fixed pattern, the same in every frame,
+        # which would correlate consecutive frames whatever the paths do
         simulate(office, out, SimConfig(seconds=1.0, seed=1, noise=False, diffuse=mode, paths="diffuse",
-                                        trace=TraceOptions(max_depth=1)), progress=False)
+                                        trace=TraceOptions(max_depth=1), front_end=FrontEnd(receiver=Receiver.off())),
+                 progress=False)
         figures[mode] = _consecutive_correlation(out)
     within, across = figures["fixed"]
     assert across > 0.85 * within                        # measured 0.323 across, 0.333 within
