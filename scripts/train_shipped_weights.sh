@@ -16,13 +16,15 @@ $M dataset build -o $R/sA --style A --rooms 50 --seed 0 $PATCH --workers 2
 $M dataset build -o $R/sB --style B --rooms 40 --seed 0 $PATCH --workers 2
 $M dataset merge $R/sA $R/sB -o $R/sAB
 
-# the local surface decoder (preset surface), 30 epochs, best.pt by validation F@0.2 m
+# the local surface decoder (preset surface), 30 epochs; the shipped weights are the last epoch (last.pt), not
+# best.pt (validation F@0.2 peaked at epoch 15, 0.562, against 0.545 at 30 on 27 noisy validation patches,
+# while validation precision kept rising, 0.75 -> 0.81; the model card has both on the held-out scans)
 $M train --data $R/sAB -o $R/train_surface --preset surface --epochs 30 --batch-size 8 --lr 1e-3 --val-every 3
 
 .venv/bin/python -c "
 from millipcd.weights import pack
-pack('$R/train_surface/best.pt', 'millipcd/weights/millipcd_surface_sim_AB.pt', '$R/sAB', weights_version='0.4.0',
-     ground_truth_max_range_m=5.0)"
+pack('$R/train_surface/last.pt', 'millipcd/weights/millipcd_surface_sim_AB.pt', '$R/sAB', weights_version='0.4.0',
+     ground_truth_max_range_m=5.0, selected='the last epoch (30) of the fixed-length run')"
 
 # rooms no dataset used (seeds 90001/90002 of both styles) and the built-ins, whole scans, against the coarse cloud
 .venv/bin/python benchmarks/heldout_scans.py --out $R/heldout --checkpoint millipcd/weights/millipcd_surface_sim_AB.pt
