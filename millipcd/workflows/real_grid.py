@@ -156,15 +156,18 @@ def simulate_grid(room_dir, out_path, radar, world_T_radar, room_T_world, seed: 
 
     import scenes
     from millipcd.capture import CaptureWriter
-    from sim.fmcw import Synthesizer
+    from sim.fmcw import FrontEnd, Synthesizer
     from sim.raytrace import RoomTracer, TraceOptions, sionna_versions
+    from sim.receiver import noise_rms_for
     from sim.simulate import visible_ground_truth
 
     room = scenes.load(room_dir)   # the one scene-folder reader; sim takes a scenes.Room
     poses = np.asarray(world_T_radar, dtype=np.float64)
     room_poses = room_T_world @ poses
     tracer = RoomTracer(room, radar.center_frequency, TraceOptions(rays=rays))
-    syn = Synthesizer(radar)
+    # thermal noise at this recording's sample rate (FrontEnd's default is the 7.2 Msps preset's)
+    front_end = FrontEnd(adc_noise_rms=noise_rms_for(radar.sample_rate))
+    syn = Synthesizer(radar, front_end)
     world_T_room = np.linalg.inv(room_T_world)
     gt = visible_ground_truth(room, room_poses[:: max(1, len(poses) // 8)], (60.0, 30.0), 10.0)
     threads = torch.get_num_threads()
@@ -174,6 +177,7 @@ def simulate_grid(room_dir, out_path, radar, world_T_radar, room_T_world, seed: 
         with CaptureWriter(out_path, radar=radar, source="sim", overwrite=True, provenance={
                 "generator": "millipcd hw grid-scan (simulate_grid)", "room": str(Path(room_dir).resolve()),
                 "seed": seed, "rays": rays, "keyframe_every": keyframe_every, "versions": sionna_versions(),
+                "adc_noise_rms": front_end.adc_noise_rms,
                 "room_T_world": np.asarray(room_T_world).tolist()}) as w:
             if gt is not None:
                 w.set_ground_truth((gt @ world_T_room[:3, :3].T + world_T_room[:3, 3]).astype(np.float32))

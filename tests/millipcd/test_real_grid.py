@@ -116,6 +116,11 @@ def test_example_script_on_a_reduced_grid(example_out):
     depth, _ = read_ply(example_out / "depth.ply")
     assert crop_to_view(depth, (40.0, 25.0), 0.5, 4.0).all() and len(depth) > 1000
     assert m["sim"]["points"] > 0
+    from millipcd.capture import Capture
+
+    with Capture(example_out / "sim.capture.h5") as sim:
+        # thermal noise at the recording's 2.047 Msps: 4.97 counts at 4 Msps scaled by sqrt(fs) (sim.receiver)
+        assert sim.provenance["adc_noise_rms"] == pytest.approx(4.97 * np.sqrt(2.047e6 / 4e6), rel=1e-6)
 
 
 def test_fine_tuning_path_on_the_real_capture(example_out, grid_dir, tmp_path):
