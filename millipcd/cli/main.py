@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
-# Order is the order of ``millipcd --help``. A module not present yet (its issue not landed) is skipped.
+# Order is the order of ``millipcd --help``; each module registers its subcommand.
 COMMAND_MODULES = ["demo", "info", "image", "room", "simulate", "hw", "dataset", "train", "evaluate",
                    "reconstruct", "view", "study", "specularity"]
 
@@ -56,8 +55,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"millipcd {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
-        if importlib.util.find_spec(f"millipcd.cli.{name}") is None:
-            continue
         importlib.import_module(f"millipcd.cli.{name}").register(sub)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     for child in _subparsers(parser):
