@@ -72,6 +72,8 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
     grows as its cube, about a minute a pair at 4096 points on this project's CPU, 8x less at 2048)."""
     from millipcd.data import PatchDataset, read_manifest
 
+    if emd_points is not None and emd_points < 1:
+        raise ValueError(f"evaluate: emd_points must be >= 1, got {emd_points}")
     t0 = time.perf_counter()
     data_dir, out_dir = Path(data_dir), Path(out_dir)
     manifest = read_manifest(data_dir)
@@ -97,8 +99,6 @@ def evaluate(data_dir, out_dir, checkpoint=None, deeppoint_checkpoint=None, spli
     for name, model in models.items():
         preds[name] = predict(name, model, list(inputs), batch_size, intensities)
     all_methods = methods + list(EXTRA_METHODS)
-    if emd_points is not None and emd_points < 1:
-        raise ValueError(f"evaluate: emd_points must be >= 1, got {emd_points}")
     tasks = [(preds[m][i], gts[i].astype(np.float64), seed + i, emd_points) for i in range(n) for m in all_methods]
     scores = iter(_score_all(tasks, workers, progress))
     rows = []
