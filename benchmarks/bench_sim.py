@@ -5,8 +5,8 @@ and at depth 3; the returned power against rays (convergence of the diffuse part
 third bounce adds; synthesis time per frame; end-to-end frames/s of ``simulate`` with default settings
 (one trace per 10 frames) and with 10x more rays, in wall time and in CPU time (the machine may be
 shared); keyframe carry against tracing every frame; the cost of the through-wall image returns and of the
-world-fixed diffuse scatter; and end to end "before" (Sionna's per-trace diffuse, no image returns: main
-before issue 16) against the default, on the small office and on ``cabinet_behind_drywall`` scanned facing
+world-fixed diffuse scatter; and end to end "before" (Sionna's per-trace diffuse, no image returns, no
+receiver model: main before issue 16) against the default, on the small office and on ``cabinet_behind_drywall`` scanned facing
 its east wall. Ends with one JSON line of the figures.
 
     .venv/bin/python benchmarks/bench_sim.py [--seconds 3] [--quick]
@@ -149,11 +149,15 @@ def main():
           + ", ".join(f"{k}: {coh[k]:.3f} ({100 * moved[k]:.1f} cm)" for k in coh))
 
     # before/after in one run on this machine: "before" = the settings of main before issue 16 (Sionna's
-    # per-trace diffuse, no through-wall image returns); "default" = everything on. The cabinet room is
-    # scanned facing its east wall (the hidden cabinet behind it).
+    # per-trace diffuse, no through-wall image returns, no receiver model, 4.0 counts of thermal noise);
+    # "default" = everything on. The cabinet room is scanned facing its east wall (the hidden cabinet).
+    from sim.fmcw import FrontEnd
+    from sim.receiver import Receiver
+
     cab_dir = tmp / "cabinet_behind_drywall"
     scenes.builtin("cabinet_behind_drywall").save(cab_dir, preview=False)
-    before = {"diffuse": "sionna", "through_wall": False}
+    before = {"diffuse": "sionna", "through_wall": False,
+              "front_end": FrontEnd(adc_noise_rms=4.0, receiver=Receiver.off())}
     for name, rdir, c, secs in (("before", room_dir, SimConfig(**before), args.seconds),
                                 ("default", room_dir, cfg, args.seconds),
                                 ("cabinet_before", cab_dir, SimConfig(scan_wall=1, **before), args.seconds),

@@ -83,7 +83,7 @@ def depth_to_points(depth, camera: Pinhole, offset=(0.0, 0.0, 0.0), stride: int 
 def crop_to_view(points, fov_deg=(60.0, 30.0), r_min: float = 0.0, r_max: float = 10.0) -> np.ndarray:
     """bool [M]: points [M, 3] (radar frame) with |azimuth| <= fov_deg[0], |elevation| <= fov_deg[1] and
     range in [r_min, r_max] [m]: :func:`millipcd.radar.in_field_of_view` (the project's one field-of-view
-    test) of a radar at the origin, and the near bound r_min."""
+    test) of a radar at the origin, in front of it (x > 0), and the near bound r_min."""
     p = np.asarray(points, dtype=np.float64)
     inside = in_field_of_view(p, np.eye(4), fov_deg, r_max)
     return inside & (np.einsum("ij,ij->i", p, p) >= r_min * r_min) & (p[:, 0] > 0)

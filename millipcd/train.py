@@ -64,19 +64,11 @@ F_THRESHOLD = 0.2   # [m] of the F-score that validation reports and selects by
 
 
 @torch.no_grad()
-def evaluate_l1_chamfer(model: MilliPCD, ds: PatchDataset, batch_size: int, device) -> float:
-    """Mean L1-Chamfer [m] of the model's dense output over all patches of ``ds`` (eval mode)."""
-    return evaluate_patches(model, ds, batch_size, device)["l1_chamfer"]
-
-
-@torch.no_grad()
-def evaluate_patches(model: MilliPCD, ds: PatchDataset, batch_size: int, device, limit: int | None = None,
-                     predict=None) -> dict:
+def evaluate_patches(model, ds: PatchDataset, batch_size: int, device, limit: int | None,
+                     predict) -> dict:
     """Means over the first ``limit`` (default all) patches of ``ds``, eval mode: ``l1_chamfer`` [m] of the
-    fixed-size dense output, and ``precision``, ``recall``, ``f`` at F_THRESHOLD of what
-    ``model.reconstruct`` returns (for the local decoder: the children of the confident points).
-    ``predict(x, intensity) -> (dense [B, M, 3], clouds)``: another model's outputs (a ModelStep's)."""
-    predict = predict or (lambda x, inten: (model(x, inten)["dense"], model.reconstruct(x, intensity=inten)))
+    fixed-size dense output, and ``precision``, ``recall``, ``f`` at F_THRESHOLD of the clouds that
+    ``predict(x, intensity) -> (dense [B, M, 3], clouds)`` returns (a ModelStep's ``predict``)."""
     was = model.training
     model.eval()
     n = len(ds) if limit is None else min(limit, len(ds))
@@ -94,7 +86,7 @@ def evaluate_patches(model: MilliPCD, ds: PatchDataset, batch_size: int, device,
     return {k: v / max(count, 1) for k, v in sums.items()}
 
 
-def _validation_row(model, val_ds, train_eval_ds, batch_size, device, predict=None) -> dict:
+def _validation_row(model, val_ds, train_eval_ds, batch_size, device, predict) -> dict:
     """The validation entries of a metrics row: ``val_l1_chamfer``, ``val_precision/recall/f`` and the same
     ``train_...`` on up to 32 unaugmented training patches (the fit, for the learning curves)."""
     row = {f"val_{k}": v for k, v in evaluate_patches(model, val_ds, batch_size, device, None, predict).items()}
@@ -328,7 +320,12 @@ class MilliPCDStep(ModelStep):
         return self.optimizer.param_groups[0]["lr"]
 
     def predict(self, x, intensity):
-        return self.model(x, intensity)["dense"], self.model.reconstruct(x, intensity=intensity)
+        # one forward pass: the fixed-size dense output and what `reconstruct` keeps (validation patches
+        # already have input_points points, so reconstruct's resampling never applies here)
+        out = self.model(x, intensity)
+        if self.model_cfg.decoder != "local":
+            return out["dense"], out["dense"]
+        return out["dense"], self.model.surface_points(x, intensity=intensity, out=out)
 
     def save(self, path, **entries) -> None:
         save_checkpoint(path, self.model, optimizer=self.optimizer.state_dict(),

@@ -267,11 +267,11 @@ class Synthesizer:
         tx_m = mid + self.tx_local @ rot.T                                              # [T, 3]
         rx_m = mid + self.rx_local @ rot.T                                              # [R, 3]
         tau_ref = self.delays(paths, tx_m[:, None, :].expand(T, R, 3), rx_m[None].expand(T, R, 3))  # [T,R,P]
-        # Carrier phase per chirp. The exact phase of sample n is f0 tau + S tau t_n (t_n = n / fs from the
-        # first sample) = f_c tau + S tau (t_n - t_mid), f_c the frequency at the centre of the sampled ramp
-        # (t_mid = (N - 1) / (2 fs)). With the beat held at tau_ref that is f_c tau + S tau_ref (t_n - t_mid):
-        # the chirp-to-chirp (Doppler, motion) phase runs at f_c, and for tau = tau_ref it equals f0 tau + S tau
-        # t_n exactly (a static target is unchanged). Reduced mod 1 in float64 (f_c tau ~ 1e3 cycles).
+        # Carrier phase per chirp. The exact phase of sample n is f0 tau - S tau^2 / 2 + S tau t_n (t_n = n / fs
+        # from the first sample) = f_c tau - S tau^2 / 2 + S tau (t_n - t_mid), f_c the frequency at the centre of
+        # the sampled ramp (t_mid = (N - 1) / (2 fs)). With the beat held at tau_ref the last term is
+        # S tau_ref (t_n - t_mid): the chirp-to-chirp (Doppler, motion) phase runs at f_c, and for tau = tau_ref
+        # it is the exact phase (a static target is unchanged). Reduced mod 1 in float64 (f_c tau ~ 1e3 cycles).
         t_mid = (N - 1) / (2 * r.sample_rate)
         cycles = torch.remainder(r.center_frequency * tau - 0.5 * S * tau * tau - S * tau_ref[None] * t_mid, 1.0)
         amp32 = amp.to(torch.complex64)

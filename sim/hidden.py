@@ -124,13 +124,13 @@ class HiddenScatterers:
         self._faces = None                                      # planar-face table of image_paths, lazily
         # the specular reflection coefficient Sionna applies: slab, normal incidence (monostatic), reduced
         # by sqrt(1 - S^2) for roughness
-        self.specular_gamma = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[0]
-                                        * np.sqrt(1 - m.scattering_coefficient ** 2) for m in mats])
+        slabs = [slab_coefficients(m.itu, m.thickness_m, self.frequency) for m in mats]
+        self.specular_gamma = np.array([s[0] * np.sqrt(1 - m.scattering_coefficient ** 2) for s, m in zip(slabs, mats)])
         # Lambertian sigma with the slab's reflection coefficient, as Sionna's diffuse model uses (multiple
         # reflections inside a 12.5 mm board: |R_slab| = 1.29 |Gamma_half-space| for plasterboard at 62 GHz)
-        self.gamma = np.array([abs(slab_coefficients(m.itu, m.thickness_m, self.frequency)[0]) for m in mats])
+        self.gamma = np.array([abs(s[0]) for s in slabs])
         # one-face transmission as Sionna applies it (slab, normal incidence; phase as Sionna's)
-        self.transmission = np.array([slab_coefficients(m.itu, m.thickness_m, self.frequency)[2] for m in mats])
+        self.transmission = np.array([s[2] for s in slabs])
         self.scattering = np.array([m.scattering_coefficient for m in mats])
         self.opaque = np.array([m.itu == "metal" for m in mats])
         # Mitsuba shape pointer -> group index, to know what a ray crossed

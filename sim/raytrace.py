@@ -13,7 +13,7 @@ refractions each way and the reflection, so at depth 2 the solver finds no refra
 returns come from ``sim.hidden``, whose image returns equal Sionna's depth-5 paths), 2e4 rays per pose (the returned diffuse power is within 1 % of
 that at 2e5 rays; more rays give more, weaker diffuse paths, i.e. a denser but not stronger speckle, at
 a cost linear in rays for tracing and in paths for synthesis). With co-located TX and RX Sionna drops the line-of-sight path, which for a radar is
-the desired behaviour (TX->RX leakage is modelled in ``sim.fmcw``).
+the desired behaviour (TX->RX leakage is modelled in ``sim.receiver``, ``Receiver.leakage``).
 """
 
 from __future__ import annotations

@@ -212,7 +212,8 @@ def wall_scan_trajectory(room, wall: int, seconds: float, fps: float, seed: int,
                          speed: float = 0.3, height: float = 1.3, pose_error: "PoseErrorModel | None" = None) -> Trajectory:
     """A scan facing one wall: the radar is carried along the wall (polygon edge ``wall``, numbered as in
     ``scenes.builtin``) ``distance`` m in front of it at about ``height``, back and forth over the middle
-    60 % of its length at ``speed`` m/s starting from its middle, boresight on the wall's normal with a slow +-10 deg yaw and +-5 deg
+    60 % of its length at a peak speed of ``speed`` m/s (sinusoidal) starting from its middle, at most 0.9 of
+    the room's depth in front of the wall, boresight on the wall's normal with a slow +-10 deg yaw and +-5 deg
     pitch sway and +-5 cm of height (smooth; all randomness from ``seed``). For studies of one wall (what
     lies behind it): ``SimConfig.scan_wall``."""
     if seconds <= 0 or fps <= 0:

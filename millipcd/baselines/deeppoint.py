@@ -27,14 +27,13 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from millipcd.data import PatchDataset
 from millipcd.losses import chamfer, l1_chamfer
 from millipcd.model import normalise
 from millipcd.model.network import as_point_batch
 from millipcd.model.checkpoint import build_model, read_checkpoint, save_atomic
 from millipcd.model.ops import shared_mlp
 from millipcd.baselines.deeppoint_config import DeepPointTrainConfig  # noqa: F401 (API)
-from millipcd.train import ModelStep, average_gradients, evaluate_patches, train_loop
+from millipcd.train import ModelStep, average_gradients, train_loop
 
 CHECKPOINT_FORMAT = "deeppoint-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -148,16 +147,6 @@ def load_deeppoint(path, device="cpu") -> tuple[DeepPoint, DeepPointConfig]:
 
 
 # --- training ---------------------------------------------------------------------------------------
-
-@torch.no_grad()
-def evaluate_l1_chamfer(model: DeepPoint, ds: PatchDataset, batch_size: int, device) -> float:
-    """Mean L1-Chamfer [m] of the generator's output over all patches of ``ds`` (eval mode)."""
-    def predict(x, intensity):
-        dense = model(x)
-        return dense, dense
-
-    return evaluate_patches(model, ds, batch_size, device, predict=predict)["l1_chamfer"]
-
 
 class DeepPointStep(ModelStep):
     """DeepPoint in :func:`millipcd.train.train_loop`: one GAN step (discriminator, then generator), two

@@ -32,21 +32,6 @@ def register(sub) -> None:
     p.set_defaults(func=run, _config_actions=actions)   # {config field: its option}
 
 
-def parse_model_options(items: list[str]) -> dict:
-    """``["input_seeds=16", 'frame="centroid"']`` -> ``{"input_seeds": 16, "frame": "centroid"}``; a bare
-    word that is not JSON is taken as a string. One-line ValueError for an item without ``=``."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--model-option {item!r}: expected FIELD=VALUE")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
 def _check_model_options(model_options: dict, preset: str) -> None:
     """An unknown --model-option field, or a value of the wrong type: an error that names the option."""
     import dataclasses

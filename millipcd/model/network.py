@@ -298,11 +298,12 @@ class MilliPCD(nn.Module):
 
     @torch.no_grad()
     def surface_points(self, points: torch.Tensor, threshold: float | None = None,
-                       intensity: torch.Tensor | None = None) -> list[torch.Tensor]:
+                       intensity: torch.Tensor | None = None, out: dict | None = None) -> list[torch.Tensor]:
         """Local decoder, inference: for each cloud of ``points [B, N, 3]`` (m) the children of its distinct
         input points whose score is at least ``threshold`` (default ``config.keep_threshold``), ``[n_b, 3]``
-        m each (a cloud can keep none). Eval mode is the caller's business."""
-        out = self(points, intensity)
+        m each (a cloud can keep none). Eval mode is the caller's business. ``out``: this model's forward
+        output for these points when the caller has it already."""
+        out = self(points, intensity) if out is None else out
         thr = self.config.keep_threshold if threshold is None else threshold
         clouds = []
         for b in range(points.shape[0]):

@@ -7,8 +7,8 @@ pipeline (``millipcd.imaging.image_capture``, frame mode, as ``millipcd demo``).
 
 - points per frame;
 - points per visible wall: coarse points within ``WALL_BAND`` of each wall's inner face (per frame),
-  for the walls the scan saw (ground truth on them). Specular returns put about one point per wall and
-  frame (the mirror point: "a wall as a single point"), diffuse returns spread over the wall;
+  for the walls the scan saw (ground truth on them). Specular returns put at most about one point per wall and
+  frame (the mirror point: "a wall as a single point"; none when it is out of view), diffuse returns spread over the wall;
 - share of points outside the room (more than ``OUTSIDE_MARGIN`` behind a wall's inner face, under the floor
   or above the ceiling: what no one in the room sees), and of those the share on a real surface (within
   ``GHOST_DISTANCE`` of one: a return from behind a wall at its true range, e.g. a stud wall's back board or
@@ -58,12 +58,6 @@ def _walls(room):
     return [(f"wall{i}", poly[i], poly[(i + 1) % len(poly)]) for i in range(len(poly))]
 
 
-def _dist_to_segment(xy, a, b):
-    ab = b - a
-    t = np.clip(((xy - a) @ ab) / max(ab @ ab, 1e-12), 0, 1)
-    return np.linalg.norm(xy - (a + t[:, None] * ab), axis=1)
-
-
 def _outside(room, xyz, band=OUTSIDE_MARGIN):
     from scenes.geometry import distance_to_segments, points_in_polygon
 
@@ -93,13 +87,14 @@ class _PathLog:
 def _bounce_orders(cloud, keyframes, log: _PathLog, range_tol: float) -> np.ndarray:
     """int [N]: interactions of the strongest path that explains each point (0: none does)."""
     out = np.zeros(len(cloud.xyz), int)
-    frames = cloud.attributes["frame"]
+    point_keys = keyframes[cloud.attributes["frame"]]
     cos_tol = np.cos(np.radians(MATCH_ANGLE_DEG))
-    for key in np.unique(keyframes[frames]):
+    keys, inverse = np.unique(point_keys, return_inverse=True)
+    for j, key in enumerate(keys):
         b = log.blocks.get(int(key))
         if b is None or len(b["range"]) == 0:
             continue
-        sel = np.flatnonzero(keyframes[frames] == key)
+        sel = np.flatnonzero(inverse == j)
         d = cloud.xyz[sel] - b["origin"]
         r = np.linalg.norm(d, axis=1)
         u = d / np.maximum(r, 1e-9)[:, None]
@@ -113,7 +108,7 @@ def _bounce_orders(cloud, keyframes, log: _PathLog, range_tol: float) -> np.ndar
 
 
 def _variant_figures(room, cloud, frames: int, gt_points, surfaces_tree, keyframes, log, radar) -> dict:
-    from scipy.spatial import cKDTree
+    from scenes.geometry import distance_to_segments
 
     xyz = cloud.xyz
     n = len(xyz)
@@ -121,8 +116,8 @@ def _variant_figures(room, cloud, frames: int, gt_points, surfaces_tree, keyfram
     walls = {}
     gt_xy = gt_points[:, :2] if gt_points is not None and len(gt_points) else np.zeros((0, 2))
     for name, a, b in _walls(room):
-        seen = int((_dist_to_segment(gt_xy, a, b) < 0.05).sum()) if len(gt_xy) else 0
-        on = int((_dist_to_segment(xyz[:, :2], a, b) <= WALL_BAND).sum()) if n else 0
+        seen = int((distance_to_segments(gt_xy, a[None], b[None]) < 0.05).sum()) if len(gt_xy) else 0
+        on = int((distance_to_segments(xyz[:, :2], a[None], b[None]) <= WALL_BAND).sum()) if n else 0
         walls[name] = {"visible": seen > 0, "points": on, "points_per_frame": on / frames}
     visible = [w for w in walls.values() if w["visible"]]
     outside = _outside(room, xyz) if n else np.zeros(0, bool)
@@ -169,10 +164,11 @@ def run_specularity(room_dir, out, seconds: float = 4.0, seed: int = 0, scan_wal
                "variants": {}}
     front_end = FrontEnd(receiver=Receiver.off()) if ideal_receiver else FrontEnd()
     power_shares = None
+    tops = {}
     for i, variant in enumerate(VARIANTS):
         cfg = SimConfig(seconds=seconds, seed=seed, num_loops=num_loops, paths=variant, scan_wall=scan_wall,
                         front_end=front_end)
-        radar = radar_for(cfg)
+        radar = radar_for(cfg)   # the same for every variant (they differ in paths only)
         path = out / f"{variant}.capture.h5"
         echo(f"[specularity] {i + 1}/{len(VARIANTS)} {variant}: simulate {seconds:g} s -> {path.name}")
         t0 = time.time()
@@ -192,14 +188,13 @@ def run_specularity(room_dir, out, seconds: float = 4.0, seed: int = 0, scan_wal
                                 for c in ("specular", "diffuse", "through_wall")}
         f = _variant_figures(room, cloud, frames, gt, surfaces, keyframes, log, radar)
         f["simulate_s"] = round(t_sim, 1)
-        f["xyz_top"] = cloud.xyz[:, :2][:: max(1, len(cloud.xyz) // 4000)].round(3).tolist()
+        tops[variant] = cloud.xyz[:, :2][:: max(1, len(cloud.xyz) // 4000)]
         figures["variants"][variant] = f
         echo(f"[specularity]   {f['points_per_frame']:.1f} points/frame, {f['points_per_visible_wall_per_frame']:.1f} "
              f"per visible wall and frame, {100 * f['outside_share']:.0f} % outside the room, "
              f"{100 * f['ghost_share']:.0f} % ghosts")
     figures["path_power_shares"] = power_shares
     figures["wall_s"] = round(time.time() - t_start, 1)
-    tops = {v: figures["variants"][v].pop("xyz_top") for v in VARIANTS}
     (out / "specularity.json").write_text(json.dumps(figures, indent=1))
     _figure(room, figures, tops, out / "specularity.png")
     (out / "report.md").write_text(report_text(figures))
@@ -284,8 +279,8 @@ def report_text(f: dict) -> str:
               + ", ".join(f"{k} {100 * s:.2g} %" for k, s in ps.items()), ""]
     s, d, t = v["specular"], v["diffuse"], v["through_wall"]
     lines.append(f"- Specular returns alone give {s['points_per_visible_wall_per_frame']:.1f} points per visible wall "
-                 f"and frame against {d['points_per_visible_wall_per_frame']:.1f} for diffuse scatter: a wall seen "
-                 "specularly is about one point (its mirror point) per frame.")
+                 f"and frame against {d['points_per_visible_wall_per_frame']:.1f} for diffuse scatter (a wall seen "
+                 "specularly gives at most its mirror point per frame; a wall whose mirror point is out of view, none).")
     lines.append(f"- Through-wall returns alone: {100 * t['outside_share']:.0f} % of their points lie outside the room, "
                  f"{100 * t['outside_on_a_surface_share']:.0f} % of those on a real surface behind a wall (points of "
                  "objects the room's ground truth does not hold: ghosts for a map of the room).")
