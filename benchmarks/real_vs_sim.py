@@ -73,13 +73,8 @@ def scene_from(frames, radar, threshold_db=12.0, first_bin=4):
     from millipcd.imaging import adcstats
 
     p = np.median(np.stack([adcstats.coherent_profile(f).mean(axis=(0, 1)) for f in frames]), axis=0)
-    n = p.shape[-1]
-    h = p[: n // 2 + 1]
-    level = np.median(p) * 10 ** (threshold_db / 10)
-    k = np.arange(1, len(h) - 1)
-    peak = (h[1:-1] > h[:-2]) & (h[1:-1] >= h[2:]) & (h[1:-1] > level) & (k >= first_bin)
-    k = k[peak]
-    return k * radar.range_bin, np.sqrt(h[k]) * adcstats.FULL_SCALE
+    k = adcstats.peak_bins(p, threshold_db, first_bin)
+    return k * radar.range_bin, np.sqrt(p[k]) * adcstats.FULL_SCALE
 
 
 def simulate_frames(radar, ranges, amps_counts, n_frames, receiver=None):

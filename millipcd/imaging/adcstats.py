@@ -29,11 +29,12 @@ def _frame(x, samples=None) -> np.ndarray:
     return x[..., :samples].astype(np.complex128) if samples else x.astype(np.complex128)
 
 
-def range_spectrum(x, full_scale: float = FULL_SCALE) -> np.ndarray:
-    """Complex range spectrum [..., bin] of chirps ``x`` [..., sample], in units of full scale (see module)."""
+def range_spectrum(x, full_scale: float = FULL_SCALE, pad: int = 1) -> np.ndarray:
+    """Complex range spectrum [..., bin] of chirps ``x`` [..., sample], in units of full scale (see module);
+    ``pad``: zero-padded to ``pad`` times the samples (``pad`` bins per range bin)."""
     x = np.asarray(x, dtype=np.complex128)
     w = np.hanning(x.shape[-1])
-    return np.fft.fft(x * w, axis=-1) / (w.sum() * full_scale)
+    return np.fft.fft(x * w, n=pad * x.shape[-1], axis=-1) / (w.sum() * full_scale)
 
 
 def _db(p):
@@ -80,10 +81,7 @@ def leakage(x, samples=None, max_bin: int = 6, pad: int = 16) -> tuple[float, fl
     """TX-to-RX coupling: (level [dBFS], bin) of the strongest tone among bins 1..``max_bin`` (6 bins = 0.24 m
     at the ISK's ~4 cm bins) of the loops' mean, power averaged over channels, found on a ``pad``-times
     zero-padded spectrum: the bin is fractional and the level is the tone's amplitude (no scalloping loss)."""
-    f = _frame(x, samples).mean(axis=0)
-    n = f.shape[-1]
-    w = np.hanning(n)
-    p = (np.abs(np.fft.fft(f * w, n=pad * n, axis=-1) / (w.sum() * FULL_SCALE)) ** 2).mean(axis=(0, 1))
+    p = (np.abs(range_spectrum(_frame(x, samples).mean(axis=0), pad=pad)) ** 2).mean(axis=(0, 1))
     lo = pad // 2                                   # from half a bin: DC itself is not the leakage
     k = lo + int(np.argmax(p[lo:pad * max_bin + 1]))
     return float(_db(p[k])), k / pad
@@ -115,15 +113,21 @@ def image_level_db(x, samples=None) -> float:
     return float(_db(np.mean(r * r)))
 
 
+def peak_bins(profile, threshold_db: float = 12.0, first_bin: int = 1) -> np.ndarray:
+    """int [K]: the bins k >= ``first_bin`` of the positive-frequency half (1..N/2 - 1) of a power
+    ``profile`` [N] that are local maxima more than ``threshold_db`` above the profile's median."""
+    n = profile.shape[-1]
+    h = profile[: n // 2 + 1]
+    level = np.median(profile) * 10 ** (threshold_db / 10)
+    k = np.arange(1, len(h) - 1)
+    mid = h[1:-1]
+    return k[(mid > h[:-2]) & (mid >= h[2:]) & (mid > level) & (k >= first_bin)]
+
+
 def range_peaks(x, samples=None, threshold_db: float = 12.0) -> int:
     """Number of local maxima of the coherent profile (averaged over channels, positive-frequency half,
-    bins 1..N/2) more than ``threshold_db`` above its median."""
-    p = coherent_profile(x, samples).mean(axis=(0, 1))
-    n = p.shape[-1]
-    h = p[: n // 2 + 1]
-    level = np.median(p) * 10 ** (threshold_db / 10)
-    mid = h[1:-1]
-    return int(np.sum((mid > h[:-2]) & (mid >= h[2:]) & (mid > level)))
+    bins 1..N/2) more than ``threshold_db`` above its median (:func:`peak_bins`)."""
+    return int(len(peak_bins(coherent_profile(x, samples).mean(axis=(0, 1)), threshold_db)))
 
 
 def iq_image_ratio_db(gain: float, phase: float) -> float:
