@@ -116,6 +116,18 @@ def _waypoints(room, rng, length_needed, clearance):
     return np.array(pts)
 
 
+def _assemble(t, pos, yaw, pitch, roll, dt, pose_error, seed) -> "Trajectory":
+    """A Trajectory from times ``t`` [F] [s], positions ``pos`` [F, 3] [m] and Z-Y-X angles [F] [rad]: poses,
+    finite-difference velocity, and the recorded poses (with ``pose_error`` applied when given)."""
+    n = len(t)
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = rotation_zyx(yaw, pitch, roll)
+    T[:, :3, 3] = pos
+    velocity = np.gradient(pos, dt, axis=0) if n > 1 else np.zeros((n, 3))
+    recorded = T if pose_error is None else pose_error.apply(T, t, seed)
+    return Trajectory(t=t, world_T_radar=T, recorded_T_radar=recorded, velocity=velocity)
+
+
 def handheld_trajectory(room, seconds: float, fps: float, seed: int, style: HandheldStyle = HandheldStyle(),
                         pose_error: "PoseErrorModel | None" = None) -> Trajectory:
     """A free-hand scan of ``seconds`` at ``fps`` poses per second in ``room`` (needs ``bounds``, ``walkable``)."""
@@ -173,12 +185,7 @@ def handheld_trajectory(room, seconds: float, fps: float, seed: int, style: Hand
     pos[:, 2] = np.clip(height, *style.height_range)
     pos += style.tremor_m * np.stack([_smooth_noise(rng, n, dt, 0.1) for _ in range(3)], axis=1)
 
-    T = np.tile(np.eye(4), (n, 1, 1))
-    T[:, :3, :3] = rotation_zyx(yaw, pitch, roll)
-    T[:, :3, 3] = pos
-    velocity = np.gradient(pos, dt, axis=0) if n > 1 else np.zeros((n, 3))
-    recorded = T if pose_error is None else pose_error.apply(T, t, seed)
-    return Trajectory(t=t, world_T_radar=T, recorded_T_radar=recorded, velocity=velocity)
+    return _assemble(t, pos, yaw, pitch, roll, dt, pose_error, seed)
 
 
 @dataclass(frozen=True)
@@ -237,12 +244,7 @@ def wall_scan_trajectory(room, wall: int, seconds: float, fps: float, seed: int,
     yaw = np.arctan2(outward[1], outward[0]) + np.radians(_sweep(rng, t, 10.0, (3.0, 6.0)))
     pitch = np.radians(_sweep(rng, t, 5.0, (3.0, 6.0)))
     pos = np.column_stack([xy, height + 0.05 * _sweep(rng, t, 1.0, (4.0, 8.0))])
-    T = np.tile(np.eye(4), (n, 1, 1))
-    T[:, :3, :3] = rotation_zyx(yaw, pitch, np.zeros(n))
-    T[:, :3, 3] = pos
-    velocity = np.gradient(pos, dt, axis=0) if n > 1 else np.zeros((n, 3))
-    recorded = T if pose_error is None else pose_error.apply(T, t, seed)
-    return Trajectory(t=t, world_T_radar=T, recorded_T_radar=recorded, velocity=velocity)
+    return _assemble(t, pos, yaw, pitch, np.zeros(n), dt, pose_error, seed)
 
 
 def _inner_depth(poly, p0, p1, inward) -> float:
