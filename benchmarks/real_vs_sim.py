@@ -13,6 +13,10 @@ leakage's bins), each with the real peak's level. A ray-traced room would give o
 so its peak/median figures would test the room, not the receiver; with the targets copied, the figures
 that remain free are what the receiver adds (leakage, floor, DC, image) and what it does to the peaks.
 The thermal noise is ``sim.receiver.noise_rms_for`` of the recording's sample rate.
+The I/Q image is a property of each board (the two boards differ by 6.8 dB), so it is printed twice: with the
+default receiver (one board's calibration), and as ``image_db_board`` with the receiver calibrated on the
+recording's own blind estimate (``Receiver.with_image_db``, what a user does for their board), which checks
+that the estimate reads back what the model puts in next to the scene, leakage, floor and DC.
 Target: every statistic within 3 dB (dB figures) or 25 % (counts, metres, number of peaks) of the real one.
 
     .venv/bin/python benchmarks/real_vs_sim.py [--frames 4]
@@ -33,7 +37,7 @@ from _machine import machine  # noqa: E402
 
 REAL = Path(__file__).resolve().parents[1].parent / "shared" / "testdata" / "real_captures"
 DB_STATS = ("noise_floor_dbfs", "static_floor_dbfs", "peak_median_chirp_db", "peak_median_coherent_db",
-            "leakage_dbfs", "image_db")
+            "leakage_dbfs", "image_db", "image_db_board")
 REL_STATS = ("leakage_m", "dc_counts", "peaks_over_12db")
 
 
@@ -119,6 +123,10 @@ def main():
         r = stats_of(real, radar)
         s = stats_of(simulate_frames(radar, ranges, amps, args.frames), radar)
         o = stats_of(simulate_frames(radar, ranges, amps, args.frames, Receiver.off()), radar)
+        board = Receiver().with_image_db(r["image_db"])
+        r["image_db_board"] = r["image_db"]
+        s["image_db_board"] = stats_of(simulate_frames(radar, ranges, amps, args.frames, board), radar)["image_db"]
+        o["image_db_board"] = o["image_db"]
         L, T, R, N = radar.frame_shape
         print(f"\n{name}: {len(real)} real frame(s) of {L} loops x {T} TX x {R} RX x {N} samples at "
               f"{radar.sample_rate / 1e6:.3f} Msps (corrupt tail samples dropped: {trimmed}); scene: "
@@ -133,9 +141,11 @@ def main():
             rows[k] = {"real": round(r[k], 3), "sim": round(s[k], 3), "diff": round(s[k] - r[k], 3),
                        "within": bool(ok), "sim_receiver_off": round(o[k], 3)}
             print(f"{k:26s} {r[k]:9.2f} {s[k]:9.2f} {s[k] - r[k]:+8.2f} {'yes' if ok else 'NO':>7s} {o[k]:12.2f}")
+        default = {k: v for k, v in rows.items() if k != "image_db_board"}
         results[name] = {"frames_real": len(real), "frames_sim": args.frames, "targets": len(ranges),
                          "trimmed_samples": trimmed, "stats": rows,
-                         "within": sum(v["within"] for v in rows.values()), "of": len(rows)}
+                         "within": sum(v["within"] for v in default.values()), "of": len(default),
+                         "board_iq": {"iq_gain": board.iq_gain, "iq_phase_deg": board.iq_phase_deg}}
     results["wall_s"] = round(time.time() - t0, 1)
     results["receiver"] = Receiver().__dict__
     print(json.dumps(results))

@@ -42,7 +42,9 @@ positions, 32 loops x 2 TX x 4 RX x 256 samples at 2.047 Msps).
   0.015 over the 12 channels, corr(I, Q) rms 0.011 (rad); the blind (circularity) image estimate is
   -41.1 dB (-40.4 before the estimator's noise bias is removed); g = 0.015, phi = 0.63 deg give -40.7 dB.
   The grid's board reads -34.3 dB: boards differ by more than the 3 dB target, so the default follows
-  the eyes board (the configuration of the 3-TX preset) and the grid misses by ~2 dB beyond 3 dB.
+  the eyes board (the configuration of the 3-TX preset) and the grid misses by ~2 dB beyond 3 dB;
+  ``Receiver.with_image_db`` calibrates another board from its own blind estimate (the benchmark's
+  ``image_db_board`` row: read back within 0.4 dB on both boards).
 - ``pattern``: each patch element's power pattern G0 cos^qa(az) cos^qe(el) (separable in the radar frame's
   azimuth atan2(y, x) and elevation atan2(z, hypot(x, y))), q = ln 0.5 / ln cos(theta_3dB), so -3 dB one-way
   at ``az_half_power_deg`` and ``el_half_power_deg``; floor ``FrontEnd.back_lobe_db`` behind. Source: TI
@@ -64,7 +66,7 @@ passed to ``to_adc`` (``sim.simulate`` passes one per frame), so a resumed simul
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -119,10 +121,37 @@ class Receiver:
             if not 0.0 < v < 90.0:
                 raise ValueError(f"Receiver: {name} must be in (0, 90) deg (got {v})")
 
+    def image_db(self) -> float:
+        """Image over signal [dB] of this I/Q imbalance (``iq_gain``, ``iq_phase_deg``); -inf when ``iq`` is off."""
+        return image_ratio_db(self.iq_gain, math.radians(self.iq_phase_deg)) if self.iq else -math.inf
+
+    def with_image_db(self, level_db: float) -> "Receiver":
+        """This receiver with ``iq_gain`` and ``iq_phase_deg`` scaled by one factor so that the image is
+        ``level_db`` [dB, < 0]: a board's own calibration, e.g. from ``adcstats.image_level_db`` of one of its
+        recordings (the gain-to-phase share of the default stays: one image level does not tell them apart)."""
+        if not level_db < 0 or not (self.iq_gain or self.iq_phase_deg):
+            raise ValueError(f"Receiver.with_image_db: needs level_db < 0 and a non-zero imbalance (got {level_db})")
+        lo, hi = 0.0, 1.0
+        while image_ratio_db(hi * self.iq_gain, math.radians(hi * self.iq_phase_deg)) < level_db:
+            lo, hi = hi, 2 * hi
+        for _ in range(100):                        # the image grows monotonically with the factor
+            k = 0.5 * (lo + hi)
+            lo, hi = (k, hi) if image_ratio_db(k * self.iq_gain, math.radians(k * self.iq_phase_deg)) < level_db else (lo, k)
+        k = 0.5 * (lo + hi)
+        return replace(self, iq=True, iq_gain=k * self.iq_gain, iq_phase_deg=k * self.iq_phase_deg)
+
     @staticmethod
     def off() -> "Receiver":
         """Every impairment off: the ideal receiver of the analytic checks (symmetric cos^q pattern)."""
         return Receiver(leakage=False, floor=False, dc=False, iq=False, pattern=False)
+
+
+def image_ratio_db(gain: float, phase: float) -> float:
+    """Image over signal [dB] of Q scaled by 1 + ``gain`` and ``phase`` [rad] off quadrature:
+    10 log10((1 + G^2 - 2 G cos phi) / (1 + G^2 + 2 G cos phi)), G = 1 + gain (as ``adcstats.iq_image_ratio_db``)."""
+    g = 1.0 + gain
+    num = 1 + g * g - 2 * g * math.cos(phase)
+    return 10 * math.log10(num / (1 + g * g + 2 * g * math.cos(phase))) if num > 0 else -math.inf
 
 
 def _exponent(half_power_deg: float) -> float:

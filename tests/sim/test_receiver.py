@@ -99,6 +99,24 @@ def test_default_image_level_is_the_measured_one():
     assert adcstats.iq_image_ratio_db(r.iq_gain, math.radians(r.iq_phase_deg)) == pytest.approx(-41.1, abs=0.5)
 
 
+@pytest.mark.parametrize("level_db", [-34.3, -41.1, -50.0])
+def test_with_image_db_calibrates_a_board(level_db):
+    # a board's own image level (the grid board's -34.3 dB, the eyes board's -41.1): the gain-to-phase share
+    # of the default stays, the closed form gives the level, and the blind estimate reads it back
+    r = Receiver().with_image_db(level_db)
+    assert r.image_db() == pytest.approx(level_db, abs=1e-6)
+    assert r.image_db() == pytest.approx(adcstats.iq_image_ratio_db(r.iq_gain, math.radians(r.iq_phase_deg)), abs=1e-9)
+    assert r.iq_phase_deg / r.iq_gain == pytest.approx(Receiver().iq_phase_deg / Receiver().iq_gain)
+    assert (r.leakage_dbfs, r.floor_dbc, r.dc_counts, r.seed) == (Receiver().leakage_dbfs, Receiver().floor_dbc,
+                                                                  Receiver().dc_counts, Receiver().seed)
+    if level_db > -42:   # the blind estimate's resolution on 16384 samples per channel (see the test above)
+        x = frame(only(iq=True, iq_gain=r.iq_gain, iq_phase_deg=r.iq_phase_deg), noise=True, adc_noise_rms=200.0,
+                  radar=IWR6843ISK.replace(num_loops=64))
+        assert adcstats.image_level_db(x) == pytest.approx(level_db, abs=1.0)
+    with pytest.raises(ValueError):
+        Receiver().with_image_db(0.0)
+
+
 def test_antenna_pattern_half_power_in_both_planes():
     fe = FrontEnd()
     g0 = 10 ** (fe.antenna_gain_dbi / 10)
