@@ -70,7 +70,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
+from scipy.optimize import brentq
 
+from millipcd.imaging.adcstats import iq_image_ratio_db
 from millipcd.radar import C
 
 # thermal noise per I/Q [counts] measured on the eyes recording at 4 Msps (see the module docstring)
@@ -123,7 +125,7 @@ class Receiver:
 
     def image_db(self) -> float:
         """Image over signal [dB] of this I/Q imbalance (``iq_gain``, ``iq_phase_deg``); -inf when ``iq`` is off."""
-        return image_ratio_db(self.iq_gain, math.radians(self.iq_phase_deg)) if self.iq else -math.inf
+        return iq_image_ratio_db(self.iq_gain, math.radians(self.iq_phase_deg)) if self.iq else -math.inf
 
     def with_image_db(self, level_db: float) -> "Receiver":
         """This receiver with ``iq_gain`` and ``iq_phase_deg`` scaled by one factor so that the image is
@@ -131,27 +133,22 @@ class Receiver:
         recordings (the gain-to-phase share of the default stays: one image level does not tell them apart)."""
         if not level_db < 0 or not (self.iq_gain or self.iq_phase_deg):
             raise ValueError(f"Receiver.with_image_db: needs level_db < 0 and a non-zero imbalance (got {level_db})")
-        lo, hi = 0.0, 1.0
-        while image_ratio_db(hi * self.iq_gain, math.radians(hi * self.iq_phase_deg)) < level_db:
-            lo, hi = hi, 2 * hi
-        for _ in range(100):                        # the image grows monotonically with the factor
-            k = 0.5 * (lo + hi)
-            lo, hi = (k, hi) if image_ratio_db(k * self.iq_gain, math.radians(k * self.iq_phase_deg)) < level_db else (lo, k)
-        k = 0.5 * (lo + hi)
+
+        def miss(k: float) -> float:             # the image grows monotonically with the factor k
+            return iq_image_ratio_db(k * self.iq_gain, math.radians(k * self.iq_phase_deg)) - level_db
+
+        lo = hi = 1.0
+        while miss(hi) < 0:
+            hi *= 2
+        while miss(lo) > 0:
+            lo /= 2
+        k = lo if lo == hi else brentq(miss, lo, hi, xtol=1e-12)
         return replace(self, iq=True, iq_gain=k * self.iq_gain, iq_phase_deg=k * self.iq_phase_deg)
 
     @staticmethod
     def off() -> "Receiver":
         """Every impairment off: the ideal receiver of the analytic checks (symmetric cos^q pattern)."""
         return Receiver(leakage=False, floor=False, dc=False, iq=False, pattern=False)
-
-
-def image_ratio_db(gain: float, phase: float) -> float:
-    """Image over signal [dB] of Q scaled by 1 + ``gain`` and ``phase`` [rad] off quadrature:
-    10 log10((1 + G^2 - 2 G cos phi) / (1 + G^2 + 2 G cos phi)), G = 1 + gain (as ``adcstats.iq_image_ratio_db``)."""
-    g = 1.0 + gain
-    num = 1 + g * g - 2 * g * math.cos(phase)
-    return 10 * math.log10(num / (1 + g * g + 2 * g * math.cos(phase))) if num > 0 else -math.inf
 
 
 def _exponent(half_power_deg: float) -> float:

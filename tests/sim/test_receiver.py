@@ -105,7 +105,6 @@ def test_with_image_db_calibrates_a_board(level_db):
     # of the default stays, the closed form gives the level, and the blind estimate reads it back
     r = Receiver().with_image_db(level_db)
     assert r.image_db() == pytest.approx(level_db, abs=1e-6)
-    assert r.image_db() == pytest.approx(adcstats.iq_image_ratio_db(r.iq_gain, math.radians(r.iq_phase_deg)), abs=1e-9)
     assert r.iq_phase_deg / r.iq_gain == pytest.approx(Receiver().iq_phase_deg / Receiver().iq_gain)
     assert (r.leakage_dbfs, r.floor_dbc, r.dc_counts, r.seed) == (Receiver().leakage_dbfs, Receiver().floor_dbc,
                                                                   Receiver().dc_counts, Receiver().seed)
