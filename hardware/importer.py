@@ -10,7 +10,7 @@ range profile and raise the frame's mean by ~30 counts). ``corrupt_tail`` finds 
 indices whose median magnitude over all chirps and channels is more than ``CORRUPT_FACTOR`` times the
 median of the rest) and the importer drops them: the capture holds ``num_samples - k`` samples per chirp and
 its radar config says so (``num_samples`` reduced; the start frequency, slope and sample rate are unchanged,
-so the range axis c fs / (2 S N) follows the new N). The report and provenance record ``trimmed_samples``;
+so the range axis c fs / (2 S N) follows the new N). The report and provenance record ``trimmed_samples`` (an int; provenance adds ``trimmed_by``);
 ``trim_tail=0`` keeps every sample, an integer trims exactly that many.
 """
 
@@ -201,9 +201,9 @@ def import_capture(adc, config, output, layout: str | None = None, poses=None, p
                       dropped_after=sync.dropped_after)
     provenance = {"generator": f"millipcd {__version__} hw import", "adc": str(adc), "config": str(config),
                   "adc_layout": fmt.layout, "dropped_bytes": rec.dropped_bytes,
-                  "trimmed_samples": (f"the last {trim} of {n_full} samples of every chirp dropped ("
-                                      + ("corrupt: hardware.importer.corrupt_tail" if trim_tail is None
-                                         else "trim_tail") + ")") if trim else 0,
+                  "trimmed_samples": trim, "samples_per_chirp_recorded": n_full,
+                  **({"trimmed_by": "hardware.importer.corrupt_tail" if trim_tail is None else "trim_tail"}
+                     if trim else {}),
                   **({"real_sampling": "analytic signal (FFT Hilbert transform over the samples); ranges "
                                        "beyond max_range / 2 are not observable"} if real else {}),
                   "poses": None if poses is None else str(poses),

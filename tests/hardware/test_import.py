@@ -29,7 +29,8 @@ def test_cli_import_real_capture_static(dca_dir, tmp_path, capsys):
         assert cap.source == "iwr6843" and cap.num_frames == 1 and cap.radar == setup.radar.replace(num_samples=509)
         assert cap.adc.shape == (1, 85, 3, 4, 509)
         np.testing.assert_array_equal(cap.adc[0], read_adc(dca_dir / "adc_data.bin", setup.radar).read()[0][..., :509])
-        assert cap.provenance["trimmed_samples"].startswith("the last 3 of 512 samples")
+        assert (cap.provenance["trimmed_samples"], cap.provenance["samples_per_chirp_recorded"],
+                cap.provenance["trimmed_by"]) == (3, 512, "hardware.importer.corrupt_tail")
         np.testing.assert_array_equal(cap.world_T_radar[0], np.eye(4))
         assert cap.provenance["adc_layout"] == "iiqq"
     # a second run refuses to overwrite; a bad layout name is a one-line error
