@@ -10,8 +10,8 @@ range profile and raise the frame's mean by ~30 counts). ``corrupt_tail`` finds 
 indices whose median magnitude over all chirps and channels is more than ``CORRUPT_FACTOR`` times the
 median of the rest) and the importer drops them: the capture holds ``num_samples - k`` samples per chirp and
 its radar config says so (``num_samples`` reduced; the start frequency, slope and sample rate are unchanged,
-so the range axis c fs / (2 S N) follows the new N). The report and provenance record ``trimmed_samples`` (an int; provenance adds ``trimmed_by``);
-``trim_tail=0`` keeps every sample, an integer trims exactly that many.
+so the range axis c fs / (2 S N) follows the new N). The report and provenance record ``trimmed_samples`` (an
+int; the provenance adds ``trimmed_by``); ``trim_tail=0`` keeps every sample, an integer trims exactly that many.
 """
 
 from __future__ import annotations
