@@ -28,9 +28,9 @@ from millipcd.model.ops import index_points, shared_mlp
 
 class ChildOffsets(nn.Module):
     """Per-point head: ``local [B, N, C_l]`` and ``glob [B, C_g]`` features → ``offsets [B, N, r, 3]``,
-    coordinate i within ``±bound[i]`` (tanh), in the network's normalised units; with ``scores`` also the
-    children's confidences ``[B, N, r]`` in (0, 1) (``forward`` then returns both). Permutation equivariant
-    over N (the global part is the same for every point)."""
+    coordinate i within ``±bound[i]`` (tanh), in the network's normalised units, and with ``scores`` the
+    children's confidences ``[B, N, r]`` in (0, 1) (None without): ``forward`` returns ``(offsets, scores)``.
+    Permutation equivariant over N (the global part is the same for every point)."""
 
     def __init__(self, local_channels: int, global_channels: int, hidden: int, children: int, bound,
                  scores: bool = False):
@@ -45,12 +45,12 @@ class ChildOffsets(nn.Module):
         self.act = nn.LeakyReLU(0.2)
         self.mlp = shared_mlp([hidden, hidden, (4 if scores else 3) * children], last_act=False)
 
-    def forward(self, local: torch.Tensor, glob: torch.Tensor):
+    def forward(self, local: torch.Tensor, glob: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         B, N, _ = local.shape
         h = self.act(self.local(local) + self.glob(glob)[:, None, :])
         out = self.mlp(h).view(B, N, self.children_per_point, 4 if self.scores else 3)
         offsets = self.bound * torch.tanh(out[..., :3])
-        return (offsets, torch.sigmoid(out[..., 3])) if self.scores else offsets
+        return offsets, (torch.sigmoid(out[..., 3]) if self.scores else None)
 
 
 def select_parents(score: torch.Tensor, k: int) -> torch.Tensor:

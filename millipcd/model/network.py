@@ -286,7 +286,7 @@ class MilliPCD(nn.Module):
         """The local decoder; adds ``children [B, N, r, 3]`` m (every input point's children) to the dict."""
         local, glob = self.score.features(x, extra)
         score = self.score.head_score(local, glob)
-        offsets, child_score = self.offsets(local, glob) if self.config.child_scores else (self.offsets(local, glob), None)
+        offsets, child_score = self.offsets(local, glob)
         children = x[:, :, None, :] + offsets
         idx = select_parents(score, self.config.output_points // self.config.children)
         dense = children_of(children, idx) * scale + centre

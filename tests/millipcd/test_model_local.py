@@ -24,10 +24,10 @@ def test_child_offsets_shape_bound_and_permutation_equivariance():
     torch.manual_seed(0)
     head = ChildOffsets(10, 6, 16, children=5, bound=0.1)
     local, glob = torch.randn(2, 30, 10) * 50, torch.randn(2, 6)
-    off = head(local, glob)
-    assert off.shape == (2, 30, 5, 3) and off.abs().max() <= 0.1
+    off, scores = head(local, glob)
+    assert off.shape == (2, 30, 5, 3) and off.abs().max() <= 0.1 and scores is None
     perm = torch.randperm(30)
-    assert torch.allclose(head(local[:, perm], glob), off[:, perm], atol=1e-6)
+    assert torch.allclose(head(local[:, perm], glob)[0], off[:, perm], atol=1e-6)
 
 
 def test_parents_are_the_highest_scores_and_their_children_are_gathered():
