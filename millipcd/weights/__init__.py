@@ -33,10 +33,12 @@ def patch_settings(checkpoint) -> dict:
     return {"poses": d.get("poses") or 750, "input_max_range": d.get("input_max_range")}
 
 
-def pack(src, dst, data_dir=None, **card) -> Path:
+def pack(src, dst, data_dir=None, model_options: dict | None = None, **card) -> Path:
     """Write a shipping copy of training checkpoint ``src`` to ``dst``: model and config only (no optimiser
     state, so a few MB), plus what inference needs to know about the training data (``dataset``: poses per
-    patch, point counts, style, manifest hash) and any ``card`` items (version, metrics)."""
+    patch, point counts, style, manifest hash) and any ``card`` items (version, metrics).
+    ``model_options``: inference settings of the model config to ship instead of the trained ones (e.g.
+    ``{"keep_threshold": 0.7}``); a field that would change the weights' shapes is an error."""
     import json
 
     import torch
@@ -46,6 +48,13 @@ def pack(src, dst, data_dir=None, **card) -> Path:
     state = read_checkpoint(src)
     keep = {k: state[k] for k in ("format", "version", "model_config", "model", "epoch", "train_config",
                                   "dataset_hash", "best_val_l1_chamfer", "best_val_f", "best_epoch") if k in state}
+    if model_options:
+        from millipcd.model import MilliPCD, ModelConfig
+
+        keep["model_config"] = {**keep["model_config"], **model_options}
+        shapes = {k: tuple(v.shape) for k, v in MilliPCD(ModelConfig.from_dict(keep["model_config"])).state_dict().items()}
+        if shapes != {k: tuple(v.shape) for k, v in state["model"].items()}:
+            raise ValueError(f"{src}: model_options {model_options} change the network's weights, not only inference")
     if data_dir is not None:
         m = json.loads((Path(data_dir) / "dataset.json").read_text())
         keep["dataset"] = {"poses": m.get("poses"), "input_points": m.get("input_points"),

@@ -92,3 +92,19 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     assert len(dense) > 100
     # in the world frame, inside the room (a patch left in its own frame would sit around the origin)
     assert np.all(np.median(dense.xyz, 0) > gt.min(0)) and np.all(np.median(dense.xyz, 0) < gt.max(0))
+
+
+def test_pack_ships_inference_settings_but_not_other_shapes(tmp_path):
+    """``pack(model_options=)`` changes what inference keeps (the keep threshold), never the network."""
+    import torch
+
+    from millipcd.model import load_checkpoint
+    from millipcd.weights import default_checkpoint, pack
+
+    src = default_checkpoint()
+    dst = pack(src, tmp_path / "w.pt", model_options={"keep_threshold": 0.123}, weights_version="test")
+    model, shipped = load_checkpoint(dst)[0], load_checkpoint(src)[0]
+    assert model.config.keep_threshold == 0.123 != shipped.config.keep_threshold
+    assert all(torch.equal(a, b) for a, b in zip(model.state_dict().values(), shipped.state_dict().values()))
+    with pytest.raises(ValueError, match="weights"):
+        pack(src, tmp_path / "bad.pt", model_options={"up_channels": 64})
