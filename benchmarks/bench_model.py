@@ -9,7 +9,8 @@ for reuse as ``millipcd train`` does (:mod:`millipcd.heap`); ``--system-malloc``
     .venv/bin/python benchmarks/bench_model.py [--presets paper small] [--batch 16] [--repeats 3]
         [--data DIR] [--weights CKPT] [--threads N] [--system-malloc]
 
-``--data`` takes the batch from a patch dataset and ``--weights`` a trained network: the EMD's optimal
+``--data`` takes the batch from a patch dataset and ``--weights`` a trained network (its own config, which
+may differ from the preset's in fields such as the number of children): the EMD's optimal
 matching costs several times more on real geometry than between Gaussian blobs, and less once the
 network's output has the room's shape than from a fresh network.
 """
@@ -76,11 +77,14 @@ def _batch(cfg, batch: int, data, device):
 def bench_preset(name: str, device: torch.device, batch: int, repeats: int, emd_points: int, data=None,
                  weights=None) -> dict:
     torch.manual_seed(0)
-    model = MilliPCD(preset(name)).to(device)
-    if weights is not None:   # a trained network: its output is no longer a blob, which the EMD matches faster
+    if weights is None:
+        model = MilliPCD(preset(name)).to(device)
+    else:   # a trained network: its output is no longer a blob, which the EMD matches faster
         state = read_checkpoint(weights, device)
-        if ModelConfig.from_dict(state["model_config"]) != model.config:
-            raise ValueError(f"{weights}: not a {name}-preset checkpoint")
+        cfg = ModelConfig.from_dict(state["model_config"])
+        if cfg.decoder != preset(name).decoder:
+            raise ValueError(f"{weights}: a {cfg.decoder}-decoder checkpoint, not the {name} preset's")
+        model = MilliPCD(cfg).to(device)   # the checkpoint's own settings (e.g. the shipped far children)
         model.load_state_dict(state["model"])
     cfg = model.config
     x, gt = _batch(cfg, batch, data, device)

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-DEFAULT_EPOCHS = {"paper": 700, "small": 100, "surface": 30}
+DEFAULT_EPOCHS = {"paper": 700, "small": 100, "surface": 30, "surface_far": 30}
 FREEZABLE = ("score", "extractor", "seed")
-PRESET_NAMES = ("surface", "paper", "small")
+PRESET_NAMES = ("surface", "surface_far", "paper", "small")
 SELECT_BY = ("f", "l1_chamfer")
 
 
@@ -36,8 +36,8 @@ class TrainConfig:
     those of ``millipcd train``; :func:`millipcd.train.train` passes its own ``preset`` (default small)."""
 
     preset: str = field(default="surface", metadata=option(
-        "network: surface (the local surface decoder of the shipped weights), paper (the paper's network) or "
-        "small (the paper's decoder at CPU size)", choices=PRESET_NAMES))
+        "network: surface (the local surface decoder), surface_far (the same with far children: the shipped "
+        "weights 0.5.0), paper (the paper's network) or small (the paper's decoder at CPU size)", choices=PRESET_NAMES))
     epochs: int | None = field(default=None, metadata=option(
         "total epochs", lo=1, default_help="the preset's: " + ", ".join(f"{k} {v}" for k, v in DEFAULT_EPOCHS.items())))
     batch_size: int = field(default=16, metadata=option("samples per step and process", lo=1))

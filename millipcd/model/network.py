@@ -136,6 +136,11 @@ def upsampling_ratios(output_points: int, num_seeds: int) -> tuple[int, int, int
     return tuple(ratios)
 
 
+_SURFACE = ModelConfig(
+    input_points=2048, output_points=4096, k=16, score_edge_channels=(64, 64, 128), score_embed=256,
+    score_head=(128,), up_channels=128, decoder="local", children=16, child_offset=0.8, child_reach_z=1.5,
+    dynamic_graph=False, use_intensity=True)
+
 PRESETS: dict[str, ModelConfig] = {
     # The paper's network (input 1024, output 2048, Tables 1-4 widths, all seeds generated): ~6 M parameters.
     # It takes the patch in the sensor frame; frame="centroid" is the other choice (see normalise).
@@ -149,12 +154,13 @@ PRESETS: dict[str, ModelConfig] = {
         code_dim=128, num_seeds=32, input_seeds=16, seed_channels=32, ratios=(2, 2, 4), up_channels=48),
     # The local surface decoder (millipcd.model.local): the score predictor's EdgeConv features (on a
     # static xyz graph, with each point's relative log intensity) grow 16 children within 0.8 m
-    # horizontally and 1.5 m vertically of every confident coarse point. The shipped default since weights
-    # 0.3.0 (MODEL_CARD.md has the variants measured against it).
-    "surface": ModelConfig(
-        input_points=2048, output_points=4096, k=16, score_edge_channels=(64, 64, 128), score_embed=256,
-        score_head=(128,), up_channels=128, decoder="local", children=16, child_offset=0.8, child_reach_z=1.5,
-        dynamic_graph=False, use_intensity=True),
+    # horizontally and 1.5 m vertically of every confident coarse point. The shipped architecture of weights
+    # 0.3.0 and 0.4.0 (MODEL_CARD.md has the variants measured against it).
+    "surface": _SURFACE,
+    # The shipped weights 0.5.0: the same with 16 more children that reach ±2.0 m x ±2.5 m (walls, floor and
+    # ceiling further from an echo), kept from a score of 0.7 (training selects parents by rank, so the
+    # threshold changes inference and validation only; at 0.5 the far children cost up to 0.10 of precision).
+    "surface_far": dataclasses.replace(_SURFACE, children=32, far_children=16, keep_threshold=0.7),
 }
 
 

@@ -123,6 +123,10 @@ def test_presets_sizes():
     assert (PRESETS["paper"].input_points, PRESETS["paper"].output_points) == (1024, 2048)
     small = sum(p.numel() for p in MilliPCD(PRESETS["small"]).parameters())
     assert small * 4 * 3 < 5e6  # weights + two Adam moments under 5 MB
+    # the torch-free CLI lists every preset, each with a default length of run
+    from millipcd.train_config import DEFAULT_EPOCHS, PRESET_NAMES
+
+    assert set(PRESET_NAMES) == set(PRESETS) == set(DEFAULT_EPOCHS)
 
 
 @pytest.mark.parametrize("out, ratios", [(1024, (2, 2, 4)), (2048, (2, 4, 4)), (4096, (4, 4, 4))])

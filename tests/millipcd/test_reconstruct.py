@@ -108,3 +108,15 @@ def test_pack_ships_inference_settings_but_not_other_shapes(tmp_path):
     assert all(torch.equal(a, b) for a, b in zip(model.state_dict().values(), shipped.state_dict().values()))
     with pytest.raises(ValueError, match="weights"):
         pack(src, tmp_path / "bad.pt", model_options={"up_channels": 64})
+
+
+def test_the_shipped_weights_are_the_surface_far_preset():
+    """The name the README and model card give the shipped architecture is the one in its checkpoint."""
+    from millipcd.model import ModelConfig
+    from millipcd.model.checkpoint import read_checkpoint
+    from millipcd.model.network import preset
+    from millipcd.weights import default_checkpoint
+
+    shipped = ModelConfig.from_dict(read_checkpoint(default_checkpoint())["model_config"])
+    assert shipped == preset("surface_far")
+    assert (shipped.children, shipped.far_children, shipped.keep_threshold) == (32, 16, 0.7)
