@@ -376,8 +376,7 @@ def train_loop(step: ModelStep, data_dir, run_dir, epochs: int | None = None, ba
         data_dir = Path(data_dir)
         state = None
     step.check_config(cfg, resume)
-    select_by = getattr(cfg, "select_by", "f")
-    check_select_by(select_by)
+    select_by = cfg.select_by   # checked by the config itself (TrainConfig, DeepPointConfig)
 
     train_ds = PatchDataset(data_dir, "train", cfg.augment, cfg.seed, cfg.max_translation)
     val_ds = PatchDataset(data_dir, "val")
@@ -425,7 +424,7 @@ def train_loop(step: ModelStep, data_dir, run_dir, epochs: int | None = None, ba
 
     from tqdm import tqdm
 
-    num_workers = getattr(cfg, "num_workers", 0)
+    num_workers = cfg.num_workers
     steps_per_epoch = len(_epoch_batches(len(train_ds), cfg.batch_size, cfg.seed, 0, world, rank))
     bar = tqdm(total=max(cfg.epochs - start_epoch, 0) * steps_per_epoch, disable=not progress or rank != 0,
                desc=f"{step.name} {run_dir.name}", unit="step", file=sys.stderr)
