@@ -68,6 +68,9 @@ class ModelConfig:
     far_children: int = 0
     far_offset: float = 2.0
     far_reach_z: float = 2.5
+    # inference keeps the far children of the points scoring at least far_keep_threshold (None: keep_threshold),
+    # the near ones of those scoring at least keep_threshold: a far child is the guess that costs precision
+    far_keep_threshold: float | None = None
     surface_distance: float = 0.2        # [m] a point "on a surface" for the local decoder's score target
     # Every child also scores itself (within surface_distance of a surface?); inference keeps the children
     # scoring at least child_keep_threshold (None: keep_threshold) of the confident points.
@@ -96,8 +99,10 @@ class ModelConfig:
                     and 0 < self.keep_threshold < 1):
                 raise ValueError("model config: child_offset, child_reach_z and surface_distance must be "
                                  "> 0 m and keep_threshold in (0, 1)")
-            if self.child_keep_threshold is not None and not 0 < self.child_keep_threshold < 1:
-                raise ValueError(f"model config: child_keep_threshold {self.child_keep_threshold} must be in (0, 1)")
+            for name in ("child_keep_threshold", "far_keep_threshold"):
+                v = getattr(self, name)
+                if v is not None and not 0 < v < 1:
+                    raise ValueError(f"model config: {name} {v} must be in (0, 1)")
         if self.frame not in FRAMES:
             raise ValueError(f"model config: frame {self.frame!r} is not one of {list(FRAMES)}")
         if not self.frame_scale > 0:
@@ -312,17 +317,23 @@ class MilliPCD(nn.Module):
         out = self(points, intensity) if out is None else out
         thr = self.config.keep_threshold if threshold is None else threshold
         clouds = []
+        far_thr = thr if self.config.far_keep_threshold is None or threshold is not None else self.config.far_keep_threshold
+        r, r_far = self.config.children, self.config.far_children
         for b in range(points.shape[0]):
-            keep = out["score"][b] >= thr
+            score = out["score"][b]
             # an input sampled with replacement repeats points: their children are the same, keep one copy
             _, first = np.unique(points[b].cpu().numpy(), axis=0, return_index=True)
-            distinct = torch.zeros_like(keep)
-            distinct[torch.as_tensor(first, device=keep.device)] = True
-            kids = out["children"][b][keep & distinct]                                     # [n, r, 3]
+            distinct = torch.zeros_like(score, dtype=torch.bool)
+            distinct[torch.as_tensor(first, device=score.device)] = True
+            parent = distinct & (score >= min(thr, far_thr))
+            kids = out["children"][b][parent]                                              # [n, r, 3]
+            keep = torch.ones(kids.shape[:2], dtype=torch.bool, device=kids.device)        # [n, r]
+            keep[:, :r - r_far] &= (score[parent] >= thr)[:, None]
+            keep[:, r - r_far:] &= (score[parent] >= far_thr)[:, None]
             if "child_score" in out:
                 child_thr = thr if self.config.child_keep_threshold is None else self.config.child_keep_threshold
-                kids = kids[out["child_score"][b][keep & distinct] >= child_thr]
-            clouds.append(kids.reshape(-1, 3))
+                keep &= out["child_score"][b][parent] >= child_thr
+            clouds.append(kids[keep])
         return clouds
 
     @torch.no_grad()

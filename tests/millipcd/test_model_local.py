@@ -195,3 +195,24 @@ def test_child_keep_threshold_is_its_own_when_set():
     assert net.surface_points(x, threshold=0.0)[0].shape == (0, 3)      # parents all kept, no child kept
     with pytest.raises(ValueError, match="child_keep_threshold"):
         _tiny(child_scores=True, child_keep_threshold=1.5)
+
+
+def test_far_children_keep_their_own_threshold():
+    """Near children of the points scoring >= keep_threshold, far ones (the last far_children) of those
+    scoring >= far_keep_threshold; an explicit threshold applies to both."""
+    torch.manual_seed(0)
+    x = torch.randn(1, 64, 3)
+    net = _tiny(far_children=2).eval()
+    with torch.no_grad():
+        out = net(x)
+    score, kids = out["score"][0], out["children"][0]                                  # [64], [64, 4, 3]
+    near, far = float(score.quantile(0.25)), float(score.quantile(0.75))
+    for name, v in (("keep_threshold", near), ("far_keep_threshold", far)):
+        setattr(net.config, name, v)
+    kept = net.surface_points(x)[0]
+    expect = torch.cat([kids[score >= near][:, :2].reshape(-1, 3), kids[score >= far][:, 2:].reshape(-1, 3)])
+    assert kept.shape == expect.shape and int((score >= near).sum()) > int((score >= far).sum()) > 0
+    assert torch.equal(torch.sort(kept.flatten())[0], torch.sort(expect.flatten())[0])
+    assert net.surface_points(x, threshold=near)[0].shape == (int((score >= near).sum()) * 4, 3)
+    with pytest.raises(ValueError, match="far_keep_threshold"):
+        _tiny(far_children=2, far_keep_threshold=1.0)
