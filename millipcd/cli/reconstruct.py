@@ -1,8 +1,9 @@
-"""``millipcd reconstruct CAPTURE [--checkpoint C] -o OUT.ply``: imaging -> patches -> network -> fused cloud."""
+"""``millipcd reconstruct CAPTURE [--checkpoint C] [--keep-threshold T] -o OUT.ply``: imaging -> patches -> network ->
+fused cloud."""
 
 from __future__ import annotations
 
-from millipcd.cli.types import nonneg_int, positive_int
+from millipcd.cli.types import nonneg_int, open_fraction, positive_int
 
 
 def register(sub):
@@ -13,6 +14,9 @@ def register(sub):
     p.add_argument("--poses", type=positive_int, default=None, help="frames per patch (default: the checkpoint's dataset's)")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="(default 0)")
+    p.add_argument("--keep-threshold", type=open_fraction, default=None, metavar="T",
+                   help="local decoder: keep the children of the coarse points scoring at least T (default: the "
+                        "checkpoint's; lower gives recall, higher precision; the model card has the trade-off)")
     p.set_defaults(func=run)
 
 
@@ -26,6 +30,11 @@ def run(args):
 
     ckpt = args.checkpoint or default_checkpoint()
     model, cfg = load_checkpoint(ckpt, device=args.device)
+    if args.keep_threshold is not None:
+        if model.config.decoder != "local":
+            raise ValueError(f"{ckpt}: --keep-threshold is for the local decoder; this checkpoint has the "
+                             f"{model.config.decoder} decoder")
+        model.config.keep_threshold = args.keep_threshold
     settings = patch_settings(ckpt)
     poses = args.poses if args.poses is not None else settings["poses"]
     t0 = time.perf_counter()

@@ -34,6 +34,7 @@ positive_float = _number(float, 0, lo_open=True)  # > 0
 nonneg_float = _number(float, 0)                 # >= 0
 finite_float = _number(float)                    # any finite number
 fraction = _number(float, 0, 1)                  # [0, 1]
+open_fraction = _number(float, 0, 1, lo_open=True, hi_open=True)   # (0, 1)
 
 
 def int_in(lo: int, hi: int | None = None):
