@@ -183,7 +183,8 @@ def _unit_phases(shape, generator) -> torch.Tensor:
 
 
 class ReceiverModel:
-    """The parts of ``Receiver`` for one radar configuration (board-fixed draws cached per frame shape)."""
+    """The parts of ``Receiver`` for one radar configuration (board-fixed draws and the leakage tone cached per
+    frame shape)."""
 
     def __init__(self, receiver: Receiver, radar, full_scale: float):
         self.rx, self.radar, self.full_scale = receiver, radar, full_scale
@@ -200,8 +201,17 @@ class ReceiverModel:
             leak_amp = (self.full_scale * 10 ** (r.leakage_dbfs / 20)) * lev * _unit_phases(ch_shape, g)
             dc = r.dc_counts * _unit_phases(ch_shape, _board_generator(r, 2))
             floor = _unit_complex_normal(tuple(ch_shape) + (n,), _board_generator(r, 3))
-            self._cache[key] = (leak_amp.to(torch.complex64), dc.to(torch.complex64), floor)
+            self._cache[key] = (leak_amp.to(torch.complex64)[..., None] * self._leakage_tone(n),
+                                dc.to(torch.complex64), floor)
         return self._cache[key]
+
+    def _leakage_tone(self, n: int) -> torch.Tensor:
+        """complex64 [n]: the unit beat of a reflector at ``leakage_range`` over the n samples."""
+        tau = 2 * self.rx.leakage_range / C
+        rad = self.radar
+        nfs = torch.arange(n, dtype=torch.float64) / rad.sample_rate
+        cyc = torch.remainder(rad.center_frequency * tau + rad.slope * tau * nfs, 1.0)
+        return torch.polar(torch.ones_like(cyc), 2 * math.pi * cyc).to(torch.complex64)
 
     def _ch_shape(self, x):
         # [loop, tx, rx, sample]: channels (tx, rx); anything else: the dims between the first and the last
@@ -213,15 +223,10 @@ class ReceiverModel:
         if not (r.leakage or r.floor):
             return x
         ch, n = self._ch_shape(x), x.shape[-1]
-        leak_amp, _, base = self._board(ch, n)
+        leak, _, base = self._board(ch, n)           # leak: complex64 [*ch, N], built once per frame shape
         power = float((x.real.double() ** 2 + x.imag.double() ** 2).mean()) if x.numel() else 0.0  # the scene's
         if r.leakage:
-            tau = 2 * r.leakage_range / C
-            rad = self.radar
-            nfs = torch.arange(n, dtype=torch.float64) / rad.sample_rate
-            cyc = torch.remainder(rad.center_frequency * tau + rad.slope * tau * nfs, 1.0)
-            tone = torch.polar(torch.ones_like(cyc), 2 * math.pi * cyc).to(torch.complex64)      # [N]
-            x = x + leak_amp[..., None] * tone
+            x = x + leak
         if r.floor:
             if power > 0:   # the floor follows the scene's power, not the leakage's
                 f = base
