@@ -65,17 +65,19 @@ def office(variant: str):
 def run(variant, radar, room_poses, per: int, rays: int) -> dict:
     import torch
 
-    from sim.fmcw import DIFFUSE, FrontEnd, ReturnPaths, Synthesizer
+    from sim.fmcw import FrontEnd, Synthesizer
     from sim.hidden import HiddenScatterers
     from sim.raytrace import RoomTracer, TraceOptions
     from sim.receiver import Receiver, noise_rms_for
+    from sim.simulate import SimConfig, keyframe_paths
     from millipcd.imaging import adcstats
 
     depth = int(variant.split("depth_")[1]) if variant.startswith("depth_") else 2
     floor = not (variant == "no_floor" or variant.startswith("depth_"))
     fixed = variant.startswith("fixed")
     room = office(variant)
-    tracer = RoomTracer(room, radar.center_frequency, TraceOptions(rays=rays, max_depth=depth))
+    options = TraceOptions(rays=rays, max_depth=depth)
+    tracer = RoomTracer(room, radar.center_frequency, options)
     hidden = HiddenScatterers(room, tracer, spacing=0.08, seed=0) if fixed else None
     syn = Synthesizer(radar, FrontEnd(adc_noise_rms=noise_rms_for(radar.sample_rate), receiver=Receiver(floor=floor)))
     threads = torch.get_num_threads()
@@ -86,9 +88,7 @@ def run(variant, radar, room_poses, per: int, rays: int) -> dict:
         for key in range(8, len(room_poses), 16):
             paths = tracer.trace(room_poses[key, :3, 3], seed=int(key))
             if fixed:   # as sim.simulate with SimConfig() defaults
-                paths = paths.select(~((paths.kind == DIFFUSE) & (paths.depth == 1)))
-                paths = ReturnPaths.concat([paths, hidden.paths(room_poses[key], include_visible=True),
-                                            hidden.image_paths(room_poses[key])], paths.origin)
+                paths, _ = keyframe_paths(paths, hidden, room_poses[key], SimConfig(trace=options))
             n_paths.append(len(paths))
             for f in range(key - 8, min(key + 8, len(room_poses)), 16 // per):
                 g = torch.Generator().manual_seed(int(f))

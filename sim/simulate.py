@@ -97,6 +97,34 @@ def radar_for(config: SimConfig, base: RadarConfig = IWR6843ISK) -> RadarConfig:
 STATS_COLUMNS = {"path_counts": PATH_STATS_COLUMNS, "path_power": PATH_STATS_COLUMNS}
 
 
+def keyframe_paths(paths: ReturnPaths, hidden: HiddenScatterers | None, world_T_radar, config: SimConfig
+                   ) -> tuple[ReturnPaths, int]:
+    """A keyframe's traced ``paths`` with what ``config`` adds and keeps: world-fixed single-bounce diffuse
+    (``diffuse="fixed"``) and hidden scatter from ``hidden`` (built when any of them is on), through-wall image
+    returns, then the ``config.paths`` class. Returns (paths, number of hidden-scatter paths behind walls)."""
+    fixed_diffuse = config.diffuse == "fixed" and config.trace.diffuse
+    n_hidden = 0
+    if hidden is not None:
+        if fixed_diffuse:
+            # Sionna's single-bounce diffuse paths (a fresh random draw at each trace) give way to world-fixed
+            # scatter points; its higher-order diffuse paths (~18 % of the diffuse power in the small office) stay
+            paths = paths.select(~((paths.kind == DIFFUSE) & (paths.depth == 1)))
+        parts = [paths]
+        if config.hidden or fixed_diffuse:
+            scatter = hidden.paths(world_T_radar, keep=config.trace.keep, include_visible=fixed_diffuse)
+            behind = (scatter.kind & THROUGH_WALL) > 0
+            if not config.hidden:
+                scatter = scatter.select(~behind)
+            parts.append(scatter)
+            n_hidden = int(behind.sum()) if config.hidden else 0
+        if config.through_wall:
+            parts.append(hidden.image_paths(world_T_radar, keep=config.trace.keep))
+        paths = ReturnPaths.concat(parts, paths.origin)
+    if config.paths != "all":
+        paths = paths.select(paths.categories()[config.paths])
+    return paths, n_hidden
+
+
 def _trace_seed(seed: int, block: int) -> int:
     return int(np.random.SeedSequence([seed, block]).generate_state(1)[0] % (2 ** 31))
 
@@ -173,27 +201,7 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 key = min(block * K + K // 2, n - 1)
                 t0 = time.time()
                 paths = tracer.trace(traj.world_T_radar[key, :3, 3], seed=_trace_seed(config.seed, block))
-                n_hidden = 0
-                if hidden is not None:
-                    if fixed_diffuse:
-                        # Sionna's single-bounce diffuse paths (a fresh random draw at each trace) give way to
-                        # world-fixed scatter points; its higher-order diffuse paths (~18 % of the diffuse
-                        # power in the small office) stay
-                        paths = paths.select(~((paths.kind == DIFFUSE) & (paths.depth == 1)))
-                    parts = [paths]
-                    if config.hidden or fixed_diffuse:
-                        scatter = hidden.paths(traj.world_T_radar[key], keep=config.trace.keep,
-                                               include_visible=fixed_diffuse)
-                        behind = (scatter.kind & THROUGH_WALL) > 0
-                        if not config.hidden:
-                            scatter = scatter.select(~behind)
-                        parts.append(scatter)
-                        n_hidden = int(behind.sum()) if config.hidden else 0
-                    if config.through_wall:
-                        parts.append(hidden.image_paths(traj.world_T_radar[key], keep=config.trace.keep))
-                    paths = ReturnPaths.concat(parts, paths.origin)
-                if config.paths != "all":
-                    paths = paths.select(paths.categories()[config.paths])
+                paths, n_hidden = keyframe_paths(paths, hidden, traj.world_T_radar[key], config)
                 stats = paths.stats()
                 if on_block is not None:
                     on_block(key, paths)
