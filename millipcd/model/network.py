@@ -311,13 +311,15 @@ class MilliPCD(nn.Module):
     def surface_points(self, points: torch.Tensor, threshold: float | None = None,
                        intensity: torch.Tensor | None = None, out: dict | None = None) -> list[torch.Tensor]:
         """Local decoder, inference: for each cloud of ``points [B, N, 3]`` (m) the children of its distinct
-        input points whose score is at least ``threshold`` (default ``config.keep_threshold``), ``[n_b, 3]``
+        input points whose score is at least ``threshold`` (default ``config.keep_threshold``, and for the far
+        children ``config.far_keep_threshold`` when set), ``[n_b, 3]``
         m each (a cloud can keep none). Eval mode is the caller's business. ``out``: this model's forward
         output for these points when the caller has it already."""
         out = self(points, intensity) if out is None else out
         thr = self.config.keep_threshold if threshold is None else threshold
         clouds = []
-        far_thr = thr if self.config.far_keep_threshold is None or threshold is not None else self.config.far_keep_threshold
+        far_thr = self.config.far_keep_threshold   # an explicit threshold is the one for every child
+        far_thr = thr if far_thr is None or threshold is not None else far_thr
         r, r_far = self.config.children, self.config.far_children
         for b in range(points.shape[0]):
             score = out["score"][b]

@@ -52,8 +52,8 @@ def pack(src, dst, data_dir=None, model_options: dict | None = None, **card) -> 
         from millipcd.model import MilliPCD, ModelConfig
 
         keep["model_config"] = {**keep["model_config"], **model_options}
-        shapes = {k: tuple(v.shape) for k, v in MilliPCD(ModelConfig.from_dict(keep["model_config"])).state_dict().items()}
-        if shapes != {k: tuple(v.shape) for k, v in state["model"].items()}:
+        shipped = MilliPCD(ModelConfig.from_dict(keep["model_config"])).state_dict()
+        if {k: v.shape for k, v in shipped.items()} != {k: v.shape for k, v in state["model"].items()}:
             raise ValueError(f"{src}: model_options {model_options} change the network's weights, not only inference")
     if data_dir is not None:
         m = json.loads((Path(data_dir) / "dataset.json").read_text())
