@@ -34,7 +34,7 @@ def run(args):
         if model.config.decoder != "local":
             raise ValueError(f"{ckpt}: --keep-threshold is for the local decoder; this checkpoint has the "
                              f"{model.config.decoder} decoder")
-        model.config.keep_threshold = args.keep_threshold
+        model.config.keep_threshold, model.config.far_keep_threshold = args.keep_threshold, None   # every child
     settings = patch_settings(ckpt)
     poses = args.poses if args.poses is not None else settings["poses"]
     t0 = time.perf_counter()
