@@ -254,7 +254,7 @@ class MilliPCDStep(ModelStep):
         return read_checkpoint(path)
 
     def new_config(self, epochs, batch_size, options) -> TrainConfig:
-        cfg = TrainConfig(preset=self.preset, epochs=epochs or DEFAULT_EPOCHS.get(self.preset, 100),
+        cfg = TrainConfig(preset=self.preset, epochs=epochs,   # None: the preset's (TrainConfig)
                           freeze=self.freeze, init=None if self.init is None else str(self.init), **options)
         if batch_size is not None:
             cfg.batch_size = batch_size

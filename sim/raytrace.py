@@ -36,7 +36,8 @@ class TraceOptions:
     max_depth: interactions per path. rays: rays shot per pose (Sionna ``samples_per_src``).
     specular, diffuse, refraction: which interactions the solver considers.
     keep: "all" | "specular" (paths with only specular/refraction interactions) | "diffuse" (paths with
-    at least one diffuse interaction): the specularity study's switch, applied to the solver's output.
+    at least one diffuse interaction), applied to the solver's output (`millipcd simulate --specular-only`
+    / `--diffuse-only`; the specularity study selects with ``SimConfig.paths`` instead).
     """
 
     max_depth: int = 2

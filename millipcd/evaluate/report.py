@@ -60,7 +60,7 @@ def report_markdown(results: dict) -> str:
              prf_table(results["methods"]), ""]
     text += ["", "Paper, Table 6 (real data):", "", table6(paper), "",
              "Checkpoints: " + ", ".join(f"{LABELS[m]} `{c}`" for m, c in _checkpoints(results).items()) + ".",
-             "Files: `patches.csv` (per patch), `cdf_l1_chamfer.png`, `cdf_emd.png`, `gallery.png`, "
+             "Files: `patches.csv` (per patch), `cdf_l1_chamfer.png`, `cdf_emd.png`, `cdf_f_0.2.png`, `gallery.png`, "
              "`results.json`.", ""]
     return "\n".join(text)
 

@@ -126,7 +126,7 @@ def peak_bins(profile, threshold_db: float = 12.0, first_bin: int = 1) -> np.nda
 
 def range_peaks(x, samples=None, threshold_db: float = 12.0) -> int:
     """Number of local maxima of the coherent profile (averaged over channels, positive-frequency half,
-    bins 1..N/2) more than ``threshold_db`` above its median (:func:`peak_bins`)."""
+    bins 1..N/2 - 1) more than ``threshold_db`` above its median (:func:`peak_bins`)."""
     return int(len(peak_bins(coherent_profile(x, samples).mean(axis=(0, 1)), threshold_db)))
 
 
