@@ -31,7 +31,31 @@ def check_select_by(select_by: str) -> None:
 
 
 @dataclass
-class TrainConfig:
+class RunConfig:
+    """The settings every trainer shares (MilliPCD's :class:`TrainConfig` and DeepPoint's
+    ``DeepPointTrainConfig`` subclass it and override the defaults that differ)."""
+
+    epochs: int | None = field(default=100, metadata=option("total epochs", lo=1))
+    batch_size: int = field(default=16, metadata=option("samples per step and process", lo=1))
+    lr: float = field(default=1e-4, metadata=option("Adam learning rate", lo=0, lo_open=True))
+    val_every: int = field(default=5, metadata=option("validate every N epochs", lo=1))
+    seed: int = field(default=0, metadata=option("seed of every random draw of the run", lo=0))
+    augment: bool = field(default=True, metadata=option("no rotation/translation augmentation", flag="--no-augment"))
+    max_translation: float = field(default=0.2, metadata=option("augmentation: largest shift per axis [m]", lo=0))
+    num_workers: int = field(default=0, metadata=option("data loader processes", flag="--workers", lo=0))
+    model_options: dict = field(default_factory=dict, metadata=option(
+        "override a field of the model's config, e.g. input_seeds=16 or frame='\"centroid\"' (repeatable; fields: "
+        "millipcd.model.ModelConfig, or DeepPointConfig with --model deeppoint)", flag="--model-option",
+        metavar="FIELD=JSON"))
+    select_by: str = field(default="f", metadata=option(
+        "best.pt by f (validation F@0.2 m, higher) or l1_chamfer (validation L1-Chamfer, lower)", choices=SELECT_BY))
+
+    def __post_init__(self):
+        check_select_by(self.select_by)
+
+
+@dataclass
+class TrainConfig(RunConfig):
     """Training settings of MilliPCD (stored in checkpoints; a resumed run reuses them). The defaults are
     those of ``millipcd train``; :func:`millipcd.train.train` passes its own ``preset`` (default small)."""
 
@@ -40,8 +64,6 @@ class TrainConfig:
         "weights 0.5.0), paper (the paper's network) or small (the paper's decoder at CPU size)", choices=PRESET_NAMES))
     epochs: int | None = field(default=None, metadata=option(
         "total epochs", lo=1, default_help="the preset's: " + ", ".join(f"{k} {v}" for k, v in DEFAULT_EPOCHS.items())))
-    batch_size: int = field(default=16, metadata=option("samples per step and process", lo=1))
-    lr: float = field(default=1e-4, metadata=option("Adam learning rate", lo=0, lo_open=True))
     lr_step_epochs: int = field(default=100, metadata=option(
         "the learning rate is multiplied by --lr-gamma every this many epochs", lo=1))
     lr_gamma: float = field(default=0.5, metadata=option("learning rate decay factor", lo=0, lo_open=True))
@@ -53,22 +75,12 @@ class TrainConfig:
         choices=("exp", "fractional", "normalised")))
     use_score: bool = field(default=True, metadata=option(
         "ablation: drop the score predictor", flag="--no-score-predictor"))
-    val_every: int = field(default=5, metadata=option("validate every N epochs", lo=1))
-    seed: int = field(default=0, metadata=option("seed of every random draw of the run", lo=0))
-    augment: bool = field(default=True, metadata=option("no rotation/translation augmentation", flag="--no-augment"))
-    max_translation: float = field(default=0.2, metadata=option("augmentation: largest shift per axis [m]", lo=0))
     freeze: tuple = field(default=(), metadata=option(
         "blocks of --init to keep fixed (fine-tuning)", choices=FREEZABLE))
     init: str | None = field(default=None, metadata=option(
         "start from this checkpoint's weights (fine-tuning)", metavar="CKPT"))
-    num_workers: int = field(default=0, metadata=option("data loader processes", flag="--workers", lo=0))
-    model_options: dict = field(default_factory=dict, metadata=option(
-        "override a model config field of the preset, e.g. input_seeds=16 or frame='\"centroid\"' "
-        "(repeatable; fields: millipcd.model.ModelConfig)", flag="--model-option", metavar="FIELD=JSON"))
-    select_by: str = field(default="f", metadata=option(
-        "best.pt by f (validation F@0.2 m, higher) or l1_chamfer (validation L1-Chamfer, lower)", choices=SELECT_BY))
 
     def __post_init__(self):
-        check_select_by(self.select_by)
+        super().__post_init__()
         if self.epochs is None:
             self.epochs = DEFAULT_EPOCHS.get(self.preset, 100)

@@ -167,13 +167,13 @@ class DeepPointStep(ModelStep):
         return cfg
 
     def config_from_checkpoint(self, train_config: dict) -> DeepPointTrainConfig:
-        return DeepPointTrainConfig(**train_config)
+        return DeepPointTrainConfig.from_dict(train_config)
 
     def build(self, cfg, train_ds, data_dir, state, device) -> None:
         self.cfg, self.world = cfg, 1
         self.model_cfg = (DeepPointConfig.from_dict(state["model_config"]) if state is not None else
                           DeepPointConfig(**{"input_points": train_ds.input_points,
-                                             "output_points": train_ds.output_points, **cfg.model}))
+                                             "output_points": train_ds.output_points, **cfg.model_options}))
         self.model = DeepPoint(self.model_cfg).to(device)
         self.opt_g = torch.optim.Adam(self.model.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999))
         self.opt_d = torch.optim.Adam(self.model.discriminator.parameters(), lr=cfg.lr_d, betas=(0.5, 0.999))
@@ -234,7 +234,7 @@ def train_deeppoint(data_dir, run_dir, epochs: int | None = None, batch_size: in
 
     ``data_dir``: a patch dataset; may be None on resume. ``epochs``: total epochs (default 100; on resume a
     larger value extends the run). ``options``: other :class:`DeepPointTrainConfig` fields (``lr``,
-    ``lr_d``, ``adv_weight``, ``val_every``, ``augment``, ``model`` = DeepPointConfig overrides).
+    ``lr_d``, ``adv_weight``, ``val_every``, ``augment``, ``model_options`` = DeepPointConfig overrides).
     """
     return train_loop(DeepPointStep(), data_dir, run_dir, epochs=epochs, batch_size=batch_size, device=device,
                       resume=resume, progress=progress, options={"seed": seed, **options})

@@ -32,15 +32,21 @@ def register(sub) -> None:
     p.set_defaults(func=run, _config_actions=actions)   # {config field: its option}
 
 
-def _check_model_options(model_options: dict, preset: str) -> None:
+def _check_model_options(model_options: dict, model: str, preset: str | None) -> None:
     """An unknown --model-option field, or a value of the wrong type: an error that names the option."""
     import dataclasses
 
     from millipcd.errors import InputError
-    from millipcd.model.network import PRESETS, ModelConfig
 
-    names = [f.name for f in dataclasses.fields(ModelConfig)]
-    base = PRESETS.get(preset)
+    if model == "deeppoint":
+        from millipcd.baselines.deeppoint import DeepPointConfig
+
+        base = DeepPointConfig()
+    else:
+        from millipcd.model.network import PRESETS
+
+        base = PRESETS.get(preset)
+    names = [f.name for f in dataclasses.fields(base)]
     for key, value in model_options.items():
         if key not in names:
             raise InputError(f"--model-option {key}=...: {key!r} is not a field of the model config "
@@ -86,8 +92,8 @@ def run(args) -> int:
     # The command owns its process: keep freed memory in the heap for the next step (millipcd.heap).
     # Library callers of train() decide for their own process.
     retain_freed_memory()
-    if model == "millipcd" and options.get("model_options"):
-        _check_model_options(options["model_options"], options["preset"])
+    if options.get("model_options"):
+        _check_model_options(options["model_options"], model, options.get("preset"))
     _check_run_folder(args)
     if model == "deeppoint":
         from millipcd.baselines.deeppoint import train_deeppoint as fit

@@ -1,6 +1,7 @@
 """DeepPoint baseline: shapes, a training loss that falls on a toy set, exact resume, checkpoints, CLI hook;
 its training is the shared loop's (millipcd.train.train_loop with DeepPointStep)."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -43,7 +44,7 @@ def test_generator_outputs_as_many_points_as_it_takes_in_metres():
 def test_training_loss_falls_on_a_toy_set(tmp_path):
     data = write_toy_dataset(tmp_path / "ds", n_train=4, n_val=0, input_points=128, output_points=256, seed=0)
     summary = train_deeppoint(data, tmp_path / "run", epochs=20, batch_size=4, augment=False, val_every=10,
-                              progress=False, model=TINY)
+                              progress=False, model_options=TINY)
     rows = _rows(tmp_path / "run")
     assert [r["epoch"] for r in rows] == list(range(21))
     assert summary["final_val_l1_chamfer"] < 0.95 * rows[0]["val_l1_chamfer"], (rows[0], summary)
@@ -53,7 +54,7 @@ def test_training_loss_falls_on_a_toy_set(tmp_path):
 
 
 def test_resume_reproduces_the_uninterrupted_run_exactly(tiny_data, tmp_path):
-    fast = dict(batch_size=2, val_every=1, progress=False, model=TINY)
+    fast = dict(batch_size=2, val_every=1, progress=False, model_options=TINY)
     train_deeppoint(tiny_data, tmp_path / "a", epochs=2, **fast)
     train_deeppoint(tiny_data, tmp_path / "b", epochs=1, **fast)
     summary = train_deeppoint(None, tmp_path / "b", epochs=2, resume=True, progress=False)
@@ -80,7 +81,7 @@ def test_deeppoint_runs_in_the_shared_training_loop(tiny_data, tmp_path):
     from millipcd.baselines.deeppoint import DeepPointStep
 
     summary = train_loop(DeepPointStep(), tiny_data, tmp_path / "run", epochs=2, batch_size=2, progress=False,
-                         options=dict(val_every=1, model=TINY))
+                         options=dict(val_every=1, model_options=TINY))
     rows = _rows(tmp_path / "run")
     assert set(rows[0]) == {"epoch", "step"} | VALIDATION_KEYS
     assert set(rows[1]) == set(rows[2]) == {"epoch", "step", "lr", "train", "samples_per_s", "epoch_s"} | VALIDATION_KEYS
@@ -97,7 +98,7 @@ def test_deeppoint_runs_in_the_shared_training_loop(tiny_data, tmp_path):
 
 
 def test_checkpoint_loader_and_foreign_files(tiny_data, tmp_path):
-    train_deeppoint(tiny_data, tmp_path / "run", epochs=1, batch_size=2, progress=False, model=TINY)
+    train_deeppoint(tiny_data, tmp_path / "run", epochs=1, batch_size=2, progress=False, model_options=TINY)
     model, cfg = load_deeppoint(tmp_path / "run" / "best.pt")
     assert (cfg.input_points, cfg.output_points, cfg.encoder) == (64, 128, (32, 64))
     assert not model.training
@@ -152,7 +153,10 @@ def test_cli_train_deeppoint_defaults(tiny_data, tmp_path, capsys):
     ("millipcd", ["--lr-d", "1e-4", "--adv-weight", "0.01"], "--lr-d and --adv-weight apply to --model deeppoint only"),
     ("deeppoint", ["--alpha", "1"], "--alpha applies to --model millipcd only"),      # the default value too
     ("deeppoint", ["--preset", "small"], "--preset applies to --model millipcd only"),
-    ("deeppoint", ["--model-option", "input_seeds=8"], "--model-option applies to --model millipcd only"),
+    ("deeppoint", ["--model-option", "input_seeds=8"], "--model-option input_seeds=...: 'input_seeds' is not a field "
+     "of the model config (fields: input_points, output_points, blocks, encoder, decoder, offset_scale, "
+     "disc_encoder, disc_head)"),
+    ("deeppoint", ["--model-option", "blocks=1.5"], "--model-option blocks=1.5: expected int like the preset's 2"),
     ("deeppoint", ["--no-score-predictor"], "--no-score-predictor applies to --model millipcd only"),
 ])
 def test_cli_options_of_the_other_model_are_a_one_line_error(tiny_data, tmp_path, capsys, model, argv, text):
@@ -187,3 +191,11 @@ def test_cli_resume_refuses_settings_it_would_ignore(tiny_data, tmp_path, capsys
     assert main(["train", "--model", "deeppoint", "--resume", str(run), "--epochs", "2", "--lr", "1e-2"]) == 1
     assert "--lr: a resumed run keeps the settings it was started with" in capsys.readouterr().err
     assert torch.load(run / "last.pt", weights_only=True)["epoch"] == 1
+
+
+def test_config_of_an_older_checkpoint_reads_model_as_model_options():
+    from millipcd.baselines.deeppoint_config import DeepPointTrainConfig
+
+    cfg = DeepPointTrainConfig.from_dict({"epochs": 3, "model": {"blocks": 1}})
+    assert cfg.model_options == {"blocks": 1} and cfg.epochs == 3 and cfg.select_by == "l1_chamfer"
+    assert DeepPointTrainConfig.from_dict(dataclasses.asdict(cfg)) == cfg
