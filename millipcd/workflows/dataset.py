@@ -395,3 +395,27 @@ def merge_datasets(sources, out) -> dict:
                 "skipped": [], "patches": patches}
     _write_json_atomic(out / "dataset.json", manifest)
     return manifest
+
+
+def subset_dataset(src, out, train_rooms: int) -> dict:
+    """A patch dataset ``out`` with the val and test patches of ``src`` and the train patches of its first
+    ``train_rooms`` train rooms (in the manifest's room order): the data of a learning curve over rooms.
+    ``out/patches`` links to ``src/patches``; nothing is copied. Returns the manifest."""
+    src, out = Path(src).resolve(), Path(out)
+    manifest = json.loads((src / "dataset.json").read_text())
+    rooms = list(dict.fromkeys(p.get("room") for p in manifest["patches"] if p["split"] == "train"))
+    if train_rooms > len(rooms):
+        raise ValueError(f"{src / 'dataset.json'}: {train_rooms} train rooms asked, it has {len(rooms)}")
+    keep = set(rooms[:train_rooms])
+    patches = [p for p in manifest["patches"] if p["split"] != "train" or p.get("room") in keep]
+    out.mkdir(parents=True, exist_ok=True)
+    link = out / "patches"
+    if not link.exists():
+        link.symlink_to(src / "patches", target_is_directory=True)
+    elif link.resolve() != (src / "patches").resolve():
+        raise ValueError(f"{link}: exists and is not {src / 'patches'}; use another output folder")
+    rooms_kept = [r for r in manifest.get("rooms", []) if r.get("split") != "train" or r.get("room") in keep]
+    sub = {**manifest, "patches": patches, "rooms": rooms_kept, "subset_of": str(src), "train_rooms": sorted(keep),
+           "counts": {s: sum(1 for q in patches if q["split"] == s) for s in ("train", "val", "test")}}
+    _write_json_atomic(out / "dataset.json", sub)
+    return sub

@@ -1,0 +1,123 @@
+"""Does fine-tuning help? Pretrain on style-A rooms, fine-tune on k style-B rooms, score on B test rooms.
+
+For each k in ``--ks`` (default 0, 2, 5, 10) the network pretrained on style A (office plasterboard rooms) is
+fine-tuned (``train --init``) on the train patches of the first k style-B rooms (concrete, taller, other
+furniture: the paper's unseen building), and a network of the same preset is trained from scratch on the
+same k rooms; both are scored on the patches of the B test rooms (``millipcd evaluate``: median F@0.2 m,
+precision, recall and L1-Chamfer, the coarse cloud beside them). k = 0 is the pretrained network as it is.
+Every step is skipped when its output exists, so an interrupted run resumes.
+
+    .venv/bin/python benchmarks/finetune_curve.py --out runs/finetune           # the full curve (about an hour)
+    .venv/bin/python benchmarks/finetune_curve.py --out /tmp/ft --quick         # tiny rooms, end to end
+
+Prints a table (k | fine-tuned | from scratch | coarse) and ends with one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _machine import machine  # noqa: E402
+
+# The shipped weights' patch settings (scripts/train_shipped_weights.sh) and a tiny set for --quick.
+FULL = {"patch": {"poses": 250, "stride": 125, "input_points": 2048, "output_points": 4096, "max_range": 5.0,
+                  "input_max_range": 5.0},
+        "patches_per_room": 2, "sim": {"num_loops": 2}, "a_rooms": 30, "b_rooms": 30, "split_b": (5, 1, 4),
+        "pretrain_epochs": 20, "finetune_epochs": 10, "batch_size": 8, "emd_points": 1024}
+QUICK = {"patch": {"poses": 12, "input_points": 64, "output_points": 128, "min_input_points": 4},
+         "patches_per_room": 2, "sim": {"num_loops": 1, "trace": {"rays": 2000}}, "a_rooms": 1, "b_rooms": 3,
+         "split_b": (1, 1, 1), "pretrain_epochs": 2, "finetune_epochs": 2, "batch_size": 2, "emd_points": 64}
+
+
+def build(out: Path, style: str, rooms: int, split, s: dict, seed: int, workers: int, progress: bool) -> Path:
+    from millipcd.patches import PatchConfig
+    from millipcd.workflows.dataset import BuildConfig, build_dataset
+
+    cfg = BuildConfig(style=style, rooms=rooms, seed=seed, patch=PatchConfig(**s["patch"]),
+                      patches_per_room=s["patches_per_room"], split=tuple(split), sim=s["sim"])
+    build_dataset(out, cfg, workers=workers, progress=progress)
+    return out
+
+
+def fit(data: Path, run: Path, epochs: int, s: dict, init=None, progress: bool = True) -> Path:
+    """The run's last.pt, trained unless it is there (the shipped recipe's optimiser: Adam 1e-3)."""
+    from millipcd.train import train
+
+    last = run / "last.pt"
+    if not last.is_file():
+        train(data, run, preset="surface", epochs=epochs, batch_size=s["batch_size"], lr=1e-3,
+              val_every=max(1, epochs // 3), init=init, progress=progress)
+    return last
+
+
+def score(data: Path, ckpt: Path, out: Path, s: dict, workers: int) -> dict:
+    """Medians over the test patches: ``f``, ``precision``, ``recall``, ``l1_chamfer`` of the network and
+    ``coarse_f`` of the range-gated coarse cloud."""
+    from millipcd.evaluate import evaluate
+
+    path = out / "results.json"
+    res = (json.loads(path.read_text()) if path.is_file() else
+           evaluate(data, out, checkpoint=ckpt, split="test", gallery=0, emd_points=s["emd_points"],
+                    workers=workers, progress=False))
+    m, t = res["methods"]["millipcd"], res["methods"]["traditional"]
+    return {"f": m["f_0.2"]["median"], "precision": m["precision_0.2"]["median"],
+            "recall": m["recall_0.2"]["median"], "l1_chamfer": m["l1_chamfer"]["median"],
+            "coarse_f": t["f_0.2"]["median"], "patches": res["patches"]}
+
+
+def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool = True) -> dict:
+    from millipcd.workflows.dataset import subset_dataset
+
+    s = QUICK if quick else FULL
+    t0 = time.time()
+    a = build(out / "data_A", "A", s["a_rooms"], (8, 1, 1) if not quick else (1, 0, 0), s, seed, workers, progress)
+    b = build(out / "data_B", "B", s["b_rooms"], s["split_b"], s, seed + 1, workers, progress)
+    pre = fit(a, out / "pretrain_A", s["pretrain_epochs"], s, progress=progress)
+    rows = []
+    for k in ks:
+        sub = out / f"data_B_k{k}"
+        subset_dataset(b, sub, k)
+        tuned = pre if k == 0 else fit(sub, out / f"finetune_k{k}", s["finetune_epochs"], s, init=pre,
+                                       progress=progress)
+        row = {"k": k, "finetuned": score(sub, tuned, out / f"eval_finetune_k{k}", s, workers)}
+        if k > 0:
+            scratch = fit(sub, out / f"scratch_k{k}", s["pretrain_epochs"], s, progress=progress)
+            row["scratch"] = score(sub, scratch, out / f"eval_scratch_k{k}", s, workers)
+        rows.append(row)
+    return {"rows": rows, "settings": {k: v for k, v in s.items()}, "wall_s": round(time.time() - t0, 1)}
+
+
+def table(result: dict) -> str:
+    def cell(d):
+        return "-" if d is None else f"{d['f']:.3f} (P {d['precision']:.2f} R {d['recall']:.2f})"
+
+    lines = ["| B rooms k | fine-tuned from A: F@0.2 | from scratch on k: F@0.2 | coarse F@0.2 | test patches |",
+             "|---:|---|---|---:|---:|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['k']} | {cell(r['finetuned'])} | {cell(r.get('scratch'))} | "
+                     f"{r['finetuned']['coarse_f']:.3f} | {r['finetuned']['patches']} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, type=Path, help="work folder (resumable)")
+    ap.add_argument("--ks", help="numbers of style-B train rooms, comma-separated (default 0,2,5,10; --quick 0,1)")
+    ap.add_argument("--quick", action="store_true", help="tiny rooms and two epochs: the pipeline end to end")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    ks = [int(k) for k in (args.ks or ("0,1" if args.quick else "0,2,5,10")).split(",")]
+    result = run(args.out, ks, args.quick, args.workers, progress=not args.quiet)
+    print(table(result))
+    print(json.dumps({"benchmark": "finetune_curve", "machine": machine(), **result}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

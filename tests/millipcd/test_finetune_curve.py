@@ -1,0 +1,34 @@
+"""benchmarks/finetune_curve.py --quick: pretrain on A, fine-tune and train from scratch on B, score B test."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+pytestmark = pytest.mark.slow
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "finetune_curve.py"
+
+
+def test_quick_curve_runs_end_to_end_and_resumes(tmp_path):
+    out = tmp_path / "ft"
+    cmd = [sys.executable, str(SCRIPT), "--out", str(out), "--quick", "--quiet", "--workers", "1"]
+    first = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    result = json.loads(first.stdout.strip().splitlines()[-1])
+    assert [r["k"] for r in result["rows"]] == [0, 1]
+    assert "scratch" not in result["rows"][0] and result["rows"][1]["scratch"]["patches"] >= 1
+    # the k=1 subset trains on one B room and keeps B's test patches
+    sub = json.loads((out / "data_B_k1" / "dataset.json").read_text())
+    assert len(sub["train_rooms"]) == 1 and sub["counts"]["test"] == result["rows"][1]["finetuned"]["patches"]
+    assert json.loads((out / "data_B_k0" / "dataset.json").read_text())["counts"]["train"] == 0
+    # fine-tuning started from the pretrained weights and moved them; from scratch is another network
+    pre, tuned, scratch = (torch.load(out / d / "last.pt", map_location="cpu", weights_only=False)
+                           for d in ("pretrain_A", "finetune_k1", "scratch_k1"))
+    assert Path(tuned["train_config"]["init"]) == out / "pretrain_A" / "last.pt"
+    assert scratch["train_config"]["init"] is None
+    assert any(not torch.equal(pre["model"][k], tuned["model"][k]) for k in pre["model"])
+    # every step is skipped on a second run: the same figures
+    again = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+    assert json.dumps(again["rows"]) == json.dumps(result["rows"])
