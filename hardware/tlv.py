@@ -30,7 +30,8 @@ come from the radar's configuration (``TlvParser(radar=...)``, ``hw parse-uart -
 100 m and 100 m/s, beyond any IWR6843ISK profile.
 
 Points are converted once, here, from TI's frame (x right, y forward/boresight, z up) to the radar frame
-of DESIGN.md (+x boresight, +y left, +z up): ``x, y, z = y_ti, -x_ti, z_ti`` (``ti_to_radar_frame``).
+of DESIGN.md (+x boresight, +y left, +z up): ``x, y, z = y_ti, -x_ti, z_ti`` (``ti_to_radar_frame``);
+``radar_to_ti_frame`` undoes it (``hw parse-uart --ti-frame``), ``frames_to_cloud`` makes one cloud of frames.
 """
 
 from __future__ import annotations
@@ -61,6 +62,17 @@ def ti_to_radar_frame(xyz_ti: np.ndarray) -> np.ndarray:
     """float [..., 3] TI frame (x right, y forward, z up) -> radar frame (x forward, y left, z up) [m]."""
     xyz_ti = np.asarray(xyz_ti)
     return np.stack([xyz_ti[..., 1], -xyz_ti[..., 0], xyz_ti[..., 2]], axis=-1)
+
+
+def radar_to_ti_frame(xyz: np.ndarray) -> np.ndarray:
+    """float [..., 3] radar frame (x forward, y left, z up) -> TI frame (x right, y forward, z up) [m]."""
+    xyz = np.asarray(xyz)
+    return np.stack([-xyz[..., 1], xyz[..., 0], xyz[..., 2]], axis=-1)
+
+
+FRAME_NAMES = {"radar": "the radar frame (x forward/boresight, y left, z up) [m]",
+               "ti": "TI's frame (x right, y forward/boresight, z up) [m]"}
+"""How ``hw parse-uart`` names the frame of reference of its points (``frames_to_cloud``)."""
 
 
 @dataclass
@@ -505,3 +517,26 @@ def stamp_frames(frames: list[TlvFrame], index: np.ndarray | None) -> None:
     for f in frames:
         k = min(int(np.searchsorted(index[:, 0], f.offset + f.nbytes, side="left")), len(index) - 1)
         f.t_host = float(index[k, 1])
+
+
+def frames_to_cloud(frames: list[TlvFrame], ti_frame: bool = False):
+    """One ``PointCloud`` of every frame's points, and the name of their frame of reference (``FRAME_NAMES``).
+
+    xyz float32 [N, 3] in the radar frame (or TI's with ``ti_frame``) [m]; attributes ``velocity`` float32 [N]
+    (radial [m/s]), ``frame`` int32 [N] (the packet's frame number), ``snr_db`` and ``noise_db`` float32 [N]
+    (NaN where a frame had no side info) and, for recordings with timestamps, ``t_host`` float64 [N] [s].
+    """
+    from millipcd.pointcloud import PointCloud
+
+    pts = [f.points for f in frames]
+    xyz = np.concatenate([p[:, :3] for p in pts]) if pts else np.zeros((0, 3), np.float32)
+    attrs = {"velocity": np.concatenate([p[:, 3] for p in pts]).astype(np.float32) if pts else np.zeros(0, np.float32),
+             "frame": np.concatenate([np.full(len(f.points), f.frame_number, np.int32) for f in frames] or
+                                     [np.zeros(0, np.int32)])}
+    for name in ("snr_db", "noise_db"):
+        attrs[name] = np.concatenate([np.full(len(f.points), np.nan, np.float32) if getattr(f, name) is None
+                                      else getattr(f, name).astype(np.float32) for f in frames] or [np.zeros(0)])
+    if frames and all(f.t_host is not None for f in frames):
+        attrs["t_host"] = np.concatenate([np.full(len(f.points), f.t_host) for f in frames])
+    xyz = radar_to_ti_frame(xyz) if ti_frame else xyz
+    return PointCloud(xyz, attrs), FRAME_NAMES["ti" if ti_frame else "radar"]

@@ -15,7 +15,7 @@ _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True):
     """Named clouds and trajectory of a PLY or capture file, for viewing.
 
-    A PLY gives ``{stem: xyz}``. A capture gives its ground truth (if stored), its coarse backprojection
+    A point cloud file (PLY, or PCD/NPZ/CSV by extension, e.g. ``hw parse-uart -o``) gives ``{stem: xyz}``. A capture gives its ground truth (if stored), its coarse backprojection
     cloud (``image_capture``, frames ``frames``; skipped when ``image`` is False) and its trajectory.
     Returns ``(clouds: dict[str, float32 [N, 3]], trajectory: float64 [F, 3] or None)`` [m].
     """
@@ -24,6 +24,10 @@ def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True)
         raise FileNotFoundError(f"{path}: no such file")
     if path.is_dir():
         raise ValueError(f"{path}: is a directory, expected a .ply or .capture.h5 file")
+    if path.suffix.lower() in (".pcd", ".npz", ".csv"):
+        from millipcd.pointcloud import PointCloud
+
+        return {_stem(path): PointCloud.load(path).xyz}, None
     with open(path, "rb") as f:
         magic = f.read(8)
     if magic.startswith(b"ply"):
@@ -54,7 +58,7 @@ def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True)
 
 def _stem(path: Path) -> str:
     name = path.name
-    for suffix in (".capture.h5", ".h5", ".hdf5", ".ply"):
+    for suffix in (".capture.h5", ".h5", ".hdf5", ".ply", ".pcd", ".npz", ".csv"):
         if name.endswith(suffix):
             return name[: -len(suffix)]
     return path.stem

@@ -1,7 +1,7 @@
 """``millipcd hw ...``: real IWR6843ISK recordings.
 
     hw import --adc BIN --config CFG|JSON [--poses F] [--cloud PLY] -o SCAN.capture.h5
-    hw parse-uart DUMP [--json]
+    hw parse-uart DUMP [--json] [-o OUT.ply|.csv|.pcd|.npz] [--ti-frame]
     hw record --cli-port P --data-port P --cfg FILE -o OUT [--seconds T]
     hw import-grid FOLDER -o OUT.capture.h5 ...  ·  hw grid-scan CAPTURE -o OUT   (millipcd/cli/grid.py)
 """
@@ -49,6 +49,10 @@ def register(sub):
     q.add_argument("--json", action="store_true", help="JSON Lines: one object per frame, then a summary")
     q.add_argument("--cfg", help="the TI .cfg the board ran: points beyond its unambiguous range or speed are "
                    "dropped (default limits: 100 m, 100 m/s)")
+    q.add_argument("-o", "--output", metavar="OUT", help="write every frame's points to a .ply, .csv, .pcd or .npz "
+                   "(by extension: xyz, velocity, frame, snr_db, noise_db[, t_host]) instead of listing them")
+    q.add_argument("--ti-frame", action="store_true", help="keep TI's frame (x right, y forward, z up) instead of "
+                   "the radar frame of the other commands (x forward, y left, z up)")
     q.set_defaults(func=run_parse_uart)
 
     q = hw.add_parser("record", help="configure a board over its CLI port and record the data port")
@@ -76,8 +80,20 @@ def register(sub):
 
 
 def run_parse_uart(args):
-    from hardware.tlv import TlvParser, describe_bytes, load_dump, stamp_frames
-    from millipcd.errors import InputError
+    from hardware.tlv import (
+        FRAME_NAMES,
+        TlvParser,
+        describe_bytes,
+        frames_to_cloud,
+        load_dump,
+        radar_to_ti_frame,
+        stamp_frames,
+    )
+    from millipcd.errors import InputError, plural
+    from millipcd.pointcloud import cloud_format
+
+    if args.output:
+        cloud_format(args.output)
 
     radar = None
     if args.cfg:
@@ -102,14 +118,25 @@ def run_parse_uart(args):
               f"{parser.points + parser.dropped_points} points dropped as implausible (beyond "
               f"{parser.max_range:.4g} m or {parser.max_speed:.4g} m/s, absurd SNR, or denormal values: "
               "byte loss shifts floats)", file=sys.stderr)
+    frame_name = FRAME_NAMES["ti" if args.ti_frame else "radar"]
+    if args.output:
+        cloud, _ = frames_to_cloud(frames, ti_frame=args.ti_frame)
+        cloud.save(args.output, comment=f"hw parse-uart {args.dump}: points in {frame_name}")
+        if not args.json:
+            print(f"{args.output}: {plural(len(cloud), 'point')} of {plural(len(frames), 'frame')}, in "
+                  f"{frame_name}")
+            return 0
+    if args.ti_frame:   # the listing too
+        for f in frames:
+            f.points[:, :3] = radar_to_ti_frame(f.points[:, :3])
     try:
-        _print_frames(frames, parser.summary(), args.json, sys.stdout)
+        _print_frames(frames, parser.summary(), args.json, sys.stdout, frame_name)
     except BrokenPipeError:  # e.g. piped into head: not an error
         sys.stdout = open("/dev/null", "w")
     return 0
 
 
-def _print_frames(frames, s: dict, as_json: bool, out):
+def _print_frames(frames, s: dict, as_json: bool, out, frame_name: str):
     from millipcd.errors import plural
 
     for f in frames:
@@ -121,11 +148,11 @@ def _print_frames(frames, s: dict, as_json: bool, out):
         for x, y, z, v in f.points:
             out.write(f"  x {x:8.3f}  y {y:8.3f}  z {z:8.3f} m  v {v:7.3f} m/s\n")
     if as_json:
-        out.write(json.dumps(s) + "\n")
+        out.write(json.dumps({**s, "points_frame": frame_name}) + "\n")
     else:
         out.write(f"{plural(s['frames'], 'frame')}, {plural(s['points'], 'point')}, {s['damaged']} damaged, "
                   f"{plural(s['skipped_bytes'], 'byte')} skipped, {plural(s['dropped_points'], 'implausible point')} "
-                  "dropped\n")
+                  f"dropped; points in {frame_name}\n")
     out.flush()
 
 

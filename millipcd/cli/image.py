@@ -11,7 +11,8 @@ from millipcd.cli.types import frame_slice
 def register(sub):
     p = sub.add_parser("image", help="backprojection of a capture into a coarse point cloud (PLY)")
     p.add_argument("capture", help="a *.capture.h5 file")
-    p.add_argument("-o", "--output", required=True, help="output .ply (xyz, intensity, snr_db, frame|hits)")
+    p.add_argument("-o", "--output", required=True,
+                   help="output .ply, .pcd, .npz or .csv by extension (xyz, intensity, snr_db, frame|hits)")
     p.add_argument("--mode", choices=["frame", "world"], default="frame",
                    help="frame: per-frame detection merged (the paper's); world: accumulate in a world grid")
     p.add_argument("--frames", type=frame_slice, default=None, metavar="A:B",
@@ -25,6 +26,9 @@ def register(sub):
 def run(args):
     from millipcd.imaging import ImagingConfig
     from millipcd.imaging.pipeline import timed_image_capture
+    from millipcd.pointcloud import cloud_format
+
+    cloud_format(args.output)   # a wrong extension is an error before any work
 
     cfg = ImagingConfig() if args.config is None else read_config(args.config)
     cloud, seconds = timed_image_capture(args.capture, mode=args.mode, frames=args.frames, config=cfg,

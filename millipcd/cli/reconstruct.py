@@ -9,7 +9,7 @@ from millipcd.cli.types import nonneg_int, open_fraction, positive_int
 def register(sub):
     p = sub.add_parser("reconstruct", help="dense point cloud of a whole scan (shipped weights by default)")
     p.add_argument("capture", help="a *.capture.h5 file")
-    p.add_argument("-o", "--output", required=True, help="output .ply")
+    p.add_argument("-o", "--output", required=True, help="output .ply, .pcd, .npz or .csv (by extension)")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped weights)")
     p.add_argument("--poses", type=positive_int, default=None, help="frames per patch (default: the checkpoint's dataset's)")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
@@ -25,9 +25,11 @@ def run(args):
 
     from millipcd.capture import Capture
     from millipcd.model import load_checkpoint
+    from millipcd.pointcloud import cloud_format
     from millipcd.reconstruct import reconstruct_capture
     from millipcd.weights import default_checkpoint, patch_settings
 
+    cloud_format(args.output)   # a wrong extension is an error before any work
     ckpt = args.checkpoint or default_checkpoint()
     model, cfg = load_checkpoint(ckpt, device=args.device)
     if args.keep_threshold is not None:

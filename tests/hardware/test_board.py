@@ -102,7 +102,8 @@ def test_cli_record_then_parse(uart_dir, real_stream, tmp_path, capsys, patient_
     assert main(["hw", "parse-uart", str(tmp_path / "r.bin"), "--json"]) == 0
     lines = [json.loads(ln) for ln in capsys.readouterr().out.strip().splitlines()]
     # 243 of the 790 points are byte-shifted garbage (|xyz| up to 1e29 m, denormals): dropped, counted, never output
-    assert lines[-1] == {"frames": 56, "points": 547, "damaged": 56, "skipped_bytes": 0, "dropped_points": 243}
+    assert lines[-1] == {"frames": 56, "points": 547, "damaged": 56, "skipped_bytes": 0, "dropped_points": 243,
+                         "points_frame": "the radar frame (x forward/boresight, y left, z up) [m]"}
     assert len(lines) == 57 and all("t_host" in ln for ln in lines[:-1])
     first = lines[0]
     assert first["frame_number"] == 1 and len(first["points"]) + first["dropped_points"] == 28
