@@ -158,6 +158,11 @@ class RadarConfig:
         """Largest unambiguous radial velocity: lambda / (4 T_loop) [m/s], T_loop = n_tx chirp periods."""
         return self.wavelength / (4 * self.chirp_period * self.num_tx)
 
+    @property
+    def velocity_resolution(self) -> float:
+        """Radial velocity per Doppler bin of a frame's loops: lambda / (2 L T_loop) = 2 max_velocity / L [m/s]."""
+        return 2 * self.max_velocity / self.num_loops
+
     # ---- antennas ---------------------------------------------------------------------------------
     @property
     def virtual_positions(self) -> np.ndarray:

@@ -15,7 +15,7 @@ import importlib
 import sys
 
 # Order is the order of ``millipcd --help``; each module registers its subcommand.
-COMMAND_MODULES = ["demo", "info", "image", "room", "simulate", "hw", "dataset", "train", "evaluate",
+COMMAND_MODULES = ["demo", "info", "plot", "image", "room", "simulate", "hw", "dataset", "train", "evaluate",
                    "reconstruct", "view", "study", "specularity"]
 
 # Exceptions printed as one line (their messages name the file or option): see the module docstring.
