@@ -57,6 +57,12 @@ class RadarViews:
     azimuth_dbfs: np.ndarray
     frame: int = 0
 
+    @property
+    def has_leakage(self) -> bool:
+        """Whether the leakage tone stands 6 dB above the noise floor (a simulation without coupling has none:
+        ``leakage_dbfs`` is then the strongest noise bin near the radar)."""
+        return self.noise_floor_dbfs is None or self.leakage_dbfs > self.noise_floor_dbfs + 6.0
+
     def peak(self, kind: str, min_range: float = 0.0) -> tuple[float, float]:
         """(range [m], velocity [m/s] or azimuth [deg]) of the strongest cell of the range-Doppler
         (``kind`` "doppler") or range-azimuth ("azimuth") map beyond ``min_range`` [m]; for "range", (range of
@@ -181,7 +187,8 @@ def _draw_settings(ax, v: RadarViews, radar: RadarConfig):
                                  f"({radar.num_virtual} virtual, {len(azimuth_row(radar)[0])} in azimuth)")),
             ("velocity bin, max", f"{radar.velocity_resolution:.3f} m/s, \u00b1{radar.max_velocity:.2f} m/s"),
             ("noise floor", floor),
-            ("TX-RX leakage", f"{v.leakage_dbfs:.1f} dBFS at {v.leakage_m:.3f} m"),
+            ("TX-RX leakage", f"{v.leakage_dbfs:.1f} dBFS at {v.leakage_m:.3f} m"
+             + ("" if v.has_leakage else " (not above the floor)")),
             ("range peak", f"{r_pk:.3f} m, {p_pk:.1f} dBFS"),
             ("range-Doppler peak", f"{rd_r:.3f} m, {rd_v:+.2f} m/s"),
             ("range-azimuth peak", f"{ra_r:.3f} m, {ra_a:+.0f} deg")]
@@ -203,11 +210,12 @@ def _draw_range(ax, fig, v: RadarViews, shown, radar):
     if v.noise_floor_dbfs is not None:
         ax.axhline(v.noise_floor_dbfs, color="tab:green", ls="--", lw=1.2,
                    label=f"noise floor {v.noise_floor_dbfs:.1f} dBFS")
+    what = "TX-RX leakage" if v.has_leakage else "no leakage above the floor; strongest tone"
     ax.plot([v.leakage_m], [v.leakage_dbfs], marker="v", ms=9, color="tab:red", ls="none",
-            label=f"TX-RX leakage {v.leakage_dbfs:.1f} dBFS at {v.leakage_m:.2f} m")
+            label=f"{what} {v.leakage_dbfs:.1f} dBFS at {v.leakage_m:.2f} m")
     ax.set(xlabel="range [m]", ylabel="power [dBFS]", title="Range profile (mean over loops)", xlim=(0, r[-1]))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="best", framealpha=0.85)
 
 
 def _limits(m, span: float = 60.0):
