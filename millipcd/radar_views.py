@@ -94,15 +94,29 @@ def azimuth_row(radar: RadarConfig) -> tuple[np.ndarray, np.ndarray]:
     return idx, v[idx]
 
 
+def _spectrum(x: np.ndarray, radar: RadarConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(complex128 [L, V, B] range spectrum in units of full scale, ranges [B] [m]) of one frame [L, T, R, N]."""
+    if x.ndim != 4 or x.shape != radar.frame_shape:
+        raise ValueError(f"expected one frame {radar.frame_shape} [loop, tx, rx, sample], got shape {x.shape}")
+    prof, ranges = range_fft(x, radar, window="hann")                   # [L, T, R, B], window-sum normalised
+    return prof.astype(np.complex128).reshape(x.shape[0], -1, x.shape[-1]) / adcstats.FULL_SCALE, ranges
+
+
+def range_profile_dbfs(adc, radar: RadarConfig, channel_mean: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(profile float64 [V, B] [dBFS], ranges float64 [B] [m]) of one frame ``adc`` [loop, tx, rx, sample]:
+    each virtual channel's power averaged over the loops (``RadarViews.profile_dbfs``); ``channel_mean``: the
+    power averaged over the channels too, [B]."""
+    prof, ranges = _spectrum(np.asarray(adc), radar)
+    power = (np.abs(prof) ** 2).mean(axis=0)
+    return _db(power.mean(axis=0) if channel_mean else power), ranges
+
+
 def radar_views(adc, radar: RadarConfig, frame: int = 0, angles_deg=None) -> RadarViews:
     """Every view of one frame ``adc`` complex [loop, tx, rx, sample] in ADC counts.
 
     ``angles_deg``: float [A] beam azimuths [deg] (default -90..90 in steps of 1)."""
     x = np.asarray(adc)
-    if x.ndim != 4 or x.shape != radar.frame_shape:
-        raise ValueError(f"expected one frame {radar.frame_shape} [loop, tx, rx, sample], got shape {x.shape}")
-    prof, ranges = range_fft(x, radar, window="hann")                   # [L, T, R, B], window-sum normalised
-    prof = prof.astype(np.complex128).reshape(x.shape[0], -1, x.shape[-1]) / adcstats.FULL_SCALE   # [L, V, B]
+    prof, ranges = _spectrum(x, radar)                                  # [L, V, B]
     loops = prof.shape[0]
     power = np.abs(prof) ** 2
     leak_db, leak_bin = adcstats.leakage(x)

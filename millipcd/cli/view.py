@@ -1,5 +1,6 @@
-"""``millipcd view FILE... [-o OUT.png] [--html OUT.html]``: picture (and interactive page) of PLY files and
-captures. A capture shows its ground truth (if stored), its coarse backprojection cloud and its trajectory."""
+"""``millipcd view FILE... [-o OUT.png] [--html OUT.html] [--rrd OUT.rrd]``: picture (and interactive page, or
+rerun recording) of point cloud files and captures. A capture shows its ground truth (if stored), its coarse
+backprojection cloud and its trajectory."""
 
 from __future__ import annotations
 
@@ -13,6 +14,10 @@ def register(sub):
     p.add_argument("-o", "--output", default=None, metavar="OUT.png",
                    help="picture to write (default: next to the first FILE, extension replaced by .png)")
     p.add_argument("--html", default=None, metavar="OUT.html", help="also write an interactive WebGL page")
+    p.add_argument("--rrd", default=None, metavar="OUT.rrd",
+                   help="write a rerun recording instead (with -o or --html: as well): a capture's poses, per-frame "
+                        "coarse points and range profiles on a timeline, its ground truth, and every cloud FILE "
+                        "(needs millipcd[rerun])")
     p.add_argument("--frames", type=frame_slice, default=None, metavar="A:B", help="captures: frames to image (Python slice)")
     p.add_argument("--no-image", action="store_true", help="captures: skip backprojection (ground truth + path)")
     p.add_argument("--no-progress", action="store_true")
@@ -21,6 +26,16 @@ def register(sub):
 
 def run(args):
     from millipcd.view import view_files
+
+    if args.rrd:
+        from millipcd.rerun_log import write_rrd
+
+        logged = write_rrd(args.files, args.rrd, frames=args.frames, image=not args.no_image,
+                           progress=not args.no_progress)
+        print(f"{args.rrd}: " + ", ".join(f"{k} ({v:,})" for k, v in logged.items())
+              + f" (open it with: rerun {args.rrd})")
+        if not (args.output or args.html):
+            return 0
 
     png, html, clouds = view_files(args.files, png=args.output, html_path=args.html, frames=args.frames,
                                    image=not args.no_image, progress=not args.no_progress)
