@@ -114,6 +114,8 @@ class AdcRecording:
         self.path = Path(path)
         self.radar = radar
         self.format = AdcFormat(fmt) if isinstance(fmt, str) else fmt
+        if self.path.is_dir():
+            raise IsADirectoryError(f"{self.path}: is a directory, expected a DCA1000 adc_data.bin file")
         if not self.path.is_file():
             raise FileNotFoundError(f"{self.path}: no such ADC file")
         size = self.path.stat().st_size

@@ -21,8 +21,10 @@ numpy and h5py are imported here, so hardware/ stays light.
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import re
 import warnings
 from pathlib import Path
 
@@ -70,6 +72,53 @@ def _open_h5_read(path: Path) -> h5py.File:
             # A writer in SWMR mode that was killed leaves the file flagged as open; SWMR-read still works.
             return h5py.File(path, "r", libver="latest", swmr=True)
         raise
+
+
+class _ZeroPadded(io.RawIOBase):
+    """A truncated file read as if it had its full ``size`` [bytes]: the missing tail reads as zeros, so
+    HDF5 opens it and the frames whose bytes all lie before the cut can be read."""
+
+    def __init__(self, f, size: int):
+        self._f, self._size, self._pos = f, size, 0
+
+    def readable(self):
+        return True
+
+    def seekable(self):
+        return True
+
+    def seek(self, offset, whence=io.SEEK_SET):
+        self._pos = offset if whence == io.SEEK_SET else self._pos + offset if whence == io.SEEK_CUR else self._size + offset
+        return self._pos
+
+    def tell(self):
+        return self._pos
+
+    def readinto(self, b):
+        self._f.seek(self._pos)
+        got = self._f.readinto(b) or 0
+        want = min(len(b), max(0, self._size - self._pos))
+        if got < want:
+            b[got:want] = bytes(want - got)
+        self._pos += want
+        return want
+
+
+def _complete_frames(h: h5py.File, real_size: int) -> int:
+    """Frames whose chunks of every per-frame dataset lie wholly in the first ``real_size`` bytes."""
+    names = list(FRAME_DATASETS) + [f"sim/{k}" for k in h.get("sim", {})]
+    complete = None
+    for name in names:
+        ds = h[name]
+        per_chunk = ds.chunks[0] if ds.chunks else len(ds)
+        n = 0
+        for i in range(ds.id.get_num_chunks()):
+            info = ds.id.get_chunk_info(i)
+            if info.byte_offset is None or info.byte_offset + info.size > real_size:
+                break
+            n = min(len(ds), (info.chunk_offset[0] // per_chunk + 1) * per_chunk)
+        complete = n if complete is None else min(complete, n)
+    return complete or 0
 
 
 class FrameArray:
@@ -124,16 +173,24 @@ class Capture:
         source, provenance, format_version: file attributes.
     """
 
-    def __init__(self, path, validate: bool = True):
+    def __init__(self, path, validate: bool = True, truncated_ok: bool = False):
         self.path = Path(path)
+        self.truncated = False   # True: a file cut short, read up to its last complete frame (truncated_ok)
+        self._raw = None
+        if self.path.is_dir():
+            raise CaptureError(f"{self.path}: is a directory, expected a .capture.h5 file")
         if not self.path.exists():
             raise CaptureError(f"{self.path}: no such file")
+        complete = None
         try:
             self._h5 = _open_h5_read(self.path)
         except OSError as e:
-            raise CaptureError(f"{self.path}: not a readable HDF5 capture ({str(e).splitlines()[0]})") from None
+            cut = re.search(r"truncated file: eof = (\d+).*stored_eof = (\d+)", str(e))
+            if cut is None:
+                raise CaptureError(f"{self.path}: not a readable HDF5 capture ({str(e).splitlines()[0]})") from None
+            complete = self._open_truncated(int(cut.group(1)), int(cut.group(2)), truncated_ok)
         try:
-            self._load(validate)
+            self._load(validate, complete)
         except CaptureError:
             self.close()
             raise
@@ -141,14 +198,36 @@ class Capture:
             self.close()
             raise CaptureError(f"{self.path}: {e}") from None
 
+    def _open_truncated(self, size: int, stored: int, truncated_ok: bool) -> int:
+        """Open a file cut short at ``size`` of its ``stored`` bytes; returns its complete frames. Without
+        ``truncated_ok`` a CaptureError says how many it holds and how to go on."""
+        what = f"truncated ({size:,} of its {stored:,} bytes)"
+        self._raw = open(self.path, "rb")
+        try:
+            self._h5 = h5py.File(_ZeroPadded(self._raw, stored), "r")
+            committed = int(self._h5.attrs["num_frames"])
+            complete = min(committed, _complete_frames(self._h5, size))
+            source = str(self._h5.attrs.get("source", ""))
+        except (OSError, KeyError, ValueError, TypeError):
+            self.close()
+            raise CaptureError(f"{self.path}: {what}, and the HDF5 index it needs lies past the cut: no frame "
+                               "can be read (copy it again, or simulate it again with --overwrite)") from None
+        if not truncated_ok:
+            self.close()
+            go_on = ("`millipcd simulate` with the same ROOM_DIR and -o resumes it from there"
+                     if source == "sim" else "Capture.open(path, truncated_ok=True) reads them")
+            raise CaptureError(f"{self.path}: {what}: it holds {complete} complete frames of {committed}; {go_on}")
+        self.truncated = True
+        return complete
+
     @classmethod
-    def open(cls, path, validate: bool = True) -> "Capture":
-        return cls(path, validate=validate)
+    def open(cls, path, validate: bool = True, truncated_ok: bool = False) -> "Capture":
+        return cls(path, validate=validate, truncated_ok=truncated_ok)
 
     def _fail(self, msg):
         raise CaptureError(f"{self.path}: {msg}")
 
-    def _load(self, validate: bool):
+    def _load(self, validate: bool, complete: int | None = None):
         h = self._h5
         version = h.attrs.get("format_version")
         if version is None:
@@ -169,7 +248,7 @@ class Capture:
         self.provenance = json.loads(h.attrs.get("provenance", "{}"))
         lengths = [h[n].shape[0] for n in FRAME_DATASETS]
         committed = int(h.attrs.get("num_frames", min(lengths)))
-        self.num_frames = max(0, min([committed] + lengths))
+        self.num_frames = max(0, min([committed] + lengths + ([] if complete is None else [complete])))
         adc = h["adc"]
         if adc.ndim != 5 or tuple(adc.shape[1:]) != self.radar.frame_shape:
             self._fail(f"adc has shape {adc.shape}, radar config expects [frame, {', '.join(map(str, self.radar.frame_shape))}]"
@@ -278,6 +357,9 @@ class Capture:
         h = getattr(self, "_h5", None)
         if h is not None and h.id.valid:
             h.close()
+        if getattr(self, "_raw", None) is not None:
+            self._raw.close()
+            self._raw = None
 
     def __enter__(self):
         return self
@@ -330,7 +412,7 @@ class CaptureWriter:
         return h
 
     def _resume(self):
-        old = Capture(self.path)
+        old = Capture(self.path, truncated_ok=True)   # a file cut short resumes from its last complete frame
         if old.radar != self.radar:
             old.close()
             raise CaptureError(f"{self.path}: cannot resume, its radar configuration differs from the writer's")
@@ -416,7 +498,7 @@ class CaptureWriter:
             ds = h[name]
             ds.resize(i + 1, axis=0)
             ds[i] = value
-        h.attrs["num_frames"] = i + 1  # commit marker: written after the frame's data
+        h.attrs.modify("num_frames", i + 1)  # commit marker, written in place after the frame's data
         h.flush()
         self.num_frames = i + 1
         self._last_t = t

@@ -163,7 +163,7 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     provenance = {"generator": "millipcd simulate", "seed": config.seed, "room": str(Path(room_dir).resolve()),
                   "room_name": room.name, "config": config.to_dict(), "versions": sionna_versions()}
     if resume and out_path.exists():
-        with Capture(out_path, validate=False) as old:
+        with Capture(out_path, validate=False, truncated_ok=True) as old:
             if old.provenance.get("config") != provenance["config"] or old.provenance.get("room") != provenance["room"]:
                 raise ValueError(f"{out_path}: cannot resume, it was simulated with a different room or settings "
                                  "(use --overwrite to start again)")

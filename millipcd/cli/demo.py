@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from millipcd.cli.types import nonneg_int, positive_float
+from millipcd.cli.simulate import MAX_SECONDS
+from millipcd.cli.types import float_in, nonneg_int
 
 
 def register(sub):
     p = sub.add_parser("demo", help="the main job: built-in room -> simulated scan -> imaging -> network -> pictures")
     p.add_argument("-o", "--output", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--room", default="small_office", help="built-in room (see `millipcd room list`)")
-    p.add_argument("--seconds", type=positive_float, default=8.0, help="length of the simulated scan [s]")
+    p.add_argument("--seconds", type=float_in(0, MAX_SECONDS, lo_open=True), default=8.0,
+                   help=f"length of the simulated scan [s] (default 8, at most {MAX_SECONDS:g})")
     p.add_argument("--seed", type=nonneg_int, default=0, help="(default 0)")
     p.add_argument("--checkpoint", default=None, help="network checkpoint (default: the shipped weights)")
     p.set_defaults(func=run)

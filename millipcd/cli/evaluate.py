@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from millipcd.cli.types import nonneg_int, positive_int
+from millipcd.cli.types import nonneg_int, positive_int, torch_device
 
 
 def register(sub) -> None:
@@ -23,7 +23,7 @@ def register(sub) -> None:
                    help="resample both clouds of a patch to N points for the exact EMD (default: the ground "
                         "truth's size; 2048 is 8x faster than 4096)")
     p.add_argument("--workers", type=positive_int, default=1, help="processes for the exact EMD (default 1)")
-    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--device", type=torch_device, default="cpu", help="torch device (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 

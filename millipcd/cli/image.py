@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from millipcd.cli.types import frame_slice
+from millipcd.cli.types import frame_slice, torch_device
 
 
 def register(sub):
@@ -17,7 +17,7 @@ def register(sub):
     p.add_argument("--frames", type=frame_slice, default=None, metavar="A:B",
                    help="frame range, Python slice syntax (default: all)")
     p.add_argument("--config", default=None, help="JSON file with ImagingConfig fields to override")
-    p.add_argument("--device", default="cpu", help="torch device (cpu, cuda; default cpu)")
+    p.add_argument("--device", type=torch_device, default="cpu", help="torch device (cpu, cuda; default cpu)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
 

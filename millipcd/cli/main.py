@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import shutil
 import sys
+from pathlib import Path
 
 # Order is the order of ``millipcd --help``; each module registers its subcommand.
 COMMAND_MODULES = ["demo", "info", "image", "room", "simulate", "hw", "dataset", "train", "evaluate",
@@ -74,17 +77,78 @@ def main(argv: list[str] | None = None) -> int:
         from millipcd.progress import use_plain_progress
 
         use_plain_progress()
+    created = _new_outputs(args)
+    rc = 1
     try:
-        return int(args.func(args) or 0)
+        rc = int(args.func(args) or 0)
+        sys.stdout.flush()   # a closed pipe shows here, not in the interpreter's exit
+        return rc
+    except BrokenPipeError:   # the reader went away (``millipcd info --json X | head -1``): stop quietly
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # nothing left to flush at exit
+        except (AttributeError, OSError, ValueError):
+            pass   # stdout is not a file descriptor (a test's capture)
+        rc = 141   # as a process killed by SIGPIPE
+        return rc
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        rc = 130
+        return rc
     except (MillipcdError, *ONE_LINE_ERRORS) as e:
         if getattr(args, "debug", False):
             raise
         message = " ".join(str(e).split()) or type(e).__name__
         print(f"{getattr(args, '_prog', 'millipcd')}: error: {message}", file=sys.stderr)
         return 1
+    finally:
+        if rc not in (0, 141):
+            _remove_leftovers(created)
+
+
+OUTPUT_OPTIONS = ("output", "html")   # the namespace attributes that name what a command writes
+
+
+def _new_outputs(args) -> list[tuple[Path, Path]]:
+    """(output, its topmost folder that does not exist yet) for each output option naming a path not there."""
+    new = []
+    for name in OUTPUT_OPTIONS:
+        value = getattr(args, name, None)
+        if not isinstance(value, str) or not value:
+            continue
+        out = Path(value)
+        if out.exists():
+            continue
+        top = out
+        while not top.parent.exists() and top.parent != top:
+            top = top.parent
+        new.append((out, top))
+    return new
+
+
+def _remove_leftovers(created) -> None:
+    """After a failed command: remove what it created that holds nothing, an empty file or a capture with no
+    frame and then the folders it made that hold no file. A capture with frames stays: simulate resumes it."""
+    for out, top in created:
+        if out.is_file() and _holds_nothing(out):
+            out.unlink()
+        if top.is_dir() and not any(p.is_file() or p.is_symlink() for p in top.rglob("*")):
+            shutil.rmtree(top)
+        elif top.is_file() and top != out and _holds_nothing(top):
+            top.unlink()
+
+
+def _holds_nothing(path: Path) -> bool:
+    if path.stat().st_size == 0:
+        return True
+    if not path.name.endswith((".h5", ".hdf5")):
+        return False
+    try:
+        from millipcd.capture import Capture
+
+        with Capture(path, validate=False) as cap:
+            return cap.num_frames == 0
+    except ValueError:
+        return False
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@ fused cloud."""
 
 from __future__ import annotations
 
-from millipcd.cli.types import nonneg_int, open_fraction, positive_int
+from millipcd.cli.types import nonneg_int, open_fraction, positive_int, torch_device
 
 
 def register(sub):
@@ -12,7 +12,7 @@ def register(sub):
     p.add_argument("-o", "--output", required=True, help="output .ply")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped weights)")
     p.add_argument("--poses", type=positive_int, default=None, help="frames per patch (default: the checkpoint's dataset's)")
-    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--device", type=torch_device, default="cpu", help="torch device (default cpu)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="(default 0)")
     p.add_argument("--keep-threshold", type=open_fraction, default=None, metavar="T",
                    help="local decoder: keep the children of the coarse points scoring at least T (default: the "

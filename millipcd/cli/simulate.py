@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import json
 
-from millipcd.cli.types import nonneg_int, positive_float, positive_int
+from millipcd.cli.types import float_in, int_in, nonneg_int, positive_int
+
+# Bounds where memory or disk would run out first: an hour at 50 frames/s is 180,000 frames (~18 GB of ADC at
+# 4 loops); the IWR6843's chirp loops per frame are at most 255; Sionna RT holds every ray of a pose in memory.
+MAX_SECONDS, MAX_FPS, MAX_FRAMES = 3600.0, 1000.0, 180_000
+MAX_LOOPS, MAX_RAYS, MAX_DEPTH = 255, 10_000_000, 10
+SUFFIXES = (".capture.h5", ".h5")
 
 
 def register(sub):
@@ -13,12 +19,17 @@ def register(sub):
                                    "write it as a capture. An existing output is resumed from its last frame.")
     p.add_argument("room", metavar="ROOM_DIR", help="scene folder (room.json + meshes/), e.g. from `millipcd room builtin`")
     p.add_argument("-o", "--output", required=True, help="output *.capture.h5")
-    p.add_argument("--seconds", type=positive_float, default=15.0, help="scan duration [s] (default 15)")
-    p.add_argument("--fps", type=positive_float, default=50.0, help="frames per second (default 50)")
+    p.add_argument("--seconds", type=float_in(0, MAX_SECONDS, lo_open=True), default=15.0,
+                   help=f"scan duration [s] (default 15, at most {MAX_SECONDS:g})")
+    p.add_argument("--fps", type=float_in(0, MAX_FPS, lo_open=True), default=50.0,
+                   help=f"frames per second (default 50, at most {MAX_FPS:g})")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of trajectory, tracing and noise (default 0)")
-    p.add_argument("--loops", type=positive_int, default=4, help="chirp loops per frame (default 4; the board's profile has 16)")
-    p.add_argument("--rays", type=positive_int, default=20_000, help="rays per traced pose (default 20000)")
-    p.add_argument("--max-depth", type=positive_int, default=2, help="interactions per path (default 2)")
+    p.add_argument("--loops", type=int_in(1, MAX_LOOPS), default=4,
+                   help=f"chirp loops per frame (default 4; the board's profile has 16; at most {MAX_LOOPS})")
+    p.add_argument("--rays", type=int_in(1, MAX_RAYS), default=20_000,
+                   help=f"rays per traced pose (default 20000, at most {MAX_RAYS:,})")
+    p.add_argument("--max-depth", type=int_in(1, MAX_DEPTH), default=2,
+                   help=f"interactions per path (default 2, at most {MAX_DEPTH})")
     p.add_argument("--keyframe-every", type=positive_int, default=10,
                    help="trace one pose per this many frames and carry paths to the others (default 10; 1 = every frame)")
     g = p.add_mutually_exclusive_group()
@@ -52,8 +63,22 @@ def config_from_args(args):
                      diffuse="sionna" if args.sionna_diffuse else "fixed", pose_error=PoseErrorModel() if args.pose_error else None)
 
 
+def check_args(args) -> None:
+    """One-line errors for an output that is not a capture name and for a scan of too many frames."""
+    from millipcd.errors import InputError
+
+    if not args.output.endswith(SUFFIXES):
+        raise InputError(f"{args.output}: -o must name a .capture.h5 file (simulate writes an HDF5 capture)")
+    frames = args.seconds * args.fps
+    if frames > MAX_FRAMES:
+        raise InputError(f"--seconds {args.seconds:g} at --fps {args.fps:g} is {frames:,.0f} frames, more than the "
+                         f"{MAX_FRAMES:,} (an hour at 50 frames/s) a scan may have")
+
+
 def run(args):
     from sim.simulate import simulate
+
+    check_args(args)
 
     figures = simulate(args.room, args.output, config_from_args(args), resume=not args.overwrite,
                        overwrite=args.overwrite, progress=not args.quiet)

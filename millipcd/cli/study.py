@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from millipcd.cli.types import nonneg_int, positive_float, positive_int, ratio
+from millipcd.cli.types import nonneg_int, positive_float, positive_int, ratio, torch_device
 
 from millipcd.workflows.study import ABLATIONS, StudyConfig
 
@@ -39,7 +39,7 @@ def register(sub) -> None:
     p.add_argument("--batch-size", type=positive_int, default=D.batch_size)
     p.add_argument("--workers", type=positive_int, default=D.workers, help="dataset-building processes")
     p.add_argument("--seed", type=nonneg_int, default=D.seed)
-    p.add_argument("--device", default=D.device)
+    p.add_argument("--device", type=torch_device, default=D.device)
     p.add_argument("--ablations", nargs="+", default=[], choices=list(ABLATIONS), metavar="VARIANT",
                    help=f"also train and evaluate these MilliPCD variants (Fig. 12, Tables 7-9): "
                         f"{', '.join(ABLATIONS)}; outputs_* and poses_* re-cut A's captures into "

@@ -217,3 +217,39 @@ def config_options(args, model: str, configs: dict, actions: dict) -> dict:
 def given_config_options(args) -> set:
     """The config fields given on the command line."""
     return set(getattr(args, GIVEN, ()))
+
+
+# --- torch devices -----------------------------------------------------------------------------------------
+
+CUDA_WHEELS = "https://pytorch.org/get-started/locally/"   # the pip command of each CUDA build of torch
+
+
+def torch_device(text: str) -> str:
+    """``--device``: ``cpu`` (torch is not imported), or a device this torch can use (``cuda``, ``cuda:1``,
+    ``mps``), checked once when the command line is read; anything else is an error naming the device and
+    what to install or check."""
+    if text == "cpu":
+        return text
+    import torch
+
+    try:
+        dev = torch.device(text)
+    except RuntimeError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a torch device (cpu, cuda, cuda:N or mps)") from None
+    if dev.type == "cuda":
+        if torch.version.cuda is None:
+            raise argparse.ArgumentTypeError(
+                f"{text}: this torch {torch.__version__} is a CPU-only build; for a GPU install a CUDA build of torch "
+                f"({CUDA_WHEELS} gives the pip command for your CUDA version) or use --device cpu")
+        n = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if n == 0:
+            raise argparse.ArgumentTypeError(f"{text}: torch {torch.__version__} (CUDA {torch.version.cuda}) sees no "
+                                             "CUDA GPU (check nvidia-smi and CUDA_VISIBLE_DEVICES) or use --device cpu")
+        if dev.index is not None and dev.index >= n:
+            raise argparse.ArgumentTypeError(f"{text}: there {'is' if n == 1 else 'are'} only {n} CUDA "
+                                             f"device{'s' if n != 1 else ''} (cuda:0{f'..cuda:{n - 1}' if n > 1 else ''})")
+    elif dev.type == "mps" and not torch.backends.mps.is_available():
+        raise argparse.ArgumentTypeError(f"{text}: this torch {torch.__version__} has no usable MPS (Apple GPU) backend")
+    elif dev.type not in ("cuda", "mps", "cpu"):
+        raise argparse.ArgumentTypeError(f"{text}: device type {dev.type!r} is not supported (cpu, cuda, cuda:N or mps)")
+    return text

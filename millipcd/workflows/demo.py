@@ -48,6 +48,30 @@ def summary_text(metrics: dict) -> str:
     return "\n".join(lines)
 
 
+DEMO_LOOPS = 2   # chirp loops per frame, as the shipped weights' training captures were simulated
+# what `millipcd simulate` calls the SimConfig fields the demo sets
+SIMULATE_FLAGS = {"seconds": "--seconds", "fps": "--fps", "seed": "--seed", "num_loops": "--loops"}
+
+
+def settings_text(cfg, room_dir, scan) -> str:
+    """The demo's simulation as the `millipcd simulate` command that makes the same scan, and each setting
+    that differs from that command's defaults (SimConfig's)."""
+    from sim.simulate import SimConfig
+
+    default = SimConfig().to_dict()
+    mine = cfg.to_dict()
+    changed = [k for k in mine if mine[k] != default[k]]
+    unknown = [k for k in changed if k not in SIMULATE_FLAGS]
+    if unknown:
+        raise ValueError(f"demo: SimConfig fields {unknown} have no `millipcd simulate` option")
+    flags = " ".join(f"{SIMULATE_FLAGS[k]} {mine[k]:g}" for k in changed)
+    why = {"num_loops": f"{cfg.num_loops} chirp loops per frame as the shipped weights were trained "
+                        f"(simulate's default {default['num_loops']})"}
+    notes = "; ".join(why.get(k, f"{SIMULATE_FLAGS[k]} {mine[k]:g} (default {default[k]:g})") for k in changed)
+    return (f"simulating as `millipcd simulate {room_dir} -o {scan}{' ' + flags if flags else ''}`"
+            + (f": {notes}" if notes else ""))
+
+
 def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 0, checkpoint=None,
              progress: bool = True, echo=print) -> dict:
     """Run the demo into folder ``out``; returns the metrics dict that is also written to metrics.json."""
@@ -70,7 +94,8 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
             scenes.builtin(room).save(room_dir)
     scan = out / "scan.capture.h5"
     with stage("simulate"):
-        sim_cfg = SimConfig(seconds=seconds, seed=seed, num_loops=2)   # as the shipped weights were trained
+        sim_cfg = SimConfig(seconds=seconds, seed=seed, num_loops=DEMO_LOOPS)
+        echo(f"[demo]   {settings_text(sim_cfg, room_dir, scan)}")
         done = False
         if scan.exists():
             try:

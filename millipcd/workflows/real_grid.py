@@ -269,10 +269,12 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
     from millipcd.pointcloud import write_ply
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     recording = Path(recording) if recording is not None else default_recording()
     if not (recording / "depth" / "depth000001.mat").is_file():
         raise FileNotFoundError(f"{recording / 'depth' / 'depth000001.mat'}: no depth image (pass --recording)")
+    with Capture(capture) as cap:
+        check_grid_capture(cap, recording)
+    out.mkdir(parents=True, exist_ok=True)
     timings = {}
 
     def stage(name, t0):
@@ -356,6 +358,26 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
     metrics["timings_s"] = timings
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     return metrics
+
+
+def check_grid_capture(cap, recording) -> None:
+    """An InputError naming the capture unless its provenance says `hw import-grid` made it of ``recording``
+    (its folder or one inside it, such as RECORDING/sardata; or a folder of that name moved elsewhere):
+    grid-scan compares a capture with that recording's depth image, so any other gives figures of an unrelated
+    scene."""
+    from millipcd.errors import InputError
+
+    prov = cap.provenance
+    generator, folder = str(prov.get("generator", "")), prov.get("folder")
+    made_by = f"made by {generator!r}" if generator else f"a {cap.source or 'unknown'} capture with no generator"
+    if "hw import-grid" not in generator or not folder:
+        raise InputError(f"{cap.path}: not a grid recording ({made_by}); grid-scan takes a capture that "
+                         f"`millipcd hw import-grid` made from {recording}")
+    folder, rec = Path(folder), Path(recording)
+    inside = rec.resolve() in (folder.resolve(), *folder.resolve().parents)
+    if not inside and rec.name not in (folder.name, folder.parent.name):
+        raise InputError(f"{cap.path}: a grid recording of {folder}, not of {recording} (pass the recording that "
+                         f"holds it as --recording)")
 
 
 def _front(image):
