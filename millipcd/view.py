@@ -12,12 +12,14 @@ from millipcd.viewer import write_viewer_html
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 
 
-def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True):
+def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True, with_poses: bool = False):
     """Named clouds and trajectory of a PLY or capture file, for viewing.
 
-    A PLY gives ``{stem: xyz}``. A capture gives its ground truth (if stored), its coarse backprojection
-    cloud (``image_capture``, frames ``frames``; skipped when ``image`` is False) and its trajectory.
-    Returns ``(clouds: dict[str, float32 [N, 3]], trajectory: float64 [F, 3] or None)`` [m].
+    A PLY gives ``{stem: PointCloud}`` (its attributes, e.g. snr_db, intensity, frame, colour the viewer). A
+    capture gives its ground truth (if stored), its coarse backprojection cloud (``image_capture``, frames
+    ``frames``; skipped when ``image`` is False) and its trajectory.
+    Returns ``(clouds: dict[str, float32 [N, 3] | PointCloud], trajectory: float64 [F, 3] or None)`` [m], and
+    with ``with_poses`` the poses float64 [F, 4, 4] (world_T_radar) [m] as a third item.
     """
     path = Path(path)
     if not path.exists():
@@ -27,15 +29,16 @@ def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True)
     with open(path, "rb") as f:
         magic = f.read(8)
     if magic.startswith(b"ply"):
-        from millipcd.pointcloud import read_ply
+        from millipcd.pointcloud import PointCloud, read_ply
 
         try:
-            xyz, _ = read_ply(path)
+            xyz, attrs = read_ply(path)
         except (ValueError, OSError):
             raise
         except Exception as e:  # read_ply's trimesh fallback fails with KeyError etc. on malformed files
             raise ValueError(f"{path}: unreadable PLY file ({type(e).__name__}: {e})") from None
-        return {_stem(path): xyz}, None
+        cloud = PointCloud(xyz, attrs)
+        return ({_stem(path): cloud}, None, None) if with_poses else ({_stem(path): cloud}, None)
     if magic != _HDF5_MAGIC:
         raise ValueError(f"{path}: neither a PLY file nor an HDF5 capture (expected .ply or .capture.h5)")
     from millipcd.capture import Capture
@@ -45,11 +48,12 @@ def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True)
         if image and cap.num_frames:
             from millipcd.imaging.pipeline import image_capture
 
-            clouds["coarse (backprojection)"] = image_capture(cap, frames=frames, progress=progress).xyz
-        trajectory = np.asarray(cap.world_T_radar[:, :3, 3], dtype=np.float64)
+            clouds["coarse (backprojection)"] = image_capture(cap, frames=frames, progress=progress)
+        poses = np.asarray(cap.world_T_radar, dtype=np.float64)
+        trajectory = poses[:, :3, 3]
     if not clouds:
         clouds["radar positions"] = trajectory.astype(np.float32)  # nothing else to show: show the path
-    return clouds, trajectory
+    return (clouds, trajectory, poses) if with_poses else (clouds, trajectory)
 
 
 def _stem(path: Path) -> str:
@@ -67,16 +71,16 @@ def view_files(paths, png=None, html_path=None, frames=None, image: bool = True,
     from millipcd.viz import render_clouds
 
     paths = [Path(p) for p in paths]
-    clouds, trajectory = {}, None
+    clouds, trajectory, poses = {}, None, None
     for p in paths:
-        these, traj = clouds_of_file(p, frames=frames, image=image, progress=progress)
+        these, traj, T = clouds_of_file(p, frames=frames, image=image, progress=progress, with_poses=True)
         for name, xyz in these.items():
             key = name if name not in clouds else f"{_stem(p)}: {name}"
             clouds[key] = xyz
-        trajectory = traj if trajectory is None else trajectory
+        trajectory, poses = (traj, T) if trajectory is None else (trajectory, poses)
     title = ", ".join(p.name for p in paths)
     png = Path(png) if png else paths[0].with_name(_stem(paths[0]) + ".png")
     render_clouds(clouds, png, title=title, trajectory=trajectory)
     if html_path:
-        html_path = write_viewer_html(clouds, html_path, title=title, trajectory=trajectory)
+        html_path = write_viewer_html(clouds, html_path, title=title, trajectory=trajectory, poses=poses)
     return png, html_path, clouds

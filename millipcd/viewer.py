@@ -21,18 +21,27 @@ from pathlib import Path
 
 import numpy as np
 
-from millipcd.viz import _subsample, inside, scene_bounds
+from millipcd.viz import inside, scene_bounds
 
 # Cloud colours for "colour by cloud" and the legend; red is left out because it marks the trajectory.
 PALETTE = ["#4c9be8", "#f5a623", "#5cc98a", "#c678dd", "#e5c07b", "#56b6c2", "#d19a66", "#98c379"]
 
 
 def _as_xyz(name, xyz) -> np.ndarray:
-    """float64 [N, 3] with non-finite rows dropped; ValueError naming the cloud when the shape is wrong."""
+    """float64 [N, 3]; ValueError naming the cloud when the shape is wrong."""
     a = np.asarray(xyz, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"cloud {name!r}: expected an xyz array [N, 3], got shape {a.shape}")
-    return a[np.isfinite(a).all(axis=1)]
+    return a
+
+
+def _split(name, value) -> tuple[np.ndarray, dict]:
+    """(xyz float64 [N, 3], {attribute: float64 [N]}) of an xyz array or a PointCloud, non-finite rows dropped."""
+    attrs = {k: np.asarray(v, dtype=np.float64) for k, v in getattr(value, "attributes", {}).items()
+             if k in COLOR_ATTRIBUTES}
+    xyz = _as_xyz(name, getattr(value, "xyz", value))
+    ok = np.isfinite(xyz).all(axis=1)
+    return xyz[ok], {k: v[ok] for k, v in attrs.items()}
 
 
 def _rgb(color) -> list[float]:
@@ -46,46 +55,89 @@ def _b64(a: np.ndarray) -> str:
 
 
 GROUND_TRUTH_ALPHA = 0.3
+# per-point attributes the page can colour by (PointCloud / PLY names): what the legend calls them
+COLOR_ATTRIBUTES = {"snr_db": "SNR [dB]", "intensity": "intensity [dB]", "frame": "frame"}
+RADAR_FOV_DEG = (60.0, 30.0)   # half-angles (azimuth, elevation) of the frustum drawn at the radar: the
+                               # field of view of the simulated ground truth (SimConfig.gt_fov)
 
 
-def viewer_payload(clouds: dict, title: str = "", trajectory=None, colors=None, max_points: int = 60000) -> dict:
-    """The JSON object the page reads (see ``write_viewer_html``): positions centred on the scene box
-    (``viz.scene_bounds``: framed on the first cloud plus the trajectory, points outside it left out)."""
+def _color_values(name: str, v: np.ndarray) -> np.ndarray:
+    """What the colour scale shows: intensity in dB of its peak (it spans decades), the others as they are."""
+    if name == "intensity":
+        peak = np.max(np.abs(v)) if len(v) else 1.0
+        return 20 * np.log10(np.maximum(np.abs(v), 1e-6 * (peak or 1.0)) / (peak or 1.0))
+    return v
+
+
+def viewer_payload(clouds: dict, title: str = "", trajectory=None, colors=None, max_points: int = 60000,
+                   poses=None) -> dict:
+    """The JSON object the page reads (see ``write_viewer_html``): positions centred on the box of all points
+    (``viz.all_bounds``); the room box (``viz.scene_bounds`` of the first cloud) gives the height scale and
+    marks the points outside it."""
+    from millipcd.viz import all_bounds
+
     names = list(clouds)
-    arrays = [_as_xyz(n, clouds[n]) for n in names]
+    parts = [_split(n, clouds[n]) for n in names]
+    arrays = [xyz for xyz, _ in parts]
     traj = None if trajectory is None else _as_xyz("trajectory", trajectory)
-    lo, hi = scene_bounds(arrays, traj)
+    traj = None if traj is None else traj[np.isfinite(traj).all(axis=1)]
+    room_lo, room_hi = scene_bounds(arrays, traj)
+    lo, hi = all_bounds(arrays, traj, room=[room_lo, room_hi])
     center = (lo + hi) / 2
     colors = dict(colors or {})
     entries = []
-    for i, (name, xyz) in enumerate(zip(names, arrays)):
-        shown = _subsample(xyz[inside(xyz, lo, hi)], max_points, seed=i)
+    for i, (name, (xyz, attrs)) in enumerate(zip(names, parts)):
+        out_all = ~inside(xyz, room_lo, room_hi)
+        pick = np.arange(len(xyz))
+        if len(pick) > max_points:   # every point outside the room is kept (they are few, and what one looks for)
+            rng = np.random.default_rng(i)
+            outer, inner = np.flatnonzero(out_all), np.flatnonzero(~out_all)
+            outer = outer if len(outer) <= max_points else rng.choice(outer, max_points, replace=False)
+            pick = np.sort(np.r_[outer, rng.choice(inner, max_points - len(outer), replace=False)])
+        shown = xyz[pick]
+        outside = out_all[pick]
+        values = {k: _color_values(k, v[pick]) for k, v in attrs.items()}
         entries.append({"name": str(name), "count": int(len(xyz)), "shown": int(len(shown)),
+                        "outside": int(out_all.sum()),
                         "color": _rgb(colors.get(name, PALETTE[i % len(PALETTE)])),
                         # the ground truth is a dense surface: drawn as light, see-through points so that
                         # it does not read as an opaque box and the clouds inside it stay visible
                         "alpha": GROUND_TRUTH_ALPHA if "ground truth" in str(name).lower() else 1.0,
-                        "xyz": _b64(shown - center)})
+                        "xyz": _b64(shown - center), "out": _b64(outside.astype(np.float32)),
+                        "attrs": {k: _b64(v) for k, v in values.items()},
+                        "ranges": {k: [float(np.percentile(v, 2)), float(np.percentile(v, 98))] if len(v) else [0, 1]
+                                   for k, v in values.items()}})
+    axes = None
+    if poses is not None:
+        T = np.asarray(poses, dtype=np.float64).reshape(-1, 4, 4)
+        axes = _b64(np.c_[T[:, :3, 3] - center, T[:, :3, 0], T[:, :3, 2]])   # position, boresight x, up z
+    frames = max([len(traj) if traj is not None else 0]
+                 + [int(np.max(a["frame"])) + 1 for _, a in parts if "frame" in a and len(a["frame"])])
     return {"title": title, "center": center.tolist(), "extent": (hi - lo).tolist(),
-            "zrange": [float(lo[2]), float(hi[2])], "clouds": entries,
-            "trajectory": None if traj is None or len(traj) < 2 else _b64(traj - center)}
+            "room": [(room_lo - center).tolist(), (room_hi - center).tolist()],
+            "zrange": [float(room_lo[2]), float(room_hi[2])], "clouds": entries,
+            "attributes": COLOR_ATTRIBUTES, "fov_deg": list(RADAR_FOV_DEG), "frames": int(frames),
+            "poses": axes, "trajectory": None if traj is None or len(traj) < 2 else _b64(traj - center)}
 
 
 def write_viewer_html(clouds: dict, path, title: str = "", trajectory=None, colors=None,
-                      max_points: int = 60000) -> Path:
+                      max_points: int = 60000, poses=None) -> Path:
     """Write one self-contained HTML page that orbits the given point clouds in a browser (WebGL).
 
     Args:
-        clouds: name -> xyz float [N, 3], world frame [m], z up. Non-finite points are dropped.
+        clouds: name -> xyz float [N, 3] or a PointCloud (its snr_db, intensity and frame attributes become
+            colour modes), world frame [m], z up. Non-finite points are dropped.
         trajectory: optional radar positions float [F, 3] [m], drawn as a red line.
         colors: optional name -> matplotlib colour ("#rrggbb", (r, g, b) in 0..1, "tab:blue") for
             "colour by cloud" and the legend; default a fixed palette.
         max_points: at most this many points per cloud are embedded (seeded random subsample, as in
-            ``render_clouds``); the legend shows the full count. As in ``render_clouds`` the first cloud
-            (put the ground truth first) frames the scene and points outside that box are left out.
+            ``render_clouds``); the legend shows the full count. Every cloud is inside the first view; the
+            first cloud's box is the room (height scale; points outside it are counted and drawn apart).
+        poses: optional radar poses float [F, 4, 4] (world_T_radar) [m]: the radar and its field of view are
+            drawn at the frame the page's frame slider picks.
     Returns the path written.
     """
-    payload = viewer_payload(clouds, title, trajectory, colors, max_points)
+    payload = viewer_payload(clouds, title, trajectory, colors, max_points, poses)
     # JSON inside <script> must not contain "</script" or "<!--" (they would end or confuse the element):
     # writing every "<" as the JSON escape \u003c keeps the same strings and leaves none.
     data = json.dumps(payload, separators=(",", ":")).replace("<", "\\u003c")
@@ -116,15 +168,22 @@ html,body{margin:0;height:100%;overflow:hidden;background:#2a2e34;color:#e6e6e6;
 #hint{color:#999;font-size:11px;margin-top:8px}
 .label{position:absolute;transform:translate(-50%,8px);pointer-events:none;font-weight:600;
   text-shadow:0 0 4px #000,0 0 2px #000;white-space:nowrap}
+.axis{position:absolute;transform:translate(-50%,-50%);pointer-events:none;color:#bbb;font-size:11px}
 #msg{position:absolute;top:40%;width:100%;text-align:center;font-size:16px}
 </style></head><body>
 <canvas id="gl"></canvas>
 <div id="panel"><h1 id="title"></h1><div id="clouds"></div>
 <div class="row" id="trajrow"><label><input type="checkbox" id="traj" checked>
   <span class="sw" style="background:#e8403a"></span>radar trajectory</label></div>
-<div class="row">colour: <label><input type="radio" name="cm" value="0" checked>height</label>
-  <label><input type="radio" name="cm" value="1">cloud</label></div>
+<div class="row">colour: <label><input type="radio" name="cm" value="height" checked>height</label>
+  <label><input type="radio" name="cm" value="cloud">cloud</label>
+  <span id="attrmodes"></span></div>
 <div class="row" id="heightrow"><span id="zlo"></span><span id="bar"></span><span id="zhi"></span></div>
+<div class="row" id="outrow"><span class="sw" style="background:#e040c8"></span>outside the room box
+  (the first cloud's), in height colouring</div>
+<div class="row" id="framerow">frame <input type="range" id="frame" min="0" value="0" style="vertical-align:middle">
+  <span id="framelabel"></span></div>
+<div class="row">scale: floor grid <span id="gridstep"></span>; axes x, y, z from the room's corner</div>
 <div class="row">layout: <label><input type="radio" name="lay" value="side" checked>side by side</label>
   <label><input type="radio" name="lay" value="over">overlaid</label></div>
 <div class="row">point size <input type="range" id="size" min="1" max="8" step="0.5" value="2"
@@ -153,6 +212,7 @@ function decode(b64) {  // base64 -> Float32Array (little-endian, as written by 
   for (let i = 0; i < s.length; i++) u[i] = s.charCodeAt(i);
   return new Float32Array(u.buffer);
 }
+const decode1 = decode;
 
 // ---- 4x4 matrices, column-major as WebGL wants them
 const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -180,20 +240,25 @@ const canvas = document.getElementById("gl");
 const gl = canvas.getContext("webgl", {antialias: true});
 const BG = [0.165, 0.18, 0.204];
 const VIRIDIS_CSS = "linear-gradient(to top,#482475,#3b528b,#21918c,#5ec962,#fde725)";  // dark grey-blue: both ends of viridis stay visible
-const VS = `attribute vec3 p; uniform mat4 mvp; uniform vec3 off, col; uniform float size, byHeight; uniform vec2 zr;
-varying vec3 c;
+const VS = `attribute vec3 p; attribute float a, f, o; uniform mat4 mvp; uniform vec3 off, col;
+uniform float size, mode, fmax; uniform vec2 zr, ar;
+varying vec3 c; varying float keep;
 vec3 viridis(float t) {  // polynomial fit of matplotlib's viridis
   const vec3 c0 = vec3(0.2777, 0.0054, 0.3341), c1 = vec3(0.1051, 1.4046, 1.3846), c2 = vec3(-0.3309, 0.2148, 0.0951);
   const vec3 c3 = vec3(-4.6342, -5.7991, -19.3324), c4 = vec3(6.2283, 14.1799, 56.6906);
   const vec3 c5 = vec3(4.7764, -13.7451, -65.3530), c6 = vec3(-5.4355, 4.6459, 26.3124);
   return c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * (c5 + t * c6)))));
 }
-void main() {
+void main() {  // mode 0: height (outside the room box: magenta), 1: the cloud's colour, 2: attribute a on range ar
   gl_Position = mvp * vec4(p + off, 1.0); gl_PointSize = size;
-  c = byHeight > 0.5 ? viridis(0.1 + 0.9 * clamp((p.z - zr.x) / (zr.y - zr.x), 0.0, 1.0)) : col;  // skip the darkest purple
+  keep = f <= fmax ? 1.0 : 0.0;  // the frame slider: points of later frames are left out
+  if (mode < 0.5) c = o > 0.5 ? vec3(0.878, 0.251, 0.784) : viridis(0.1 + 0.9 * clamp((p.z - zr.x) / (zr.y - zr.x), 0.0, 1.0));
+  else if (mode < 1.5) c = col;
+  else c = viridis(0.1 + 0.9 * clamp((a - ar.x) / max(1e-6, ar.y - ar.x), 0.0, 1.0));  // skip the darkest purple
 }`;
-const FS = `precision mediump float; varying vec3 c; uniform float round, alpha;
-void main() { vec2 d = gl_PointCoord - 0.5; if (round > 0.5 && dot(d, d) > 0.25) discard; gl_FragColor = vec4(c, alpha); }`;
+const FS = `precision mediump float; varying vec3 c; varying float keep; uniform float round, alpha;
+void main() { vec2 d = gl_PointCoord - 0.5; if (keep < 0.5 || (round > 0.5 && dot(d, d) > 0.25)) discard;
+  gl_FragColor = vec4(c, alpha); }`;
 function compile(type, src) {
   const s = gl.createShader(type); gl.shaderSource(s, src); gl.compileShader(s);
   if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
@@ -202,15 +267,26 @@ function compile(type, src) {
 function buffer(data) { const b = gl.createBuffer(); gl.bindBuffer(gl.ARRAY_BUFFER, b); gl.bufferData(gl.ARRAY_BUFFER, data, gl.STATIC_DRAW); return b; }
 
 const ext = D.extent, gap = 0.15 * Math.max(ext[0], ext[1], ext[2]);
-const clouds = D.clouds.map(c => ({...c, on: true, data: decode(c.xyz)}));
-const traj = D.trajectory ? decode(D.trajectory) : null;
-const half = [ext[0] / 2, ext[1] / 2, ext[2] / 2];
-const corners = [[-1, -1], [1, -1], [1, 1], [-1, 1]];  // the floor outline of the scene box, as 4 lines
-const floor = new Float32Array([0, 1, 1, 2, 2, 3, 3, 0].flatMap(k => [corners[k][0] * half[0], corners[k][1] * half[1], -half[2]]));
-const state = {side: true, byHeight: 1, size: Math.max(0, ...clouds.map(c => c.shown)) < 5000 ? 3 : 2, traj: !!traj};
+const clouds = D.clouds.map(c => ({...c, on: true, data: decode(c.xyz), outside: c.outside, out: decode(c.out),
+  values: Object.fromEntries(Object.entries(c.attrs).map(([k, v]) => [k, decode1(v)]))}));
+const traj = D.trajectory ? decode(D.trajectory) : null, poses = D.poses ? decode1(D.poses) : null;
+const half = [ext[0] / 2, ext[1] / 2, ext[2] / 2], R0 = D.room[0], R1 = D.room[1];
+// the scale: a floor grid over the room box every `step` metres (1 m for a room), and x/y/z arms of one step
+const step = Math.pow(10, Math.floor(Math.log10(Math.max(R1[0] - R0[0], R1[1] - R0[1]) / 1.5)));
+const grid = [];
+for (let x = Math.ceil(R0[0] / step) * step; x <= R1[0] + 1e-9; x += step) grid.push(x, R0[1], R0[2], x, R1[1], R0[2]);
+for (let y = Math.ceil(R0[1] / step) * step; y <= R1[1] + 1e-9; y += step) grid.push(R0[0], y, R0[2], R1[0], y, R0[2]);
+const floor = new Float32Array([R0[0], R0[1], R0[2], R1[0], R0[1], R0[2], R1[0], R0[1], R0[2], R1[0], R1[1], R0[2],
+  R1[0], R1[1], R0[2], R0[0], R1[1], R0[2], R0[0], R1[1], R0[2], R0[0], R0[1], R0[2], ...grid]);
+const axes = new Float32Array([0, 1, 2].flatMap(k => [...R0, ...R0.map((v, j) => v + (j === k ? step : 0))]));
+const modes = Object.keys(D.attributes).filter(k => clouds.some(c => k in c.values));
+const state = {side: true, mode: "height", size: Math.max(0, ...clouds.map(c => c.shown)) < 5000 ? 3 : 2, traj: !!traj,
+  frame: Math.max(0, D.frames - 1)};
 const opts = location.hash.slice(1).split(",");  // page.html#overlay,cloud starts overlaid, coloured by cloud
 if (opts.includes("overlay")) state.side = false;
-if (opts.includes("cloud")) state.byHeight = 0;
+for (const m of ["cloud", ...modes]) if (opts.includes(m)) state.mode = m;
+const frameOpt = opts.find(o => o.startsWith("frame="));
+if (frameOpt) state.frame = Math.min(D.frames - 1, Math.max(0, +frameOpt.slice(6)));
 let cam, U, prog, firstFrame = true, pending = false;
 
 function offset(i) {  // side by side along x, in list order (a hidden cloud keeps its place)
@@ -220,6 +296,23 @@ function panelShift() {  // CSS pixels the scene moves right so that the control
   const p = document.getElementById("panel"), pw = p ? p.offsetWidth + 20 : 0;
   return canvas.clientWidth > 2.2 * pw ? pw : 0;
 }
+function boxCorners() {  // corners of every drawn cloud's box (the box of all points) at its place
+  const out = [];
+  clouds.forEach((c, i) => {
+    if (state.side || i === 0) {
+      const off = offset(i);
+      for (const sx of [-1, 1]) for (const sy of [-1, 1]) for (const sz of [-1, 1])
+        out.push([off[0] + sx * half[0], off[1] + sy * half[1], off[2] + sz * half[2]]);
+    }
+  });
+  return out;
+}
+function inView(m, v, margin) {  // is world point v inside the drawing area (right of the panel), less a margin?
+  const q = project(m, v);
+  if (!q) return false;
+  const x0 = panelShift(), W = canvas.clientWidth, H = canvas.clientHeight;
+  return q[0] >= x0 + margin && q[0] <= W - margin && q[1] >= margin && q[1] <= H - margin;
+}
 function resetCamera() {
   const n = state.side ? clouds.length : 1, w = n * ext[0] + (n - 1) * gap;
   const r = 0.5 * Math.hypot(w, ext[1], ext[2]) || 1;
@@ -228,14 +321,23 @@ function resetCamera() {
   // Side by side the clouds are seen almost front-on, so they line up left to right; overlaid, from the
   // same corner as the PNG's perspective panels (matplotlib azim -60, elev 28).
   const yaw = (state.side && clouds.length > 1 ? -80 : -60) * Math.PI / 180;
-  cam = {target: [0, 0, 0], yaw, pitch: 28 * Math.PI / 180, dist: (n > 1 ? 0.8 : 0.95) * r / Math.sin(fit / 2), fov};
+  cam = {target: [0, 0, 0], yaw, pitch: 28 * Math.PI / 180, dist: r / Math.sin(fit / 2), fov};
+  // the bounding sphere always fits; come closer while every box corner stays in view (bisection)
+  const corners = boxCorners(), far = cam.dist;
+  let lo = 0.2 * far, hi = far;
+  for (let k = 0; k < 30; k++) {
+    cam.dist = (lo + hi) / 2;
+    const m = matrix();
+    if (corners.every(v => inView(m, v, 12))) hi = cam.dist; else lo = cam.dist;
+  }
+  cam.dist = hi;
 }
 function eye() {
   const cp = Math.cos(cam.pitch);
   return [0, 1, 2].map(k => cam.target[k] + cam.dist * [cp * Math.cos(cam.yaw), cp * Math.sin(cam.yaw), Math.sin(cam.pitch)][k]);
 }
 function matrix() {
-  const aspect = canvas.width / Math.max(1, canvas.height);
+  const aspect = canvas.clientWidth / Math.max(1, canvas.clientHeight);
   const m = mul(perspective(cam.fov, aspect, cam.dist / 100, cam.dist * 10), lookAt(eye(), cam.target, [0, 0, 1]));
   // centre the view in the area right of the panel: shift clip x by s * w (s in normalised device units)
   const s = panelShift() / Math.max(1, canvas.clientWidth);
@@ -247,10 +349,16 @@ function project(m, v) {  // world point -> CSS pixels (or null when behind the 
   if (c[3] <= 0) return null;
   return [(c[0] / c[3] + 1) / 2 * canvas.clientWidth, (1 - c[1] / c[3]) / 2 * canvas.clientHeight];
 }
-function drawArray(buf, mode, count, off, col, byHeight, size, round, alpha = 1) {
+function attrib(loc, buf, constant) {  // a per-point float attribute, or one value for every point
+  if (buf) { gl.enableVertexAttribArray(loc); gl.bindBuffer(gl.ARRAY_BUFFER, buf); gl.vertexAttribPointer(loc, 1, gl.FLOAT, false, 0, 0); }
+  else { gl.disableVertexAttribArray(loc); gl.vertexAttrib1f(loc, constant); }
+}
+function drawArray(buf, mode, count, off, col, colorMode, size, round, alpha = 1, bufs = {}) {
+  attrib(U.a, bufs.a, 0); attrib(U.f, bufs.f, -1); attrib(U.o, bufs.o, 0);
+  gl.uniform2fv(U.ar, bufs.ar || [0, 1]);
   gl.bindBuffer(gl.ARRAY_BUFFER, buf);
   gl.vertexAttribPointer(U.p, 3, gl.FLOAT, false, 0, 0);
-  gl.uniform3fv(U.off, off); gl.uniform3fv(U.col, col); gl.uniform1f(U.byHeight, byHeight);
+  gl.uniform3fv(U.off, off); gl.uniform3fv(U.col, col); gl.uniform1f(U.mode, colorMode);
   gl.uniform1f(U.size, size); gl.uniform1f(U.round, round); gl.uniform1f(U.alpha, alpha);
   if (alpha < 1) { gl.enable(gl.BLEND); gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA); gl.depthMask(false); }
   gl.drawArrays(mode, 0, count);
@@ -266,26 +374,38 @@ function draw() {
   gl.clearColor(BG[0], BG[1], BG[2], 1); gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
   const m = matrix();
   gl.uniformMatrix4fv(U.mvp, false, m);
+  gl.uniform1f(U.fmax, D.frames > 1 && state.frame < D.frames - 1 ? state.frame : 1e30);
   let drawn = 0, trajDone = false;
   const labels = document.getElementById("labels");
   labels.textContent = "";
+  const label = (cls, text, at) => {
+    if (!at) return;
+    const el = document.createElement("div");
+    el.className = cls; el.textContent = text; el.style.left = at[0] + "px"; el.style.top = at[1] + "px";
+    labels.appendChild(el);
+  };
+  const frustum = radarFrustum();
   clouds.forEach((c, i) => {
     if (!c.on) return;
-    const off = offset(i);
-    drawArray(c.buf, gl.POINTS, c.shown, off, c.color, state.byHeight, state.size * dpr * (c.alpha < 1 ? 0.8 : 1), 1,
-              c.alpha);
+    const off = offset(i), attr = state.mode in c.values ? state.mode : null;
+    const colorMode = state.mode === "height" ? 0 : attr ? 2 : 1;
+    drawArray(c.buf, gl.POINTS, c.shown, off, c.color, colorMode, state.size * dpr * (c.alpha < 1 ? 0.8 : 1), 1,
+              c.alpha, {a: attr && c.attrBufs[attr], ar: attr && c.ranges[attr], f: c.attrBufs.frame, o: c.outBuf});
     drawn += c.shown;
-    drawArray(floorBuf, gl.LINES, 8, off, [0.4, 0.43, 0.48], 0, 1, 0);
+    if (!(trajDone && !state.side)) {
+      drawArray(floorBuf, gl.LINES, floor.length / 3, off, [0.4, 0.43, 0.48], 1, 1, 0);
+      drawArray(axesBuf, gl.LINES, 6, off, [0.85, 0.85, 0.85], 1, 1, 0);
+      ["x", "y", "z"].forEach((n, k) => label("axis", n, project(m, R0.map((v, j) => v + off[j] + (j === k ? 1.15 * step : 0)))));
+    }
     if (state.traj && traj && !(trajDone && !state.side)) {
-      drawArray(trajBuf, gl.LINE_STRIP, traj.length / 3, off, [0.91, 0.25, 0.23], 0, 1, 0);
+      drawArray(trajBuf, gl.LINE_STRIP, traj.length / 3, off, [0.91, 0.25, 0.23], 1, 1, 0);
+      if (frustum) {
+        gl.bindBuffer(gl.ARRAY_BUFFER, fovBuf); gl.bufferData(gl.ARRAY_BUFFER, frustum, gl.DYNAMIC_DRAW);
+        drawArray(fovBuf, gl.LINES, frustum.length / 3, off, [1.0, 0.55, 0.5], 1, 1, 0);
+      }
       trajDone = true;
     }
-    const at = state.side && project(m, [off[0], -half[1], -half[2]]);  // under the front floor edge
-    if (at) {
-      const el = document.createElement("div");
-      el.className = "label"; el.textContent = c.name; el.style.left = at[0] + "px"; el.style.top = at[1] + "px";
-      labels.appendChild(el);
-    }
+    if (state.side) label("label", c.name, project(m, [off[0], -half[1], -half[2]]));  // under the front floor edge
   });
   if (firstFrame) {  // a headless test reads these: did anything other than background reach the canvas?
     firstFrame = false;
@@ -296,6 +416,14 @@ function draw() {
     for (let k = 0; k < px.length; k += 4)
       if (Math.abs(px[k] - bg[0]) + Math.abs(px[k + 1] - bg[1]) + Math.abs(px[k + 2] - bg[2]) > 12) lit++;
     body.dataset.litPixels = lit;
+    // every embedded point of every cloud inside the drawing area (right of the panel) of this first view?
+    let outside = 0;
+    clouds.forEach((c, i) => {
+      const off = offset(i);
+      for (let k = 0; k < c.data.length; k += 3)
+        if (!inView(m, [c.data[k] + off[0], c.data[k + 1] + off[1], c.data[k + 2] + off[2]], 0)) outside++;
+    });
+    body.dataset.pointsOutsideView = outside;
   }
   const err = gl.getError();
   if (err !== gl.NO_ERROR) noteError("WebGL error " + err);
@@ -305,7 +433,15 @@ function draw() {
 }
 function redraw() { if (!pending) { pending = true; requestAnimationFrame(() => { pending = false; draw(); }); } }
 
-let floorBuf, trajBuf;
+let floorBuf, trajBuf, axesBuf, fovBuf;
+function radarFrustum() {  // lines of the radar's field of view (1 m deep) at the slider's frame, or null
+  if (!poses || !state.traj) return null;
+  const k = Math.min(state.frame, poses.length / 9 - 1), P = poses.subarray(9 * k, 9 * k + 9);
+  const pos = [P[0], P[1], P[2]], bx = [P[3], P[4], P[5]], up = [P[6], P[7], P[8]], left = cross(up, bx);
+  const ta = Math.tan(D.fov_deg[0] * Math.PI / 180), te = Math.tan(D.fov_deg[1] * Math.PI / 180);
+  const c = [[1, 1], [1, -1], [-1, -1], [-1, 1]].map(([sa, se]) => [0, 1, 2].map(j => pos[j] + bx[j] + sa * ta * left[j] + se * te * up[j]));
+  return new Float32Array([...c.flatMap(q => [...pos, ...q]), ...[0, 1, 2, 3].flatMap(i => [...c[i], ...c[(i + 1) % 4]])]);
+}
 function init() {
   document.getElementById("title").textContent = D.title || "point clouds";
   if (!gl) {
@@ -319,19 +455,25 @@ function init() {
   if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(prog));
   gl.useProgram(prog);
   U = {p: gl.getAttribLocation(prog, "p")};
-  for (const n of ["mvp", "off", "col", "size", "byHeight", "zr", "round", "alpha"]) U[n] = gl.getUniformLocation(prog, n);
+  for (const n of ["a", "f", "o"]) U[n] = gl.getAttribLocation(prog, n);
+  for (const n of ["mvp", "off", "col", "size", "mode", "zr", "ar", "fmax", "round", "alpha"]) U[n] = gl.getUniformLocation(prog, n);
   gl.enableVertexAttribArray(U.p);
   gl.enable(gl.DEPTH_TEST);
   const zc = D.center[2];
   gl.uniform2f(U.zr, D.zrange[0] - zc, D.zrange[1] - zc);
-  clouds.forEach(c => { c.buf = buffer(c.data); });
-  floorBuf = buffer(floor);
+  clouds.forEach(c => {
+    c.buf = buffer(c.data); c.outBuf = buffer(c.out);
+    c.attrBufs = Object.fromEntries(Object.entries(c.values).map(([k, v]) => [k, buffer(v)]));
+  });
+  floorBuf = buffer(floor); axesBuf = buffer(axes); fovBuf = gl.createBuffer();
   if (traj) trajBuf = buffer(traj); else document.getElementById("trajrow").style.display = "none";
   buildPanel();
   document.getElementById("size").value = state.size;
   document.querySelector(`input[name=lay][value=${state.side ? "side" : "over"}]`).checked = true;
-  document.querySelector(`input[name=cm][value="${1 - state.byHeight}"]`).checked = true;
-  document.getElementById("heightrow").style.visibility = state.byHeight ? "visible" : "hidden";
+  document.querySelector(`input[name=cm][value="${state.mode}"]`).checked = true;
+  showScale();
+  const w = canvas.clientWidth, h = canvas.clientHeight;  // the first fit needs the drawing buffer's size
+  canvas.width = Math.round(w * (window.devicePixelRatio || 1)); canvas.height = Math.round(h * (window.devicePixelRatio || 1));
   resetCamera();
   draw();  // the first frame is drawn at once, so the page is complete when "load" fires
 }
@@ -345,17 +487,24 @@ function buildPanel() {
     cb.onchange = () => { c.on = cb.checked; redraw(); };
     const sw = document.createElement("span"); sw.className = "sw cloudsw"; sw.dataset.color = hex(c.color);
     const n = document.createElement("span"); n.className = "n";
-    n.textContent = ` ${c.count.toLocaleString("en")} pts` + (c.shown < c.count ? ` (${c.shown.toLocaleString("en")} shown)` : "");
+    n.textContent = ` ${c.count.toLocaleString("en")} pts` + (c.shown < c.count ? ` (${c.shown.toLocaleString("en")} shown)` : "")
+      + (c.outside ? `, ${c.outside.toLocaleString("en")} outside the room` : "");
     label.append(cb, sw, c.name, n); row.appendChild(label); box.appendChild(row);
   });
-  updateSwatches();
-  document.getElementById("zlo").textContent = `z ${D.zrange[0].toFixed(2)} m`;
-  document.getElementById("zhi").textContent = `${D.zrange[1].toFixed(2)} m`;
+  const am = document.getElementById("attrmodes");
+  modes.forEach(k => {
+    const l = document.createElement("label"), r = document.createElement("input");
+    r.type = "radio"; r.name = "cm"; r.value = k; l.append(r, D.attributes[k].split(" [")[0]); am.appendChild(l);
+  });
+  document.getElementById("gridstep").textContent = `${step >= 1 ? step.toFixed(0) : step} m`;
+  const fr = document.getElementById("frame");
+  fr.max = Math.max(0, D.frames - 1); fr.value = state.frame;
+  document.getElementById("framerow").style.display = D.frames > 1 ? "" : "none";
+  fr.oninput = e => { state.frame = +e.target.value; showScale(); redraw(); };
   document.getElementById("traj").onchange = e => { state.traj = e.target.checked; redraw(); };
   document.querySelectorAll("input[name=cm]").forEach(r => r.onchange = () => {
-    state.byHeight = r.value === "0" ? 1 : 0;
-    document.getElementById("heightrow").style.visibility = state.byHeight ? "visible" : "hidden";
-    updateSwatches();
+    state.mode = r.value;
+    showScale();
     redraw();
   });
   document.querySelectorAll("input[name=lay]").forEach(r => r.onchange = () => { state.side = r.value === "side"; resetCamera(); redraw(); });
@@ -363,10 +512,25 @@ function buildPanel() {
   document.getElementById("reset").onclick = () => { resetCamera(); redraw(); };
 }
 
-function updateSwatches() {  // the legend shows the colours on screen: the height scale, or each cloud's colour
-  document.querySelectorAll(".cloudsw").forEach(sw => {
-    sw.style.background = state.byHeight ? VIRIDIS_CSS : sw.dataset.color;
+function showScale() {  // the colour scale of the mode, the legend's swatches, the frame slider's label
+  const attr = state.mode !== "height" && state.mode !== "cloud" ? state.mode : null;
+  let lo = D.zrange[0], hi = D.zrange[1], unit = "z", tail = " m";
+  if (attr) {
+    const rs = clouds.filter(c => attr in c.ranges).map(c => c.ranges[attr]);
+    lo = Math.min(...rs.map(r => r[0])); hi = Math.max(...rs.map(r => r[1]));
+    clouds.forEach(c => { if (attr in c.ranges) c.ranges[attr] = [lo, hi]; });  // one scale for all clouds
+    unit = D.attributes[attr].split(" [")[0]; tail = D.attributes[attr].includes("[") ? " " + D.attributes[attr].split("[")[1].replace("]", "") : "";
+  }
+  document.getElementById("heightrow").style.visibility = state.mode === "cloud" ? "hidden" : "visible";
+  document.getElementById("outrow").style.display = state.mode === "height" && clouds.some(c => c.outside) ? "" : "none";
+  document.getElementById("zlo").textContent = `${unit} ${lo.toFixed(attr === "frame" ? 0 : 2)}`;
+  document.getElementById("zhi").textContent = `${hi.toFixed(attr === "frame" ? 0 : 2)}${tail}`;
+  document.querySelectorAll(".cloudsw").forEach((sw, i) => {
+    const flat = state.mode === "cloud" || (attr && !(attr in clouds[i].values));
+    sw.style.background = flat ? sw.dataset.color : VIRIDIS_CSS;
   });
+  const last = D.frames - 1;
+  document.getElementById("framelabel").textContent = state.frame >= last ? `all ${D.frames}` : `up to ${state.frame} of ${last}`;
 }
 
 // ---- mouse / touch: drag orbits, right- or shift-drag pans, wheel zooms

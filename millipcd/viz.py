@@ -1,9 +1,9 @@
 """Pictures of point clouds (matplotlib, headless): one column per cloud, a perspective view (the same camera
 for all) above a top view, colour = height on one shared scale, the radar trajectory in red.
 
-The view is framed on the FIRST cloud (put the ground truth first) plus the trajectory, so that clutter far
-outside the room in a noisy cloud does not shrink the room to a corner; points outside the frame are left out
-and counted in the panel title.
+Every point is drawn and the axes fit all clouds. The room box is the FIRST cloud's (put the ground truth
+first; ``scene_bounds``): it sets the height scale, and points outside it (ghosts, clutter past the walls)
+are drawn in their own colour and counted in each panel's legend.
 """
 
 from __future__ import annotations
@@ -43,6 +43,24 @@ def scene_bounds(clouds: list, trajectory=None, margin: float = 0.05) -> tuple[n
     return lo, np.maximum(hi, lo + 1e-3)
 
 
+def all_bounds(clouds: list, trajectory=None, room=None, margin: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) float64 [3] [m] holding every finite point of ``clouds``, the trajectory and the ``room`` box
+    (lo, hi), plus ``margin`` x the largest extent: the view that shows everything."""
+    pts = [np.asarray(c, dtype=np.float64).reshape(-1, 3) for c in clouds]
+    if trajectory is not None:
+        pts.append(np.asarray(trajectory, dtype=np.float64).reshape(-1, 3))
+    if room is not None:
+        pts.append(np.asarray(room, dtype=np.float64).reshape(-1, 3))
+    pts = [c[np.isfinite(c).all(axis=1)] for c in pts]
+    pts = np.concatenate([c for c in pts if len(c)] or [np.zeros((1, 3))])
+    lo, hi = pts.min(0), pts.max(0)
+    pad = margin * (hi - lo).max()
+    return lo - pad, np.maximum(hi + pad, lo - pad + 1e-3)
+
+
+OUTSIDE_COLOR = "#e040c8"   # points outside the room box (magenta: neither viridis nor the trajectory's red)
+
+
 def inside(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """bool [N]: finite rows of ``xyz [N, 3]`` within the box [lo, hi]."""
     return np.isfinite(xyz).all(axis=1) & (xyz >= lo).all(axis=1) & (xyz <= hi).all(axis=1)
@@ -54,12 +72,13 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
 
     Args:
         clouds: name -> xyz float [N, 3] (world frame, metres, z up); colour encodes height. The first cloud
-            frames the view (see the module docstring).
+            is the room box (see the module docstring); every point is drawn.
         path: the PNG to write (folders are created).
-        max_points: at most this many points per cloud are drawn (seeded random subsample).
+        max_points: at most this many points per cloud are drawn (seeded random subsample; the points outside
+            the room box are all drawn, they are few and the point of looking).
         trajectory: optional float [F, 3] radar positions [m], drawn in red in every view (start: a dot).
         elev, azim: camera of the perspective views [degrees], as matplotlib's ``view_init``.
-    The top view leaves out the top 10 % of the height range, so a ceiling does not hide the floor plan.
+    The top view leaves out points above 90 % of the room's height, so a ceiling does not hide the floor plan.
     Returns the path written.
     """
     import matplotlib
@@ -68,24 +87,33 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
     import matplotlib.pyplot as plt
 
     names = list(clouds)
-    arrays = [np.asarray(clouds[n], dtype=np.float64).reshape(-1, 3) for n in names]
+    arrays = [np.asarray(getattr(clouds[n], "xyz", clouds[n]), dtype=np.float64).reshape(-1, 3) for n in names]
+    arrays = [a[np.isfinite(a).all(axis=1)] for a in arrays]   # a PointCloud is drawn by its xyz
     traj = None if trajectory is None or not len(trajectory) else np.asarray(trajectory, dtype=np.float64).reshape(-1, 3)
-    lo, hi = scene_bounds(arrays, traj)
-    z_cut = lo[2] + 0.9 * (hi[2] - lo[2])
-    norm = matplotlib.colors.Normalize(lo[2], hi[2])
+    room_lo, room_hi = scene_bounds(arrays, traj)
+    lo, hi = all_bounds(arrays, traj, room=[room_lo, room_hi])
+    z_cut = room_lo[2] + 0.9 * (room_hi[2] - room_lo[2])
+    norm = matplotlib.colors.Normalize(room_lo[2], room_hi[2])
     ncol = max(1, len(names))
     fig = plt.figure(figsize=(4.2 * ncol + 1.0, 8.0))
     # the colour bar is a narrow column of its own; savefig's tight box keeps every label inside the PNG
     outer = fig.add_gridspec(1, 2, width_ratios=[ncol, 0.05], left=0.06, right=0.93, top=0.9 if title else 0.95,
                              bottom=0.06, wspace=0.04)
     grid = outer[0, 0].subgridspec(2, ncol, height_ratios=[1.1, 1], wspace=0.22, hspace=0.14)
+    box = np.array([[room_lo[0], room_lo[1]], [room_hi[0], room_lo[1]], [room_hi[0], room_hi[1]],
+                    [room_lo[0], room_hi[1]], [room_lo[0], room_lo[1]]])
     for i, (name, xyz) in enumerate(zip(names, arrays)):
-        keep = inside(xyz, lo, hi)
+        keep = inside(xyz, room_lo, room_hi)
         shown = _subsample(xyz[keep], max_points, seed=i)
+        out_pts = xyz[~keep]
         size = float(np.clip(90 / np.sqrt(max(len(shown), 1)), 0.4, 4.0))  # sparse clouds get bigger dots
+        out_size = max(size, 2.0)
         ax = fig.add_subplot(grid[0, i], projection="3d")
         ax.scatter(shown[:, 0], shown[:, 1], shown[:, 2], c=shown[:, 2], cmap="viridis", norm=norm, s=size,
                    linewidths=0, depthshade=False)
+        if len(out_pts):
+            ax.scatter(out_pts[:, 0], out_pts[:, 1], out_pts[:, 2], color=OUTSIDE_COLOR, s=out_size, linewidths=0,
+                       depthshade=False)
         if traj is not None:
             ax.plot(traj[:, 0], traj[:, 1], traj[:, 2], color=TRAJECTORY_COLOR, lw=1.2)
             ax.scatter(*traj[0], color=TRAJECTORY_COLOR, s=14)
@@ -95,8 +123,7 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
         for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
             axis.set_pane_color((0.96, 0.96, 0.97, 1.0))
             axis._axinfo["grid"]["linewidth"] = 0.3
-        out = len(xyz) - int(keep.sum())
-        ax.set_title(f"{name}\n{len(xyz):,} points" + (f" ({out:,} outside view)" if out else ""), fontsize=10)
+        ax.set_title(f"{name}\n{len(xyz):,} points", fontsize=10)
         ax.tick_params(labelsize=6, pad=0)
         for set_label, axis_name in ((ax.set_xlabel, "x"), (ax.set_ylabel, "y"), (ax.set_zlabel, "z")):
             set_label(f"{axis_name} [m]", fontsize=7, labelpad=-2)
@@ -106,17 +133,19 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
         below = below[np.argsort(below[:, 2], kind="stable")]  # higher points last: walls stay visible
         top.scatter(below[:, 0], below[:, 1], c=below[:, 2], cmap="viridis", norm=norm, s=size * 0.8,
                     linewidths=0)
+        top.plot(box[:, 0], box[:, 1], color="0.55", lw=0.7, ls="--", label="room box")
+        top.scatter(out_pts[:, 0], out_pts[:, 1], color=OUTSIDE_COLOR, s=out_size * 0.8, linewidths=0,
+                    label=f"{len(out_pts):,} outside the room box")
         if traj is not None:
             top.plot(traj[:, 0], traj[:, 1], color=TRAJECTORY_COLOR, lw=1.2, label="radar path")
             top.scatter(traj[0, 0], traj[0, 1], color=TRAJECTORY_COLOR, s=14, label="start")
-            if i == 0:
-                top.legend(fontsize=7, loc="upper right", framealpha=0.8)
+        top.legend(fontsize=6.5, loc="upper right", framealpha=0.8, markerscale=2)
         top.set_xlim(lo[0], hi[0]); top.set_ylim(lo[1], hi[1]); top.set_aspect("equal")
-        top.set_title(f"top view (z < {z_cut:.2f} m)", fontsize=9)
+        top.set_title(f"top view (room below z {z_cut:.2f} m)", fontsize=9)
         top.set_xlabel("x [m]", fontsize=8); top.set_ylabel("y [m]", fontsize=8)
         top.tick_params(labelsize=6)
     bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap="viridis"), cax=fig.add_subplot(outer[0, 1]))
-    bar.set_label("height z [m]", fontsize=8)
+    bar.set_label("height z [m] (room box)", fontsize=8)
     bar.ax.tick_params(labelsize=7)
     if title:
         fig.suptitle(title, fontsize=12)

@@ -113,7 +113,8 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
         gt_range = PatchConfig().max_range
         gt = cap.ground_truth[scenes.visible_points(scenes.load(room_dir), cap.world_T_radar,
                                                     max_range=gt_range, points=cap.ground_truth)]
-        traj = cap.world_T_radar[:, :3, 3]
+        poses = cap.world_T_radar
+        traj = poses[:, :3, 3]
         frames = cap.num_frames
         with stage("imaging"):
             coarse = image_capture(cap, mode="frame", progress=progress)
@@ -148,7 +149,9 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
         try:
             from millipcd.viewer import write_viewer_html
 
-            write_viewer_html(clouds, out / "viewer.html", title=f"MilliPCD demo: {room}", trajectory=traj)
+            viewer_clouds = {**clouds, "traditional (backprojection)": coarse.select(gate_to_range(coarse.xyz, traj, gt_range))}
+            write_viewer_html(viewer_clouds, out / "viewer.html", title=f"MilliPCD demo: {room}", trajectory=traj,
+                              poses=poses)
         except ImportError:
             pass
     metrics["timings_s"] = stage.timings

@@ -405,14 +405,22 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
     f = ZED_MINI_720P_FOCAL_PX
     ext_cam = (np.degrees(np.arctan((w - 1) / 2 / f)), -np.degrees(np.arctan((w - 1) / 2 / f)),
                -np.degrees(np.arctan((h - 1) / 2 / f)), np.degrees(np.arctan((h - 1) / 2 / f)))
-    fig, ax = plt.subplots(2, 4, figsize=(19, 8.2))
+    # without a simulation its two panels go: depth | real | profiles over real top view | coarse | network
+    sim_cols = sim is not None
+    fig, grid = plt.subplots(2, 4 if sim_cols else 3, figsize=(19 if sim_cols else 14.5, 8.2))
+    ax = np.empty((2, 4), dtype=object)
+    top_cols = [0, 1, 2, 3] if sim_cols else [0, None, 1, 2]
+    for row in range(2):
+        cols = [0, 1, 2, 3] if sim_cols else [0, 1, None, 2]
+        for k in range(4):
+            c = (cols if row == 0 else top_cols)[k]
+            ax[row, k] = grid[row, c] if c is not None else None
     im0 = ax[0, 0].imshow(np.clip(d, 0, 4.0), cmap="turbo", extent=ext_cam, aspect="auto", vmin=0.5, vmax=4.0)
     ax[0, 0].set_title("ZED Mini depth [m] (TV: no valid depth)")
     fig.colorbar(im0, ax=ax[0, 0], fraction=0.04)
     for k, (name, image) in enumerate((("real radar", real), ("simulated radar", sim))):
         a = ax[0, 1 + k]
         if image is None:
-            a.set_axis_off()
             continue
         db, ext = _front(image)
         a.imshow(db, origin="lower", extent=ext, cmap="jet", vmin=-30, vmax=0, aspect="auto")
@@ -426,10 +434,10 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
                        textcoords="offset points", fontsize=9)
         a.set_title(f"{name} image, max over range [dB]", fontsize=10)
     for a in (ax[0, 0], ax[0, 1], ax[0, 2]):
-        a.set_xlabel("azimuth [deg] (left +)")
-        a.set_ylabel("elevation [deg]")
-    for k in range(3):
-        ax[0, k].axvline(0, color="w", lw=0.5, alpha=0.5)
+        if a is not None:
+            a.set_xlabel("azimuth [deg] (left +)")
+            a.set_ylabel("elevation [deg]")
+            a.axvline(0, color="w", lw=0.5, alpha=0.5)
     # range profiles
     a = ax[0, 3]
     r, p = profile
@@ -447,7 +455,6 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
     for k, (name, image) in enumerate((("real", real), ("simulated", sim))):
         a = ax[1, k]
         if image is None:
-            a.set_axis_off()
             continue
         g = image.grid
         m = image.magnitude.max(2)

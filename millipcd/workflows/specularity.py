@@ -246,7 +246,8 @@ def _figure(room, figures, tops, path):
         a.plot(poly[:, 0], poly[:, 1], "k-", lw=1)
         if len(t):
             a.scatter(t[:, 0], t[:, 1], s=2, color=colors[name])
-        a.set(title=f"{name} only: top view ({v[name]['points']} points)", aspect="equal")
+        a.set(title=f"{name} only: top view ({v[name]['points']} points)", aspect="equal", xlabel="x [m]",
+              ylabel="y [m]")
     a = ax[1, 3]
     ps = figures["path_power_shares"] or {}
     a.bar(list(ps), [100 * s for s in ps.values()], color=[colors[c] for c in ps])

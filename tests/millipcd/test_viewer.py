@@ -76,11 +76,15 @@ def test_page_embeds_the_points_exactly_and_is_self_contained(tmp_path):
     assert np.abs(np.sort(got, axis=0) - np.sort(room, axis=0)).max() < 1e-5
     assert np.allclose(decode(few["xyz"]) + center, room[:10], atol=1e-5)
     assert np.allclose(decode(data["trajectory"]) + center, traj, atol=1e-5)
-    # The scene box is the room's (0.5/99.5 percentiles + 5 % margin): extents ~ 4 x 3 x 2.5 m.
-    assert np.allclose(data["extent"], [4.4, 3.4, 2.9], atol=0.06)
+    # The room box is the first cloud's (0.5/99.5 percentiles + 5 % margin): extents ~ 4 x 3 x 2.5 m; the
+    # scene box holds it and every point, plus 3 % of its largest extent.
+    room_box = np.subtract(*data["room"][::-1])
+    assert np.allclose(room_box, [4.4, 3.4, 2.9], atol=0.06)
+    assert np.allclose(data["extent"], room_box + 2 * 0.03 * room_box.max(), atol=1e-6)
+    assert gt["outside"] == few["outside"] == 0
 
 
-def test_page_subsamples_to_max_points_and_drops_what_is_outside_the_scene(tmp_path):
+def test_page_subsamples_to_max_points_and_keeps_what_is_outside_the_room(tmp_path):
     room = toy_room()
     noisy = np.concatenate([room[:5000], [[50.0, 50.0, 50.0], [np.nan, 0, 0]]])
     data = viewer_payload({"room": room, "noisy": noisy}, max_points=2000)
@@ -91,9 +95,14 @@ def test_page_subsamples_to_max_points_and_drops_what_is_outside_the_scene(tmp_p
     from scipy.spatial import cKDTree
 
     assert cKDTree(room).query(room_shown)[0].max() < 1e-5
-    # the stray point 50 m away and the NaN are left out; the count still reports them
-    noisy_shown = decode(data["clouds"][1]["xyz"]) + center
-    assert data["clouds"][1]["count"] == 5001 and np.abs(noisy_shown).max() < 5
+    # the stray point 50 m away is kept and counted outside the room, flagged for its own colour; the NaN is
+    # dropped
+    noisy = data["clouds"][1]
+    noisy_shown = decode(noisy["xyz"]) + center
+    assert noisy["count"] == 5001 and noisy["outside"] == 1 and len(noisy_shown) == 2000
+    flags = np.frombuffer(base64.b64decode(noisy["out"]), "<f4")
+    assert np.allclose(noisy_shown[flags == 1], [[50, 50, 50]], atol=1e-4) and flags.sum() == 1
+    assert np.all(np.array(data["extent"]) > 50)   # the scene holds it
 
 
 def test_names_cannot_break_out_of_the_page(tmp_path):
@@ -259,3 +268,27 @@ def test_browser_check_catches_a_failing_page(tmp_path):
     assert r["status"] != "drawn" and r["errors"] >= 1 and "notDefined" in r["error_text"]
     assert any("notDefined" in line for line in r["console_errors"])
     assert r["screenshot_lit_fraction"] < 0.001
+
+
+@needs_chromium
+def test_every_cloud_is_inside_the_first_view_in_each_colour_mode(tmp_path):
+    from millipcd.pointcloud import PointCloud
+
+    rng = np.random.default_rng(3)
+    room = toy_room()
+    coarse = np.concatenate([toy_room(400, seed=4), [[9.0, -4.0, 3.5], [-3.0, 7.0, -1.0]]])   # two ghosts
+    attrs = {"snr_db": rng.uniform(10, 30, len(coarse)).astype(np.float32),
+             "intensity": rng.uniform(1, 100, len(coarse)).astype(np.float32),
+             "frame": rng.integers(0, 20, len(coarse)).astype(np.int32)}
+    poses = np.stack([np.eye(4)] * 20)
+    poses[:, :3, 3] = circle_path(20)
+    clouds = {"ground truth": room, "coarse": PointCloud(coarse, attrs), "MilliPCD": toy_room(1500, seed=2)}
+    page = write_viewer_html(clouds, tmp_path / "v.html", trajectory=circle_path(20), poses=poses)
+    data = embedded_payload(page.read_text())
+    assert data["clouds"][1]["outside"] == 2 and data["frames"] == 20
+    assert sorted(data["clouds"][1]["attrs"]) == ["frame", "intensity", "snr_db"]
+    for fragment in ("", "overlay", "snr_db", "intensity", "frame", "cloud", "frame=5"):
+        r = browser_check(page, size=(1280, 800), fragment=fragment)
+        assert r["status"] == "drawn" and r["errors"] == 0 and r["console_errors"] == [], (fragment, r)
+        assert r["attributes"]["points-outside-view"] == "0", (fragment, r["attributes"])
+        assert r["lit_pixels"] > 3000, (fragment, r)
