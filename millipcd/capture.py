@@ -74,6 +74,29 @@ def _open_h5_read(path: Path) -> h5py.File:
         raise
 
 
+PROVENANCE_ROOM = 8192      # bytes the provenance attribute holds at least (JSON padded with spaces)
+PROVENANCE_MAX_FIXED = 60_000   # larger ones are variable-length strings (HDF5 keeps compact attributes < 64 KiB)
+
+
+def _write_provenance(h: h5py.File, provenance: dict, create: bool = False) -> None:
+    """The provenance attribute: JSON in a fixed-size string with room to grow, so that the writer's last
+    update (run figures) is written in place. A rewritten attribute of another size would move the root
+    group's header to the end of the file, and a copy cut short would then lose the index of every frame."""
+    text = json.dumps(provenance).encode()
+    old = None if create else h.attrs.get_id("provenance") if "provenance" in h.attrs else None
+    size = old.dtype.itemsize if old is not None and old.dtype.kind == "S" else None
+    if size is not None and len(text) <= size:
+        h.attrs.modify("provenance", np.bytes_(text.ljust(size)))
+        return
+    room = max(PROVENANCE_ROOM, 2 * len(text))
+    if "provenance" in h.attrs:
+        del h.attrs["provenance"]
+    if room <= PROVENANCE_MAX_FIXED:
+        h.attrs.create("provenance", np.bytes_(text.ljust(room)), dtype=f"S{room}")
+    else:
+        h.attrs["provenance"] = text.decode()
+
+
 class _ZeroPadded(io.RawIOBase):
     """A truncated file read as if it had its full ``size`` [bytes]: the missing tail reads as zeros, so
     HDF5 opens it and the frames whose bytes all lie before the cut can be read."""
@@ -258,8 +281,13 @@ class Capture:
         self.adc = FrameArray(adc, self.num_frames)
         self.t = np.asarray(h["t"][: self.num_frames], dtype=np.float64)
         self.world_T_radar = np.asarray(h["world_T_radar"][: self.num_frames], dtype=np.float64)
-        gt = h.get("ground_truth/points")
-        self.ground_truth = None if gt is None else np.asarray(gt[...], dtype=np.float32)
+        try:
+            gt = h.get("ground_truth/points")
+            self.ground_truth = None if gt is None else np.asarray(gt[...], dtype=np.float32)
+        except (KeyError, OSError):
+            if complete is None:
+                raise
+            self.ground_truth = None   # a truncated file whose ground truth lay past the cut
         if validate:
             self._validate()
 
@@ -407,8 +435,9 @@ class CaptureWriter:
         h.attrs["format_version"] = FORMAT_VERSION
         h.attrs["source"] = self.source
         h.attrs["radar"] = self.radar.to_json()
-        h.attrs["provenance"] = json.dumps(self.provenance)
+        _write_provenance(h, self.provenance, create=True)
         h.attrs["num_frames"] = 0
+        h.create_group("ground_truth")   # linked from the root now: points written at close leave its header be
         return h
 
     def _resume(self):
@@ -503,6 +532,11 @@ class CaptureWriter:
         self.num_frames = i + 1
         self._last_t = t
 
+    @property
+    def has_ground_truth(self) -> bool:
+        """Whether the capture has (or will get at close) ground-truth points."""
+        return self._pending_gt is not None or (self._h5 is not None and "ground_truth/points" in self._h5)
+
     def set_ground_truth(self, points):
         """Dense surface points, float32 [M, 3] in the world frame [m]."""
         pts = np.asarray(points, dtype=np.float32)
@@ -534,7 +568,7 @@ class CaptureWriter:
         self._h5 = None
         if swmr or self._pending_gt is not None:
             with h5py.File(self.path, "a") as h:
-                h.attrs["provenance"] = json.dumps(self.provenance)
+                _write_provenance(h, self.provenance)
                 if self._pending_gt is not None:
                     if "ground_truth/points" in h:
                         del h["ground_truth/points"]
@@ -543,7 +577,7 @@ class CaptureWriter:
             self._pending_gt = None
         else:
             with h5py.File(self.path, "a") as h:
-                h.attrs["provenance"] = json.dumps(self.provenance)
+                _write_provenance(h, self.provenance)
 
     def __enter__(self):
         return self

@@ -188,7 +188,7 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
         with CaptureWriter(out_path, radar=radar, source="sim", provenance=provenance, overwrite=overwrite,
                            resume=resume) as w:
             start = w.num_frames
-            if start == 0:
+            if start == 0 or not w.has_ground_truth:   # a resumed file cut short may have lost it
                 gt = visible_ground_truth(room, traj.world_T_radar, config.gt_fov, config.gt_max_range)
                 if gt is not None:
                     w.set_ground_truth(gt)

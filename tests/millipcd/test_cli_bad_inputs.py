@@ -58,21 +58,22 @@ def test_a_folder_where_a_capture_is_expected(tmp_path, capsys, argv):
     assert rc == 1 and f"{tmp_path}: is a directory" in line
 
 
-def test_a_truncated_capture_says_how_many_frames_it_holds_and_resumes(tmp_path, capsys):
-    # A writer that is still running (or was killed) has flushed 40 frames; a copy of its first half is cut
-    # through the frames. Known answer: the frames whose ADC bytes all lie in that half.
-    w = write_frames(tmp_path / "live.capture.h5", 40, close=False)
+@pytest.mark.parametrize("finished", [False, True], ids=["writer still running", "finished"])
+def test_a_truncated_capture_says_how_many_frames_it_holds_and_resumes(tmp_path, capsys, finished):
+    # 40 flushed frames (a writer still running or killed, or one that finished) copied only in part: the
+    # first half. Known answer: the frames whose ADC bytes all lie in that half.
+    w = write_frames(tmp_path / "whole.capture.h5", 40, close=finished)
     cut_file = cut(w.path, tmp_path / "cut.capture.h5")
     w.close()
-    h = w.path.stat().st_size
+    half = w.path.stat().st_size / 2
     rc, line = one_line(capsys, ["info", cut_file])
     holds = int(line.split("it holds ")[1].split()[0])
-    frame_bytes = RADAR.frame_shape[0] * 3 * 4 * 256 * 8
+    frame_bytes = np.prod(RADAR.frame_shape) * 8
     assert rc == 1 and line.startswith(f"millipcd info: error: {cut_file}: truncated (")
-    assert 0.8 * (h / 2 / frame_bytes) < holds <= h / 2 / frame_bytes and "of 40" in line
+    assert 0.8 * half / frame_bytes < holds <= half / frame_bytes and "complete frames of 40" in line
     assert "`millipcd simulate` with the same ROOM_DIR and -o resumes it" in line
     with Capture(cut_file, truncated_ok=True) as cap:
-        assert cap.truncated and cap.num_frames == holds
+        assert cap.truncated and cap.num_frames == holds and cap.provenance == {"generator": "test"}
         assert [complex(cap.adc[k][0, 0, 0, 0]) for k in range(holds)] == list(range(holds))
     # resuming copies the complete frames into a whole file and appends after them
     with CaptureWriter(cut_file, RADAR, "sim", resume=True) as r:
@@ -82,12 +83,26 @@ def test_a_truncated_capture_says_how_many_frames_it_holds_and_resumes(tmp_path,
         assert not cap.truncated and cap.num_frames == holds + 1 and cap.adc[holds][0, 0, 0, 0] == 99
 
 
-def test_a_cut_finished_capture_says_no_frame_can_be_read(tmp_path, capsys, capture):
-    cut_file = cut(capture, tmp_path / "cut.capture.h5")
+def test_a_capture_cut_before_its_index_ends_says_no_frame_can_be_read(tmp_path, capsys, capture):
+    cut_file = tmp_path / "cut.capture.h5"
+    cut_file.write_bytes(capture.read_bytes()[:1000])   # the superblock and part of the datasets' headers
     rc, line = one_line(capsys, ["info", cut_file])
-    assert rc == 1 and "truncated (" in line and "no frame can be read" in line
+    assert rc == 1 and f"{cut_file}: truncated (1,000 of its " in line and "no frame can be read" in line
     with pytest.raises(CaptureError, match="no frame can be read"):
         Capture(cut_file, truncated_ok=True)
+
+
+def test_provenance_grows_in_place_and_stays_readable(tmp_path):
+    from millipcd.capture import PROVENANCE_MAX_FIXED, PROVENANCE_ROOM
+
+    for prov in ({"generator": "test"}, {"files": ["f" * 100] * (PROVENANCE_MAX_FIXED // 100)}):
+        w = CaptureWriter(tmp_path / "p.capture.h5", RADAR, "sim", prov, overwrite=True)
+        w.append(np.zeros(RADAR.frame_shape, np.complex64), 0.0, np.eye(4))
+        w.set_provenance(figures=list(range(500)))   # more than the room of a small one: rewritten, still read
+        w.close()
+        with Capture(w.path) as cap:
+            assert cap.provenance == {**prov, "figures": list(range(500))}
+    assert len(json.dumps({"generator": "test", "figures": list(range(500))})) < PROVENANCE_ROOM
 
 
 # ------------------------------------------------------------------------------------------ options
