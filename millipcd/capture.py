@@ -111,7 +111,8 @@ class _ZeroPadded(io.RawIOBase):
         return True
 
     def seek(self, offset, whence=io.SEEK_SET):
-        self._pos = offset if whence == io.SEEK_SET else self._pos + offset if whence == io.SEEK_CUR else self._size + offset
+        base = {io.SEEK_SET: 0, io.SEEK_CUR: self._pos, io.SEEK_END: self._size}[whence]
+        self._pos = base + offset
         return self._pos
 
     def tell(self):
@@ -225,7 +226,7 @@ class Capture:
         """Open a file cut short at ``size`` of its ``stored`` bytes; returns its complete frames. Without
         ``truncated_ok`` a CaptureError says how many it holds and how to go on."""
         what = f"truncated ({size:,} of its {stored:,} bytes)"
-        self._raw = open(self.path, "rb")
+        self._raw = open(self.path, "rb")  # noqa: SIM115 (open while the Capture is: HDF5 reads through it)
         try:
             self._h5 = h5py.File(_ZeroPadded(self._raw, stored), "r")
             committed = int(self._h5.attrs["num_frames"])

@@ -4,12 +4,17 @@ The loading behind ``millipcd view`` (PLY or capture files -> named clouds -> PN
 :mod:`millipcd.view`; the headless-Chromium check of a page is :mod:`millipcd.testing.browser`.
 
 The page embeds each cloud as a base64 little-endian Float32Array (xyz interleaved, metres, centred on the
-scene so float32 keeps millimetres) and draws it with a ~200-line WebGL renderer: orbit (drag), zoom (wheel),
-pan (right- or shift-drag), one checkbox per cloud, colour by height or by cloud, side-by-side or overlaid,
-point size, and the radar trajectory as a red line. After each frame it records what it drew on ``<body>``:
-``data-status`` ("drawn" | "no-webgl"), ``data-points-drawn``, ``data-lit-pixels`` (first frame: pixels that
-differ from the background), ``data-camera`` ([yaw, pitch, distance, target xyz]) and ``data-errors``
-(script errors seen) -- so a headless browser can check it.
+scene so float32 keeps millimetres), with its SNR, intensity and frame attributes when it has them, and draws
+it with a small WebGL renderer: orbit (drag), zoom (wheel), pan (right- or shift-drag), one checkbox per
+cloud, colour by height, cloud, SNR, intensity or frame, side-by-side or overlaid, point size, a floor grid
+and x/y/z axes for scale, the radar trajectory as a red line with the radar's field of view at the frame a
+slider picks (the slider also hides the points of later frames). Every point is embedded (up to
+``max_points`` per cloud) and the first view holds every cloud; points outside the room box (the first
+cloud's) are magenta in height colouring and counted. docs/viewing.md describes the page. After each frame
+it records what it drew on ``<body>``: ``data-status`` ("drawn" | "no-webgl"), ``data-points-drawn``,
+``data-lit-pixels`` (first frame: pixels that differ from the background), ``data-points-outside-view``
+(first frame: embedded points outside the drawing area), ``data-camera`` ([yaw, pitch, distance, target
+xyz]) and ``data-errors`` (script errors seen) -- so a headless browser can check it.
 """
 
 from __future__ import annotations
@@ -252,7 +257,8 @@ vec3 viridis(float t) {  // polynomial fit of matplotlib's viridis
 void main() {  // mode 0: height (outside the room box: magenta), 1: the cloud's colour, 2: attribute a on range ar
   gl_Position = mvp * vec4(p + off, 1.0); gl_PointSize = size;
   keep = f <= fmax ? 1.0 : 0.0;  // the frame slider: points of later frames are left out
-  if (mode < 0.5) c = o > 0.5 ? vec3(0.878, 0.251, 0.784) : viridis(0.1 + 0.9 * clamp((p.z - zr.x) / (zr.y - zr.x), 0.0, 1.0));
+  if (mode < 0.5)
+    c = o > 0.5 ? vec3(0.878, 0.251, 0.784) : viridis(0.1 + 0.9 * clamp((p.z - zr.x) / (zr.y - zr.x), 0.0, 1.0));
   else if (mode < 1.5) c = col;
   else c = viridis(0.1 + 0.9 * clamp((a - ar.x) / max(1e-6, ar.y - ar.x), 0.0, 1.0));  // skip the darkest purple
 }`;
@@ -350,7 +356,10 @@ function project(m, v) {  // world point -> CSS pixels (or null when behind the 
   return [(c[0] / c[3] + 1) / 2 * canvas.clientWidth, (1 - c[1] / c[3]) / 2 * canvas.clientHeight];
 }
 function attrib(loc, buf, constant) {  // a per-point float attribute, or one value for every point
-  if (buf) { gl.enableVertexAttribArray(loc); gl.bindBuffer(gl.ARRAY_BUFFER, buf); gl.vertexAttribPointer(loc, 1, gl.FLOAT, false, 0, 0); }
+  if (buf) {
+    gl.enableVertexAttribArray(loc); gl.bindBuffer(gl.ARRAY_BUFFER, buf);
+    gl.vertexAttribPointer(loc, 1, gl.FLOAT, false, 0, 0);
+  }
   else { gl.disableVertexAttribArray(loc); gl.vertexAttrib1f(loc, constant); }
 }
 function drawArray(buf, mode, count, off, col, colorMode, size, round, alpha = 1, bufs = {}) {
@@ -395,7 +404,8 @@ function draw() {
     if (!(trajDone && !state.side)) {
       drawArray(floorBuf, gl.LINES, floor.length / 3, off, [0.4, 0.43, 0.48], 1, 1, 0);
       drawArray(axesBuf, gl.LINES, 6, off, [0.85, 0.85, 0.85], 1, 1, 0);
-      ["x", "y", "z"].forEach((n, k) => label("axis", n, project(m, R0.map((v, j) => v + off[j] + (j === k ? 1.15 * step : 0)))));
+      ["x", "y", "z"].forEach((n, k) =>
+        label("axis", n, project(m, R0.map((v, j) => v + off[j] + (j === k ? 1.15 * step : 0)))));
     }
     if (state.traj && traj && !(trajDone && !state.side)) {
       drawArray(trajBuf, gl.LINE_STRIP, traj.length / 3, off, [0.91, 0.25, 0.23], 1, 1, 0);
@@ -439,8 +449,10 @@ function radarFrustum() {  // lines of the radar's field of view (1 m deep) at t
   const k = Math.min(state.frame, poses.length / 9 - 1), P = poses.subarray(9 * k, 9 * k + 9);
   const pos = [P[0], P[1], P[2]], bx = [P[3], P[4], P[5]], up = [P[6], P[7], P[8]], left = cross(up, bx);
   const ta = Math.tan(D.fov_deg[0] * Math.PI / 180), te = Math.tan(D.fov_deg[1] * Math.PI / 180);
-  const c = [[1, 1], [1, -1], [-1, -1], [-1, 1]].map(([sa, se]) => [0, 1, 2].map(j => pos[j] + bx[j] + sa * ta * left[j] + se * te * up[j]));
-  return new Float32Array([...c.flatMap(q => [...pos, ...q]), ...[0, 1, 2, 3].flatMap(i => [...c[i], ...c[(i + 1) % 4]])]);
+  const c = [[1, 1], [1, -1], [-1, -1], [-1, 1]].map(([sa, se]) =>
+    [0, 1, 2].map(j => pos[j] + bx[j] + sa * ta * left[j] + se * te * up[j]));  // the far rim, 1 m out
+  const rays = c.flatMap(q => [...pos, ...q]), rim = [0, 1, 2, 3].flatMap(i => [...c[i], ...c[(i + 1) % 4]]);
+  return new Float32Array([...rays, ...rim]);
 }
 function init() {
   document.getElementById("title").textContent = D.title || "point clouds";
@@ -456,7 +468,8 @@ function init() {
   gl.useProgram(prog);
   U = {p: gl.getAttribLocation(prog, "p")};
   for (const n of ["a", "f", "o"]) U[n] = gl.getAttribLocation(prog, n);
-  for (const n of ["mvp", "off", "col", "size", "mode", "zr", "ar", "fmax", "round", "alpha"]) U[n] = gl.getUniformLocation(prog, n);
+  for (const n of ["mvp", "off", "col", "size", "mode", "zr", "ar", "fmax", "round", "alpha"])
+    U[n] = gl.getUniformLocation(prog, n);
   gl.enableVertexAttribArray(U.p);
   gl.enable(gl.DEPTH_TEST);
   const zc = D.center[2];
@@ -473,7 +486,8 @@ function init() {
   document.querySelector(`input[name=cm][value="${state.mode}"]`).checked = true;
   showScale();
   const w = canvas.clientWidth, h = canvas.clientHeight;  // the first fit needs the drawing buffer's size
-  canvas.width = Math.round(w * (window.devicePixelRatio || 1)); canvas.height = Math.round(h * (window.devicePixelRatio || 1));
+  const dpr = window.devicePixelRatio || 1;
+  canvas.width = Math.round(w * dpr); canvas.height = Math.round(h * dpr);
   resetCamera();
   draw();  // the first frame is drawn at once, so the page is complete when "load" fires
 }
@@ -487,8 +501,9 @@ function buildPanel() {
     cb.onchange = () => { c.on = cb.checked; redraw(); };
     const sw = document.createElement("span"); sw.className = "sw cloudsw"; sw.dataset.color = hex(c.color);
     const n = document.createElement("span"); n.className = "n";
-    n.textContent = ` ${c.count.toLocaleString("en")} pts` + (c.shown < c.count ? ` (${c.shown.toLocaleString("en")} shown)` : "")
-      + (c.outside ? `, ${c.outside.toLocaleString("en")} outside the room` : "");
+    const num = v => v.toLocaleString("en");
+    n.textContent = ` ${num(c.count)} pts` + (c.shown < c.count ? ` (${num(c.shown)} shown)` : "")
+      + (c.outside ? `, ${num(c.outside)} outside the room` : "");
     label.append(cb, sw, c.name, n); row.appendChild(label); box.appendChild(row);
   });
   const am = document.getElementById("attrmodes");
@@ -519,10 +534,12 @@ function showScale() {  // the colour scale of the mode, the legend's swatches, 
     const rs = clouds.filter(c => attr in c.ranges).map(c => c.ranges[attr]);
     lo = Math.min(...rs.map(r => r[0])); hi = Math.max(...rs.map(r => r[1]));
     clouds.forEach(c => { if (attr in c.ranges) c.ranges[attr] = [lo, hi]; });  // one scale for all clouds
-    unit = D.attributes[attr].split(" [")[0]; tail = D.attributes[attr].includes("[") ? " " + D.attributes[attr].split("[")[1].replace("]", "") : "";
+    const [name, units] = D.attributes[attr].split(" [");  // "SNR [dB]" -> "SNR", " dB"
+    unit = name; tail = units ? " " + units.replace("]", "") : "";
   }
   document.getElementById("heightrow").style.visibility = state.mode === "cloud" ? "hidden" : "visible";
-  document.getElementById("outrow").style.display = state.mode === "height" && clouds.some(c => c.outside) ? "" : "none";
+  const showOut = state.mode === "height" && clouds.some(c => c.outside);
+  document.getElementById("outrow").style.display = showOut ? "" : "none";
   document.getElementById("zlo").textContent = `${unit} ${lo.toFixed(attr === "frame" ? 0 : 2)}`;
   document.getElementById("zhi").textContent = `${hi.toFixed(attr === "frame" ? 0 : 2)}${tail}`;
   document.querySelectorAll(".cloudsw").forEach((sw, i) => {
@@ -530,7 +547,8 @@ function showScale() {  // the colour scale of the mode, the legend's swatches, 
     sw.style.background = flat ? sw.dataset.color : VIRIDIS_CSS;
   });
   const last = D.frames - 1;
-  document.getElementById("framelabel").textContent = state.frame >= last ? `all ${D.frames}` : `up to ${state.frame} of ${last}`;
+  document.getElementById("framelabel").textContent =
+    state.frame >= last ? `all ${D.frames}` : `up to ${state.frame} of ${last}`;
 }
 
 // ---- mouse / touch: drag orbits, right- or shift-drag pans, wheel zooms

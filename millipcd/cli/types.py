@@ -246,10 +246,13 @@ def torch_device(text: str) -> str:
             raise argparse.ArgumentTypeError(f"{text}: torch {torch.__version__} (CUDA {torch.version.cuda}) sees no "
                                              "CUDA GPU (check nvidia-smi and CUDA_VISIBLE_DEVICES) or use --device cpu")
         if dev.index is not None and dev.index >= n:
+            names = "cuda:0" if n == 1 else f"cuda:0..cuda:{n - 1}"
             raise argparse.ArgumentTypeError(f"{text}: there {'is' if n == 1 else 'are'} only {n} CUDA "
-                                             f"device{'s' if n != 1 else ''} (cuda:0{f'..cuda:{n - 1}' if n > 1 else ''})")
+                                             f"device{'s' if n != 1 else ''} ({names})")
     elif dev.type == "mps" and not torch.backends.mps.is_available():
-        raise argparse.ArgumentTypeError(f"{text}: this torch {torch.__version__} has no usable MPS (Apple GPU) backend")
+        raise argparse.ArgumentTypeError(f"{text}: this torch {torch.__version__} has no usable MPS (Apple GPU) "
+                                         "backend")
     elif dev.type not in ("cuda", "mps", "cpu"):
-        raise argparse.ArgumentTypeError(f"{text}: device type {dev.type!r} is not supported (cpu, cuda, cuda:N or mps)")
+        raise argparse.ArgumentTypeError(f"{text}: device type {dev.type!r} is not supported "
+                                         "(cpu, cuda, cuda:N or mps)")
     return text

@@ -149,7 +149,9 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
         try:
             from millipcd.viewer import write_viewer_html
 
-            viewer_clouds = {**clouds, "traditional (backprojection)": coarse.select(gate_to_range(coarse.xyz, traj, gt_range))}
+            # the page colours the coarse cloud by its SNR, intensity and frame: the PointCloud, not its xyz
+            gated_cloud = coarse.select(gate_to_range(coarse.xyz, traj, gt_range))
+            viewer_clouds = {**clouds, "traditional (backprojection)": gated_cloud}
             write_viewer_html(viewer_clouds, out / "viewer.html", title=f"MilliPCD demo: {room}", trajectory=traj,
                               poses=poses)
         except ImportError:

@@ -164,10 +164,11 @@ def test_device_is_checked_once_with_what_to_install(monkeypatch, capsys, captur
 
 def test_grid_scan_refuses_a_capture_that_is_not_a_grid_recording_of_the_folder(tmp_path, capsys, grid_dir):
     sim = write_frames(tmp_path / "sim.capture.h5", 2, provenance={"generator": "millipcd simulate"}).path
+    grid = "millipcd 0.1.0 hw import-grid"
     other = write_frames(tmp_path / "other.capture.h5", 2, source="iwr6843",
-                         provenance={"generator": "millipcd 0.1.0 hw import-grid", "folder": "/data/another_scan/sardata"}).path
+                         provenance={"generator": grid, "folder": "/data/another_scan/sardata"}).path
     ours = write_frames(tmp_path / "ours.capture.h5", 1, source="iwr6843",
-                        provenance={"generator": "millipcd 0.1.0 hw import-grid", "folder": str(grid_dir / "sardata")}).path
+                        provenance={"generator": grid, "folder": str(grid_dir / "sardata")}).path
     out = tmp_path / "out"
     rc, line = one_line(capsys, ["hw", "grid-scan", sim, "--recording", grid_dir, "-o", out])
     assert rc == 1 and f"{sim}: not a grid recording (made by 'millipcd simulate')" in line
