@@ -68,8 +68,8 @@ def settings_text(cfg, room_dir, scan) -> str:
     why = {"num_loops": f"{cfg.num_loops} chirp loops per frame as the shipped weights were trained "
                         f"(simulate's default {default['num_loops']})"}
     notes = "; ".join(why.get(k, f"{SIMULATE_FLAGS[k]} {mine[k]:g} (default {default[k]:g})") for k in changed)
-    return (f"simulating as `millipcd simulate {room_dir} -o {scan}{' ' + flags if flags else ''}`"
-            + (f": {notes}" if notes else ""))
+    return (f"the scan is `millipcd simulate {room_dir} -o {scan}{' ' + flags if flags else ''}`"
+            + (f", which differs from simulate's defaults in: {notes}" if notes else ""))
 
 
 def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 0, checkpoint=None,

@@ -209,7 +209,7 @@ def test_demo_prints_the_settings_it_changes():
     from sim.simulate import SimConfig
 
     text = settings_text(SimConfig(seconds=8.0, num_loops=DEMO_LOOPS), "out/demo/room", "out/demo/scan.capture.h5")
-    assert text.startswith("simulating as `millipcd simulate out/demo/room -o out/demo/scan.capture.h5 --seconds 8 "
-                           "--loops 2`")
-    assert "2 chirp loops per frame as the shipped weights were trained (simulate's default 4)" in text
-    assert settings_text(SimConfig(), "r", "s") == "simulating as `millipcd simulate r -o s`"
+    assert text == ("the scan is `millipcd simulate out/demo/room -o out/demo/scan.capture.h5 --seconds 8 --loops 2`, "
+                    "which differs from simulate's defaults in: --seconds 8 (default 15); 2 chirp loops per frame as "
+                    "the shipped weights were trained (simulate's default 4)")
+    assert settings_text(SimConfig(), "r", "s") == "the scan is `millipcd simulate r -o s`"
