@@ -6,7 +6,12 @@ Errors: bad input is one line on stderr, ``millipcd SUBCOMMAND: error: MESSAGE``
 a bad option, as argparse does). Bad input is the project's own errors (``millipcd.errors``), a
 ValueError (the library's messages name the file or option) and a file that is missing, exists already,
 is a folder or may not be written. Any other exception is a bug and keeps its traceback; ``--debug``
-(on every subcommand) shows the traceback of a one-line error too."""
+(on every subcommand) shows the traceback of a one-line error too.
+
+A failed command removes the outputs (``-o``, ``--html``) it created that hold nothing: an empty file, a
+capture with no frame, folders without a file. A capture with frames stays, for ``simulate`` to resume. A
+reader that goes away (``millipcd info --json X | head -1``) ends the command quietly with status 141, as
+SIGPIPE would."""
 
 from __future__ import annotations
 
@@ -133,8 +138,6 @@ def _remove_leftovers(created) -> None:
             out.unlink()
         if top.is_dir() and not any(p.is_file() or p.is_symlink() for p in top.rglob("*")):
             shutil.rmtree(top)
-        elif top.is_file() and top != out and _holds_nothing(top):
-            top.unlink()
 
 
 def _holds_nothing(path: Path) -> bool:

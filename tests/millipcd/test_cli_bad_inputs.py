@@ -6,6 +6,7 @@ closed pipe; and the demo says which settings differ from `millipcd simulate`'s.
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -213,3 +214,22 @@ def test_demo_prints_the_settings_it_changes():
                     "which differs from simulate's defaults in: --seconds 8 (default 15); 2 chirp loops per frame as "
                     "the shipped weights were trained (simulate's default 4)")
     assert settings_text(SimConfig(), "r", "s") == "the scan is `millipcd simulate r -o s`"
+
+
+def test_leftovers_keep_a_capture_with_frames(tmp_path):
+    from millipcd.cli.main import _new_outputs, _remove_leftovers
+
+    class Args:
+        output = str(tmp_path / "a" / "b" / "scan.capture.h5")
+        html = str(tmp_path / "page" / "v.html")
+
+    created = _new_outputs(Args)
+    assert created == [(Path(Args.output), tmp_path / "a"), (Path(Args.html), tmp_path / "page")]
+    write_frames(Args.output, 0)                 # an empty capture, and an empty file in a new folder
+    Path(Args.html).parent.mkdir()
+    Path(Args.html).write_text("")
+    _remove_leftovers(created)
+    assert list(tmp_path.iterdir()) == []
+    write_frames(Args.output, 2)                 # two frames: simulate resumes it, so it stays
+    _remove_leftovers(created)
+    assert Capture(Args.output).num_frames == 2
