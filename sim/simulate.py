@@ -163,7 +163,7 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     provenance = {"generator": "millipcd simulate", "seed": config.seed, "room": str(Path(room_dir).resolve()),
                   "room_name": room.name, "config": config.to_dict(), "versions": sionna_versions()}
     if resume and out_path.exists():
-        with Capture(out_path, validate=False) as old:
+        with Capture(out_path, validate=False, truncated_ok=True) as old:
             if old.provenance.get("config") != provenance["config"] or old.provenance.get("room") != provenance["room"]:
                 raise ValueError(f"{out_path}: cannot resume, it was simulated with a different room or settings "
                                  "(use --overwrite to start again)")
@@ -188,7 +188,7 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
         with CaptureWriter(out_path, radar=radar, source="sim", provenance=provenance, overwrite=overwrite,
                            resume=resume) as w:
             start = w.num_frames
-            if start == 0:
+            if start == 0 or not w.has_ground_truth:   # a resumed file cut short may have lost it
                 gt = visible_ground_truth(room, traj.world_T_radar, config.gt_fov, config.gt_max_range)
                 if gt is not None:
                     w.set_ground_truth(gt)

@@ -269,10 +269,12 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
     from millipcd.pointcloud import write_ply
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     recording = Path(recording) if recording is not None else default_recording()
     if not (recording / "depth" / "depth000001.mat").is_file():
         raise FileNotFoundError(f"{recording / 'depth' / 'depth000001.mat'}: no depth image (pass --recording)")
+    with Capture(capture) as cap:
+        check_grid_capture(cap, recording)
+    out.mkdir(parents=True, exist_ok=True)
     timings = {}
 
     def stage(name, t0):
@@ -358,6 +360,26 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
     return metrics
 
 
+def check_grid_capture(cap, recording) -> None:
+    """An InputError naming the capture unless its provenance says `hw import-grid` made it of ``recording``
+    (its folder or one inside it, such as RECORDING/sardata; or a folder of that name moved elsewhere):
+    grid-scan compares a capture with that recording's depth image, so any other gives figures of an unrelated
+    scene."""
+    from millipcd.errors import InputError
+
+    prov = cap.provenance
+    generator, folder = str(prov.get("generator", "")), prov.get("folder")
+    made_by = f"made by {generator!r}" if generator else f"a {cap.source or 'unknown'} capture with no generator"
+    if "hw import-grid" not in generator or not folder:
+        raise InputError(f"{cap.path}: not a grid recording ({made_by}); grid-scan takes a capture that "
+                         f"`millipcd hw import-grid` made from {recording}")
+    folder, rec = Path(folder), Path(recording)
+    inside = rec.resolve() in (folder.resolve(), *folder.resolve().parents)
+    if not inside and rec.name not in (folder.name, folder.parent.name):
+        raise InputError(f"{cap.path}: a grid recording of {folder}, not of {recording} (pass the recording that "
+                         f"holds it as --recording)")
+
+
 def _front(image):
     """dB image [Ne, Na] (max over range) and its extent (az left..right, el bottom..top) [deg]."""
     g = image.grid
@@ -383,14 +405,22 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
     f = ZED_MINI_720P_FOCAL_PX
     ext_cam = (np.degrees(np.arctan((w - 1) / 2 / f)), -np.degrees(np.arctan((w - 1) / 2 / f)),
                -np.degrees(np.arctan((h - 1) / 2 / f)), np.degrees(np.arctan((h - 1) / 2 / f)))
-    fig, ax = plt.subplots(2, 4, figsize=(19, 8.2))
+    # without a simulation its two panels go: depth | real | profiles over real top view | coarse | network
+    sim_cols = sim is not None
+    fig, grid = plt.subplots(2, 4 if sim_cols else 3, figsize=(19 if sim_cols else 14.5, 8.2))
+    ax = np.empty((2, 4), dtype=object)
+    top_cols = [0, 1, 2, 3] if sim_cols else [0, None, 1, 2]
+    for row in range(2):
+        cols = [0, 1, 2, 3] if sim_cols else [0, 1, None, 2]
+        for k in range(4):
+            c = (cols if row == 0 else top_cols)[k]
+            ax[row, k] = grid[row, c] if c is not None else None
     im0 = ax[0, 0].imshow(np.clip(d, 0, 4.0), cmap="turbo", extent=ext_cam, aspect="auto", vmin=0.5, vmax=4.0)
     ax[0, 0].set_title("ZED Mini depth [m] (TV: no valid depth)")
     fig.colorbar(im0, ax=ax[0, 0], fraction=0.04)
     for k, (name, image) in enumerate((("real radar", real), ("simulated radar", sim))):
         a = ax[0, 1 + k]
         if image is None:
-            a.set_axis_off()
             continue
         db, ext = _front(image)
         a.imshow(db, origin="lower", extent=ext, cmap="jet", vmin=-30, vmax=0, aspect="auto")
@@ -404,10 +434,10 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
                        textcoords="offset points", fontsize=9)
         a.set_title(f"{name} image, max over range [dB]", fontsize=10)
     for a in (ax[0, 0], ax[0, 1], ax[0, 2]):
-        a.set_xlabel("azimuth [deg] (left +)")
-        a.set_ylabel("elevation [deg]")
-    for k in range(3):
-        ax[0, k].axvline(0, color="w", lw=0.5, alpha=0.5)
+        if a is not None:
+            a.set_xlabel("azimuth [deg] (left +)")
+            a.set_ylabel("elevation [deg]")
+            a.axvline(0, color="w", lw=0.5, alpha=0.5)
     # range profiles
     a = ax[0, 3]
     r, p = profile
@@ -425,7 +455,6 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
     for k, (name, image) in enumerate((("real", real), ("simulated", sim))):
         a = ax[1, k]
         if image is None:
-            a.set_axis_off()
             continue
         g = image.grid
         m = image.magnitude.max(2)
