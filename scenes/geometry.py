@@ -1,8 +1,9 @@
-"""Geometry of rooms: oriented boxes (the only solid primitive), rectilinear floor polygons, walls with
-openings, and the 2-D tests used for placement and walkability. numpy and trimesh only.
+"""Geometry of rooms: oriented convex parts (boxes and prism cylinders), rectilinear floor polygons, walls
+with openings, and the 2-D tests used for placement and walkability. numpy, scipy and trimesh only.
 
-Conventions: world frame, metres, z up, floor at z = 0. A box is ``center [3]``, ``size [3]`` (extent
-along its own x, y, z) and ``yaw`` [rad] about +z. Floor polygons are counter-clockwise ``[K, 2]``.
+Conventions: world frame, metres, z up, floor at z = 0. A part is ``center [3]``, ``size [3]`` (extent
+along its own x, y, z), ``yaw`` [rad] about +z and optionally ``pitch``, ``roll`` (a leg lying along a
+radius, a tilted book) and ``shape`` "cylinder". Floor polygons are counter-clockwise ``[K, 2]``.
 """
 
 from __future__ import annotations
@@ -13,50 +14,157 @@ import numpy as np
 import trimesh
 
 
+CYLINDER_SECTIONS = 8  # sides of the prism that stands for a cylinder (a leg, a column, a mug)
+SHAPES = ("box", "cylinder")
+
+
 @dataclass
 class Part:
-    """One solid box of a room, labelled with its material group and the object it belongs to."""
+    """One convex solid of a room, labelled with its material group and the object it belongs to.
+
+    ``shape`` "box": extents ``size`` along the part's own x, y, z; "cylinder": an upright prism of
+    ``CYLINDER_SECTIONS`` sides inscribed in the ellipse of diameters ``size[0]``, ``size[1]``, of length
+    ``size[2]`` along its own z. Orientation: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)`` [rad] (part frame ->
+    world); ``pitch = roll = 0`` (the default, and every part of the older room folders) is a box turned
+    about the vertical only.
+    """
 
     material: str
     center: tuple[float, float, float]
     size: tuple[float, float, float]
     yaw: float = 0.0
     object: str = ""
+    pitch: float = 0.0
+    roll: float = 0.0
+    shape: str = "box"
+
+    def __post_init__(self):
+        if self.shape not in SHAPES:
+            raise ValueError(f"part of {self.object!r}: shape {self.shape!r} is not one of {', '.join(SHAPES)}")
+
+    @property
+    def upright(self) -> bool:
+        """True for a box turned about z only (the fast exact paths of footprint, aabb and ground truth)."""
+        return self.shape == "box" and self.pitch == 0.0 and self.roll == 0.0
+
+    def rotation(self) -> np.ndarray:
+        """float64 [3, 3]: part frame -> world (columns: the part's axes in the world)."""
+        cy, sy = np.cos(self.yaw), np.sin(self.yaw)
+        cp, sp = np.cos(self.pitch), np.sin(self.pitch)
+        cr, sr = np.cos(self.roll), np.sin(self.roll)
+        rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1.0]])
+        ry = np.array([[cp, 0, sp], [0, 1.0, 0], [-sp, 0, cp]])
+        rx = np.array([[1.0, 0, 0], [0, cr, -sr], [0, sr, cr]])
+        return rz @ ry @ rx
 
     def mesh(self) -> trimesh.Trimesh:
-        """Closed box, 8 vertices / 12 triangles, outward normals (so a wall's inner face points into the room)."""
-        m = trimesh.creation.box(extents=np.asarray(self.size, float))
-        c, s = np.cos(self.yaw), np.sin(self.yaw)
-        T = np.array([[c, -s, 0, self.center[0]], [s, c, 0, self.center[1]], [0, 0, 1, self.center[2]], [0, 0, 0, 1.0]])
+        """Closed convex mesh with outward normals (a box: 8 vertices / 12 triangles, so a wall's inner face
+        points into the room; a cylinder: 4 * CYLINDER_SECTIONS - 4 triangles)."""
+        if self.shape == "box":
+            m = trimesh.creation.box(extents=np.asarray(self.size, float))
+        else:
+            m = trimesh.creation.cylinder(radius=1.0, height=float(self.size[2]), sections=CYLINDER_SECTIONS)
+            m.apply_scale([self.size[0] / 2, self.size[1] / 2, 1.0])
+        T = np.eye(4)
+        T[:3, :3] = self.rotation()
+        T[:3, 3] = self.center
         m.apply_transform(T)
         return m
 
+    def volume(self) -> float:
+        """[m³] of the mesh (the prism for a cylinder)."""
+        sx, sy, sz = self.size
+        if self.shape == "box":
+            return float(sx * sy * sz)
+        n = CYLINDER_SECTIONS
+        return float(0.5 * n * np.sin(2 * np.pi / n) * (sx / 2) * (sy / 2) * sz)
+
     def to_local(self, p: np.ndarray) -> np.ndarray:
-        """World points ``[N, 3]`` -> box frame (origin at the centre, axes along the box)."""
-        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        """World points ``[N, 3]`` -> part frame (origin at the centre, axes along the part)."""
         d = p - np.asarray(self.center)
-        return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
+        if self.upright:
+            c, s = np.cos(self.yaw), np.sin(self.yaw)
+            return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
+        return d @ self.rotation()
 
     def contains(self, p: np.ndarray, tol: float = 0.0) -> np.ndarray:
-        """bool [N]: points ``[N, 3]`` inside the box grown by ``tol`` [m] on every side."""
-        q = np.abs(self.to_local(p))
+        """bool [N]: points ``[N, 3]`` inside the part grown by ``tol`` [m] on every side (a cylinder: its
+        circumscribed ellipse, at most 8 % of the radius wider than the prism)."""
+        q = self.to_local(p)
         h = np.asarray(self.size) / 2 + tol
-        return (q[:, 0] <= h[0]) & (q[:, 1] <= h[1]) & (q[:, 2] <= h[2])
+        if self.shape == "box":
+            q = np.abs(q)
+            return (q[:, 0] <= h[0]) & (q[:, 1] <= h[1]) & (q[:, 2] <= h[2])
+        return ((q[:, 0] / h[0]) ** 2 + (q[:, 1] / h[1]) ** 2 <= 1.0) & (np.abs(q[:, 2]) <= h[2])
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """Axis-aligned bounds (lo [3], hi [3]) [m]."""
-        c, s = abs(np.cos(self.yaw)), abs(np.sin(self.yaw))
-        sx, sy, sz = self.size
-        h = np.array([c * sx + s * sy, s * sx + c * sy, sz]) / 2
-        return np.asarray(self.center) - h, np.asarray(self.center) + h
+        if self.upright:
+            c, s = abs(np.cos(self.yaw)), abs(np.sin(self.yaw))
+            sx, sy, sz = self.size
+            h = np.array([c * sx + s * sy, s * sx + c * sy, sz]) / 2
+            return np.asarray(self.center) - h, np.asarray(self.center) + h
+        v = self.mesh().vertices
+        return v.min(axis=0), v.max(axis=0)
+
+    def plan(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(centre [2], size [2], yaw): the rectangle, turned by ``yaw``, that bounds the part seen from above."""
+        if self.upright:
+            return np.asarray(self.center[:2], float), np.asarray(self.size[:2], float), float(self.yaw)
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        d = self.mesh().vertices[:, :2] - np.asarray(self.center[:2])
+        q = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+        mid = 0.5 * (q.min(axis=0) + q.max(axis=0))
+        ctr = np.asarray(self.center[:2]) + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1]])
+        return ctr, q.max(axis=0) - q.min(axis=0), float(self.yaw)
 
     def footprint(self) -> np.ndarray:
-        """Corners ``[4, 2]`` of the box seen from above."""
-        return rect_corners(self.center[:2], self.size[:2], self.yaw)
+        """Corners ``[4, 2]`` of the part's bounding rectangle seen from above (:meth:`plan`)."""
+        return rect_corners(*self.plan())
+
+    def faces(self):
+        """The planar faces: (centre [3], outward normal [3], axis_a [3], axis_b [3], extent_a, extent_b,
+        outline) per face, ``outline`` None for a full ``extent_a`` x ``extent_b`` rectangle, else the face's
+        convex outline ``[K, 2]`` in (a, b) coordinates about the centre (the caps of a cylinder)."""
+        R = self.rotation() if not self.upright else None
+        if self.shape == "box":
+            if R is None:
+                c, s = np.cos(self.yaw), np.sin(self.yaw)
+                R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
+            sx, sy, sz = self.size
+            ctr = np.asarray(self.center, float)
+            for axis, half, a, b, la, lb in ((ex, sx / 2, ey, ez, sy, sz), (ey, sy / 2, ex, ez, sx, sz),
+                                             (ez, sz / 2, ex, ey, sx, sy)):
+                for sign in (1.0, -1.0):
+                    yield ctr + sign * half * axis, sign * axis, a, b, la, lb, None
+            return
+        m = self.mesh()
+        groups = list(m.facets) + [[f] for f in np.setdiff1d(np.arange(len(m.faces)), np.concatenate(m.facets))]
+        for g in groups:
+            n = m.face_normals[g[0]]
+            v = m.vertices[np.unique(m.faces[g])]
+            a = v[1] - v[0] if len(v) > 1 else np.cross(n, [1.0, 0, 0])
+            a = a - n * (a @ n)
+            a /= np.linalg.norm(a)
+            b = np.cross(n, a)
+            uv = np.stack([(v - v[0]) @ a, (v - v[0]) @ b], axis=1)
+            lo, hi = uv.min(axis=0), uv.max(axis=0)
+            mid = 0.5 * (lo + hi)
+            ctr = v[0] + mid[0] * a + mid[1] * b
+            outline = None
+            if not (len(v) == 4 and np.allclose(np.abs(uv - mid), (hi - lo) / 2, atol=1e-9)):
+                from scipy.spatial import ConvexHull
+
+                outline = (uv - mid)[ConvexHull(uv - mid).vertices]
+            yield ctr, n, a, b, hi[0] - lo[0], hi[1] - lo[1], outline
 
     def to_json(self) -> dict:
-        return {"material": self.material, "center": [float(v) for v in self.center],
-                "size": [float(v) for v in self.size], "yaw": float(self.yaw)}
+        d = {"material": self.material, "center": [float(v) for v in self.center],
+             "size": [float(v) for v in self.size], "yaw": float(self.yaw)}
+        if not self.upright:  # older room folders carry none of these keys
+            d |= {"pitch": float(self.pitch), "roll": float(self.roll), "shape": self.shape}
+        return d
 
 
 @dataclass

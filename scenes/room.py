@@ -1,7 +1,7 @@
 """``Room``: the solid parts of an indoor scene, its materials, meshes, ground truth and walkable area.
 
 Ground truth: points sampled uniformly (one jittered sample per ``gt_spacing`` x ``gt_spacing`` cell,
-default 2 cm, i.e. 2 500 points per m²) on every box face that can be seen from inside the room: the
+default 2 cm, i.e. 2 500 points per m²) on every part face that can be seen from inside the room: the
 face's outside, 2 cm along its normal, must be room air (inside the floor polygon between floor and
 ceiling, or inside a window/doorway reveal, and in no other part), and the face must not be covered by
 another part (a leg under a desk top, the floor under a cabinet, the wall behind a shelf). So the back of
@@ -116,9 +116,11 @@ class Room:
         for o in self.objects:
             if o.outside:
                 continue
+            lo, hi = o.bounds()
+            near = np.flatnonzero(np.all((xy > lo[:2] - clearance) & (xy < hi[:2] + clearance), axis=1))
             for p in o.parts:
-                if p.center[2] - p.size[2] / 2 < WALKABLE_MAX_Z:
-                    ok &= distance_to_rect(xy, p.center, p.size, p.yaw) >= clearance
+                if len(near) and p.aabb()[0][2] < WALKABLE_MAX_Z:
+                    ok[near] &= distance_to_rect(xy[near], *p.plan()) >= clearance
         return ok
 
     def gt_seed(self) -> int:
@@ -161,18 +163,13 @@ def _concatenate(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
 
 def _box_faces(p: Part):
     """For the 6 faces of a box: (centre [3], normal [3], axis_a [3], axis_b [3], extent_a, extent_b)."""
-    c, s = np.cos(p.yaw), np.sin(p.yaw)
-    ex, ey, ez = np.array([c, s, 0.0]), np.array([-s, c, 0.0]), np.array([0.0, 0.0, 1.0])
-    sx, sy, sz = p.size
-    ctr = np.asarray(p.center, float)
-    for axis, half, a, b, la, lb in ((ex, sx / 2, ey, ez, sy, sz), (ey, sy / 2, ex, ez, sx, sz), (ez, sz / 2, ex, ey, sx, sy)):
-        for sign in (1.0, -1.0):
-            yield ctr + sign * half * axis, sign * axis, a, b, la, lb
+    for ctr, n, a, b, la, lb, _ in p.faces():
+        yield ctr, n, a, b, la, lb
 
 
 def sample_ground_truth(room: Room, spacing: float | None = None, contact_tol: float = 1e-3,
                         air_offset: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
-    """Jittered-grid samples (one per ``spacing``² cell) on inward-visible box faces; see the module docstring.
+    """Jittered-grid samples (one per ``spacing``² cell) on inward-visible part faces; see the module docstring.
 
     Returns (points float32 [M, 3] [m], outward unit normals float32 [M, 3]), deterministic given ``room.gt_seed()``.
     """
@@ -184,11 +181,14 @@ def sample_ground_truth(room: Room, spacing: float | None = None, contact_tol: f
     for k, p in enumerate(solid):
         if id(p) in outside:
             continue
-        for ctr, n, a, b, la, lb in _box_faces(p):
+        for ctr, n, a, b, la, lb, outline in p.faces():
             na, nb = max(1, int(np.ceil(la / spacing))), max(1, int(np.ceil(lb / spacing)))
             ia, ib = np.meshgrid(np.arange(na), np.arange(nb), indexing="ij")
             ua = (ia.ravel() + rng.random(na * nb)) / na - 0.5
             ub = (ib.ravel() + rng.random(na * nb)) / nb - 0.5
+            if outline is not None:  # a non-rectangular face: keep the cells' samples inside its outline
+                on = points_in_polygon(np.stack([ua * la, ub * lb], axis=1), outline)
+                ua, ub = ua[on], ub[on]
             q = ctr + np.outer(ua * la, a) + np.outer(ub * lb, b)
             probe = q + air_offset * n
             inside = points_in_polygon(probe[:, :2], room.floor_polygon) & (probe[:, 2] > 0) & (probe[:, 2] < room.height)
