@@ -28,13 +28,15 @@ from __future__ import annotations
 import numpy as np
 
 from scenes import furniture as F
+from scenes.clutter import CLUTTER_DEFAULT, CLUTTER_KINDS, add_clutter
 from scenes.geometry import Opening, build_shell, convex_overlap, points_in_polygon, rect_corners
 from scenes.room import Room
 
 STYLES = ("A", "B")
 HEIGHT_RANGE = {"A": (2.8, 3.2), "B": (3.4, 4.8)}
-KINDS = {"A": ("desk", "office_chair", "monitor", "bookshelf", "metal_cabinet", "whiteboard", "radiator", "waste_bin"),
-         "B": ("table", "sofa", "bookshelf", "metal_cabinet", "pillar", "radiator")}
+FURNITURE = {"A": ("desk", "office_chair", "monitor", "bookshelf", "metal_cabinet", "whiteboard", "radiator", "waste_bin"),
+             "B": ("table", "sofa", "bookshelf", "metal_cabinet", "pillar", "radiator")}
+KINDS = {style: kinds + CLUTTER_KINDS for style, kinds in FURNITURE.items()}   # what a room of the style may hold
 
 
 def _polygon(rng, shape: str) -> np.ndarray:
@@ -106,14 +108,18 @@ def _free(rng, placer, poly, width, depth, tall, wall_clear=0.5, tries=60, yaw=N
     return None
 
 
-def generate(seed: int, style: str = "A") -> Room:
-    """A random room; see the module docstring for what ``style`` changes."""
+def generate(seed: int, style: str = "A", clutter: float = CLUTTER_DEFAULT) -> Room:
+    """A random room; see the module docstring for what ``style`` changes. ``clutter``: the density of small
+    objects (``scenes.clutter``; 0 = none, 1 = ``scenes.clutter.RATES``)."""
     if style not in STYLES:
         raise ValueError(f"style {style!r} is not one of {', '.join(STYLES)}")
     seed = int(seed)
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
+    if not clutter >= 0:
+        raise ValueError(f"clutter density must be >= 0, got {clutter}")
     rng = np.random.default_rng([seed, STYLES.index(style)])
+    details = np.random.default_rng([seed, STYLES.index(style), 1])   # books and clutter, apart from the layout
     shape = str(rng.choice(["box", "L", "corridor"], p=[0.6, 0.25, 0.15]))
     poly = _polygon(rng, shape)
     H = round(float(rng.uniform(*HEIGHT_RANGE[style])), 2)
@@ -197,7 +203,8 @@ def generate(seed: int, style: str = "A") -> Room:
             at = _against_wall(rng, placer, poly, w, d, tall=kind != "waste_bin", edge_weights=weights)
             if at:
                 if kind == "bookshelf":
-                    objects.append(F.bookshelf(name(kind), *at, material="chipboard" if style == "A" else "wood"))
+                    objects.append(F.bookshelf(name(kind), *at, material="chipboard" if style == "A" else "wood",
+                                               rng=details))
                 else:
                     objects.append(getattr(F, kind)(name(kind), *at))
     if style == "B" and area > 30:  # a row of pillars along the long axis
@@ -225,5 +232,7 @@ def generate(seed: int, style: str = "A") -> Room:
             at = _free(rng, placer, poly, w, d, tall=False)
             if at:
                 objects.append(getattr(F, kind)(name(kind), *at))
+    keep_out = [t for t, only_tall in placer.taken[:len(openings)] if not only_tall]   # the doors' zones
+    objects += add_clutter(objects, poly, details, clutter, keep_out)
     room = Room(f"gen_{style}_{seed}", poly, H, structure, objects, air, seed=seed, style=style)
     return room

@@ -59,17 +59,13 @@ class Part:
 
     def mesh(self) -> trimesh.Trimesh:
         """Closed convex mesh with outward normals (a box: 8 vertices / 12 triangles, so a wall's inner face
-        points into the room; a cylinder: 4 * CYLINDER_SECTIONS - 4 triangles)."""
+        points into the room; a cylinder: 2 n vertices / 4 n - 4 triangles, n = CYLINDER_SECTIONS)."""
         if self.shape == "box":
             m = trimesh.creation.box(extents=np.asarray(self.size, float))
+            v, f = m.vertices, m.faces
         else:
-            m = trimesh.creation.cylinder(radius=1.0, height=float(self.size[2]), sections=CYLINDER_SECTIONS)
-            m.apply_scale([self.size[0] / 2, self.size[1] / 2, 1.0])
-        T = np.eye(4)
-        T[:3, :3] = self.rotation()
-        T[:3, 3] = self.center
-        m.apply_transform(T)
-        return m
+            v, f = _prism_local(self.size), _PRISM_FACES
+        return trimesh.Trimesh(v @ self.rotation().T + np.asarray(self.center, float), f, process=False)
 
     def volume(self) -> float:
         """[m³] of the mesh (the prism for a cylinder)."""
@@ -89,13 +85,14 @@ class Part:
 
     def contains(self, p: np.ndarray, tol: float = 0.0) -> np.ndarray:
         """bool [N]: points ``[N, 3]`` inside the part grown by ``tol`` [m] on every side (a cylinder: its
-        circumscribed ellipse, at most 8 % of the radius wider than the prism)."""
+        prism with both diameters grown by 2 ``tol``)."""
         q = self.to_local(p)
         h = np.asarray(self.size) / 2 + tol
         if self.shape == "box":
             q = np.abs(q)
             return (q[:, 0] <= h[0]) & (q[:, 1] <= h[1]) & (q[:, 2] <= h[2])
-        return ((q[:, 0] / h[0]) ** 2 + (q[:, 1] / h[1]) ** 2 <= 1.0) & (np.abs(q[:, 2]) <= h[2])
+        u = (q[:, :2] / np.maximum(h[:2], 1e-12)) @ _PRISM_MID_NORMALS.T      # [N, n] in the unit-circle frame
+        return (u.max(axis=1) <= np.cos(np.pi / CYLINDER_SECTIONS)) & (np.abs(q[:, 2]) <= h[2])
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """Axis-aligned bounds (lo [3], hi [3]) [m]."""
@@ -126,11 +123,12 @@ class Part:
         """The planar faces: (centre [3], outward normal [3], axis_a [3], axis_b [3], extent_a, extent_b,
         outline) per face, ``outline`` None for a full ``extent_a`` x ``extent_b`` rectangle, else the face's
         convex outline ``[K, 2]`` in (a, b) coordinates about the centre (the caps of a cylinder)."""
-        R = self.rotation() if not self.upright else None
         if self.shape == "box":
-            if R is None:
+            if self.upright:
                 c, s = np.cos(self.yaw), np.sin(self.yaw)
                 R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            else:
+                R = self.rotation()
             ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
             sx, sy, sz = self.size
             ctr = np.asarray(self.center, float)
@@ -139,25 +137,18 @@ class Part:
                 for sign in (1.0, -1.0):
                     yield ctr + sign * half * axis, sign * axis, a, b, la, lb, None
             return
-        m = self.mesh()
-        groups = list(m.facets) + [[f] for f in np.setdiff1d(np.arange(len(m.faces)), np.concatenate(m.facets))]
-        for g in groups:
-            n = m.face_normals[g[0]]
-            v = m.vertices[np.unique(m.faces[g])]
-            a = v[1] - v[0] if len(v) > 1 else np.cross(n, [1.0, 0, 0])
-            a = a - n * (a @ n)
-            a /= np.linalg.norm(a)
-            b = np.cross(n, a)
-            uv = np.stack([(v - v[0]) @ a, (v - v[0]) @ b], axis=1)
-            lo, hi = uv.min(axis=0), uv.max(axis=0)
-            mid = 0.5 * (lo + hi)
-            ctr = v[0] + mid[0] * a + mid[1] * b
-            outline = None
-            if not (len(v) == 4 and np.allclose(np.abs(uv - mid), (hi - lo) / 2, atol=1e-9)):
-                from scipy.spatial import ConvexHull
-
-                outline = (uv - mid)[ConvexHull(uv - mid).vertices]
-            yield ctr, n, a, b, hi[0] - lo[0], hi[1] - lo[1], outline
+        R, ctr = self.rotation(), np.asarray(self.center, float)
+        ring = _prism_local(self.size)[:CYLINDER_SECTIONS, :2]
+        hz = self.size[2] / 2
+        for k in range(CYLINDER_SECTIONS):
+            p0, p1 = ring[k], ring[(k + 1) % CYLINDER_SECTIONS]
+            d = p1 - p0
+            L = float(np.hypot(*d))
+            a, n = np.array([d[0], d[1], 0.0]) / L, np.array([d[1], -d[0], 0.0]) / L
+            mid = np.array([(p0[0] + p1[0]) / 2, (p0[1] + p1[1]) / 2, 0.0])
+            yield ctr + R @ mid, R @ n, R @ a, R[:, 2], L, 2 * hz, None
+        for sign in (1.0, -1.0):
+            yield ctr + sign * hz * R[:, 2], sign * R[:, 2], R[:, 0], R[:, 1], self.size[0], self.size[1], ring
 
     def to_json(self) -> dict:
         d = {"material": self.material, "center": [float(v) for v in self.center],
@@ -165,6 +156,30 @@ class Part:
         if not self.upright:  # older room folders carry none of these keys
             d |= {"pitch": float(self.pitch), "roll": float(self.roll), "shape": self.shape}
         return d
+
+
+def _prism_faces(n: int) -> np.ndarray:
+    """Triangles of the prism of :func:`_prism_local`: two per side, a fan of n - 2 per cap, outward."""
+    k = np.arange(n)
+    k1 = (k + 1) % n
+    sides = np.concatenate([np.stack([k, k1, n + k1], 1), np.stack([k, n + k1, n + k], 1)])
+    j = np.arange(1, n - 1)
+    top = np.stack([np.full(n - 2, n), n + j, n + j + 1], 1)
+    bottom = np.stack([np.zeros(n - 2, int), j + 1, j], 1)
+    return np.concatenate([sides, top, bottom])
+
+
+def _prism_local(size) -> np.ndarray:
+    """Vertices ``[2 n, 3]`` of the n-sided prism in the part frame: the bottom ring, then the top ring."""
+    t = 2 * np.pi * np.arange(CYLINDER_SECTIONS) / CYLINDER_SECTIONS
+    ring = np.stack([size[0] / 2 * np.cos(t), size[1] / 2 * np.sin(t)], 1)
+    z = np.full((CYLINDER_SECTIONS, 1), size[2] / 2)
+    return np.concatenate([np.hstack([ring, -z]), np.hstack([ring, z])])
+
+
+_PRISM_FACES = _prism_faces(CYLINDER_SECTIONS)
+_PRISM_MID_NORMALS = np.stack([np.cos(2 * np.pi * (np.arange(CYLINDER_SECTIONS) + 0.5) / CYLINDER_SECTIONS),
+                               np.sin(2 * np.pi * (np.arange(CYLINDER_SECTIONS) + 0.5) / CYLINDER_SECTIONS)], 1)
 
 
 @dataclass

@@ -19,13 +19,22 @@ def empty_room(L=4.0, W=3.0, H=2.5, objects=(), openings=()):
     return Room("test", poly, H, structure, list(objects), air, seed=1, gt_spacing=SPACING)
 
 
-def test_every_box_is_closed_with_outward_normals(office):
+def test_every_part_is_closed_with_outward_normals(office):
+    from scenes.geometry import CYLINDER_SECTIONS
+
     for group, mesh in office.meshes.items():
         assert mesh.is_watertight and mesh.is_winding_consistent, group
-        assert len(mesh.faces) % 12 == 0
-        for part in office.parts:
-            m = part.mesh()
-            assert m.volume == pytest.approx(np.prod(part.size), rel=1e-9)  # positive volume: normals point out
+    shapes = set()
+    for part in office.parts:
+        m = part.mesh()
+        shapes.add(part.shape)
+        assert len(m.faces) == (12 if part.shape == "box" else 4 * CYLINDER_SECTIONS - 4)
+        # positive volume: normals point out; a prism of n sides in an ellipse of semi-axes a, b: n/2 a b sin(2 pi/n) h
+        n, (sx, sy, sz) = CYLINDER_SECTIONS, part.size
+        expect = sx * sy * sz if part.shape == "box" else n / 2 * sx / 2 * sy / 2 * np.sin(2 * np.pi / n) * sz
+        assert m.volume == pytest.approx(expect, rel=1e-9)
+        assert np.allclose(m.center_mass, part.center, atol=1e-9)  # both solids are symmetric about their centre
+    assert shapes == {"box", "cylinder"}
     assert sum(len(m.faces) for m in office.meshes.values()) < 20000
 
 
