@@ -86,7 +86,7 @@ def bottle(name, x, y, yaw, rng):
 
 
 def keyboard(name, x, y, yaw, rng):
-    return _place(name, "keyboard", x, y, yaw, [P("plastic", (0, 0, 0.012), (0.44, 0.14, 0.024), roll=0.05)])
+    return _place(name, "keyboard", x, y, yaw, [P("plastic", (0, 0, 0.016), (0.44, 0.14, 0.024), roll=0.05)])
 
 
 def paper_stack(name, x, y, yaw, rng):
@@ -96,7 +96,7 @@ def paper_stack(name, x, y, yaw, rng):
 def bag(name, x, y, yaw, rng):
     """Soft bag: a body and a rounded top (a lying cylinder), straps left out."""
     w, d, h = rng.uniform(0.3, 0.45), rng.uniform(0.12, 0.22), rng.uniform(0.25, 0.4)
-    return _place(name, "bag", x, y, yaw, [P("fabric", (0, 0, h / 2), (w, d, h), roll=float(rng.uniform(-0.1, 0.1))),
+    return _place(name, "bag", x, y, yaw, [P("fabric", (0, 0, h / 2), (w, d, h), yaw=float(rng.uniform(-0.1, 0.1))),
                                            C("fabric", (0, 0, h), (d, d, w), pitch=F.HALF_PI)])
 
 
@@ -116,17 +116,21 @@ KINDS = {"book_stack": (book_stack, 0.22, 0.2, 0.1), "box": (box, 0.32, 0.15, 0.
 CLUTTER_KINDS = tuple(KINDS) + ("cable",)
 
 
-def cable(name, start, rng, segments=None, dia=0.008):
-    """A cable lying on the floor: a random walk of straight segments (lying cylinders) from ``start`` [2]."""
-    ps, p, heading = [], np.asarray(start, float), rng.uniform(0, 2 * np.pi)
-    for _ in range(int(rng.integers(3, 7)) if segments is None else segments):
-        heading += rng.uniform(-0.8, 0.8)
-        ln = rng.uniform(0.2, 0.6)
-        q = p + ln * np.array([np.cos(heading), np.sin(heading)])
-        m = 0.5 * (p + q)
-        ps.append(C("plastic", (float(m[0]), float(m[1]), dia / 2), (dia, dia, ln + dia), yaw=float(heading),
-                    pitch=F.HALF_PI))
-        p = q
+def cable(name, start, rng, segments=None, dia=0.008, path=None):
+    """A cable lying on the floor: straight segments (lying cylinders) along ``path`` [K, 2] if given, else a
+    random walk from ``start`` [2]."""
+    if path is None:
+        pts, heading = [np.asarray(start, float)], rng.uniform(0, 2 * np.pi)
+        for _ in range(int(rng.integers(3, 7)) if segments is None else segments):
+            heading += rng.uniform(-0.8, 0.8)
+            pts.append(pts[-1] + rng.uniform(0.2, 0.6) * np.array([np.cos(heading), np.sin(heading)]))
+        path = np.array(pts)
+    path = np.asarray(path, float)
+    ps = []
+    for p, q in zip(path[:-1], path[1:]):
+        m, d = 0.5 * (p + q), q - p
+        ps.append(C("plastic", (float(m[0]), float(m[1]), dia / 2), (dia, dia, float(np.hypot(*d)) + dia),
+                    yaw=float(np.arctan2(d[1], d[0])), pitch=F.HALF_PI))
     return _place(name, "cable", 0.0, 0.0, 0.0, ps)
 
 
@@ -174,7 +178,8 @@ def _inside(obj: Obj, poly: np.ndarray, keep_out) -> bool:
     return True
 
 
-def _lift(obj: Obj, z: float) -> Obj:
+def lift(obj: Obj, z: float) -> Obj:
+    """``obj`` moved up by ``z`` [m] (in place; returned for chaining)."""
     for p in obj.parts:
         p.center = (p.center[0], p.center[1], p.center[2] + z)
     return obj
@@ -204,7 +209,7 @@ def add_clutter(objects, poly, rng, density: float = CLUTTER_DEFAULT, keep_out=(
             xy = sample_xy(reach)
             if xy is None:
                 return
-            o = _lift(builder(name(kind), float(xy[0]), float(xy[1]), float(rng.uniform(0, 2 * np.pi)), rng), z)
+            o = lift(builder(name(kind), float(xy[0]), float(xy[1]), float(rng.uniform(0, 2 * np.pi)), rng), z)
             if _inside(o, poly, keep_out) and space.clear(o):
                 space.add(o)
                 out.append(o)
