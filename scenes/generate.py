@@ -17,10 +17,12 @@ objects  desks (chipboard) with monitor and    wooden tables, sofas, wooden book
          radiators, waste bins
 ======== ===================================== =====================================================
 
-Furniture is placed by rejection sampling of footprints: inside the floor polygon, 5 cm apart from each
+Furniture (multi-part, ``scenes.furniture``) is placed by rejection sampling of footprints: inside the floor polygon, 5 cm apart from each
 other, clear of a 1 m zone in front of each door and (for objects taller than the sill) of a 0.6 m zone
 in front of each window. Objects that do not fit after 60 tries are skipped. The same (seed, style)
-gives the same room bit for bit: every random number comes from ``numpy.random.default_rng([seed, style])``.
+gives the same room bit for bit: the layout's random numbers come from ``numpy.random.default_rng([seed, style])``,
+the books on the shelves and the clutter (``scenes.clutter``: small objects on desk and table tops and the
+floor, density ``clutter``) from ``default_rng([seed, style, 1])``, so the density changes nothing else.
 """
 
 from __future__ import annotations

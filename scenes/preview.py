@@ -63,3 +63,35 @@ def render_preview(room, path, dpi: int = 110) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
+
+
+def render_gallery(objects, path, columns: int = 4, dpi: int = 55) -> None:
+    """One shaded 3-D view per entry of ``objects`` (each an ``Obj`` or a list of them), titled by kind."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    rows = int(np.ceil(len(objects) / columns))
+    fig = plt.figure(figsize=(4 * columns, 4 * rows))
+    light = np.array([0.3, 0.6, 0.75])
+    for i, group in enumerate(objects):
+        group = group if isinstance(group, (list, tuple)) else [group]
+        ax = fig.add_subplot(rows, columns, i + 1, projection="3d")
+        tris = np.concatenate([p.mesh().triangles for o in group for p in o.parts])       # [T, 3, 3]
+        n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        shade = 0.35 + 0.65 * np.clip(n @ light / (np.linalg.norm(n, axis=1) + 1e-12), 0, 1)
+        ax.add_collection3d(Poly3DCollection(tris, facecolors=np.c_[shade * 0.5, shade * 0.6, shade * 0.9],
+                                             edgecolors=(0, 0, 0, 0.3), linewidths=0.2))
+        lo, hi = tris.reshape(-1, 3).min(axis=0), tris.reshape(-1, 3).max(axis=0)
+        c, r = (lo + hi) / 2, (hi - lo).max() / 2
+        ax.set_xlim(c[0] - r, c[0] + r)
+        ax.set_ylim(c[1] - r, c[1] + r)
+        ax.set_zlim(c[2] - r, c[2] + r)
+        ax.view_init(20, 60)
+        faces = sum(len(p.mesh().faces) for o in group for p in o.parts)
+        ax.set_title(f"{', '.join(dict.fromkeys(o.kind for o in group))} ({faces} triangles)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)

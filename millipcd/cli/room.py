@@ -1,9 +1,9 @@
-"""``millipcd room list`` · ``room builtin NAME -o DIR`` · ``room generate --seed S [--style A|B] -o DIR``:
+"""``millipcd room list`` · ``room builtin NAME -o DIR`` · ``room generate --seed S [--style A|B] [--clutter D] -o DIR``:
 write scene folders (docs/CONTRACTS.md) from the built-in rooms or the seeded generator."""
 
 from __future__ import annotations
 
-from millipcd.cli.types import nonneg_int
+from millipcd.cli.types import float_in, nonneg_int
 
 
 def register(sub):
@@ -19,6 +19,8 @@ def register(sub):
     g = rs.add_parser("generate", help="write a random room from a seed")
     g.add_argument("--seed", type=nonneg_int, required=True, help="random seed (>= 0); the same seed gives the same room")
     g.add_argument("--style", choices=["A", "B"], default="A", help="A: modern office, B: older concrete building")
+    g.add_argument("--clutter", type=float_in(0.0), default=None,
+                   help="density of small objects on desks and floor (0 = none; default scenes.clutter.CLUTTER_DEFAULT)")
     g.add_argument("-o", "--output", "--out", dest="out", required=True, help="output scene folder")
     g.add_argument("--no-preview", action="store_true", help="skip preview.png")
     g.set_defaults(func=run_generate)
@@ -47,6 +49,7 @@ def run_builtin(args):
 
 
 def run_generate(args):
+    from scenes.clutter import CLUTTER_DEFAULT
     from scenes.generate import generate
 
-    _write(generate(args.seed, args.style), args)
+    _write(generate(args.seed, args.style, CLUTTER_DEFAULT if args.clutter is None else args.clutter), args)
