@@ -59,7 +59,8 @@ def box(name, x, y, yaw, rng, size=None, open_top=None):
     t = 0.005
     ps = [P("cardboard", (0, 0, t / 2), (w, d, t)),
           P("cardboard", (0, -d / 2 + t / 2, h / 2), (w, t, h)), P("cardboard", (0, d / 2 - t / 2, h / 2), (w, t, h)),
-          P("cardboard", (-w / 2 + t / 2, 0, h / 2), (t, d - 2 * t, h)), P("cardboard", (w / 2 - t / 2, 0, h / 2), (t, d - 2 * t, h))]
+          P("cardboard", (-w / 2 + t / 2, 0, h / 2), (t, d - 2 * t, h)),
+          P("cardboard", (w / 2 - t / 2, 0, h / 2), (t, d - 2 * t, h))]
     return _place(name, "box", x, y, yaw, ps)
 
 
@@ -69,7 +70,8 @@ def container(name, x, y, yaw, rng, size=None):
     t = 0.004
     ps = [P("plastic", (0, 0, t / 2), (w, d, t)),
           P("plastic", (0, -d / 2 + t / 2, h / 2), (w, t, h)), P("plastic", (0, d / 2 - t / 2, h / 2), (w, t, h)),
-          P("plastic", (-w / 2 + t / 2, 0, h / 2), (t, d - 2 * t, h)), P("plastic", (w / 2 - t / 2, 0, h / 2), (t, d - 2 * t, h)),
+          P("plastic", (-w / 2 + t / 2, 0, h / 2), (t, d - 2 * t, h)),
+          P("plastic", (w / 2 - t / 2, 0, h / 2), (t, d - 2 * t, h)),
           P("cardboard", (rng.uniform(-0.2, 0.2) * w, 0, t + h * 0.3), (w * 0.4, d * 0.6, h * 0.6))]
     return _place(name, "container", x, y, yaw, ps)
 
@@ -90,7 +92,8 @@ def keyboard(name, x, y, yaw, rng):
 
 
 def paper_stack(name, x, y, yaw, rng):
-    return _place(name, "paper", x, y, yaw, [P("paper", (0, 0, 0.01), (0.21, 0.30, 0.02), yaw=float(rng.uniform(-0.3, 0.3)))])
+    turn = float(rng.uniform(-0.3, 0.3))
+    return _place(name, "paper", x, y, yaw, [P("paper", (0, 0, 0.01), (0.21, 0.30, 0.02), yaw=turn)])
 
 
 def bag(name, x, y, yaw, rng):

@@ -63,7 +63,8 @@ def _place(name, kind, x, y, yaw, local_parts, z0=0.0) -> Obj:
 
 
 def _legs(w, d, h, inset, dia, role="steel"):
-    return [C(role, (sx * (w / 2 - inset), sy * (d / 2 - inset), h / 2), (dia, dia, h)) for sx in (-1, 1) for sy in (-1, 1)]
+    return [C(role, (sx * (w / 2 - inset), sy * (d / 2 - inset), h / 2), (dia, dia, h))
+            for sx in (-1, 1) for sy in (-1, 1)]
 
 
 def desk(name, x, y, yaw, w=1.6, d=0.8, h=0.74, top="chipboard", legs="steel", frame="four") -> Obj:
@@ -230,7 +231,8 @@ def waste_bin(name, x, y, yaw=0.0, dia=0.28, h=0.34) -> Obj:
 def plant(name, x, y, yaw=0.0, rng=None, h=0.9) -> Obj:
     """Pot, stem and 9-14 irregular leaves (thin tilted plates of random size and direction)."""
     rng = rng_for(name, rng)
-    ps = [C("ceramic", (0, 0, 0.13), (0.26, 0.26, 0.26)), C("foliage", (0, 0, 0.26 + (h - 0.3) / 2), (0.025, 0.025, h - 0.3))]
+    ps = [C("ceramic", (0, 0, 0.13), (0.26, 0.26, 0.26)),
+          C("foliage", (0, 0, 0.26 + (h - 0.3) / 2), (0.025, 0.025, h - 0.3))]
     for _ in range(int(rng.integers(9, 15))):
         a, z = rng.uniform(0, 2 * np.pi), rng.uniform(0.45, h - 0.15)
         ln, lw, elev = rng.uniform(0.15, 0.3), rng.uniform(0.04, 0.1), rng.uniform(-0.5, 1.0)

@@ -17,12 +17,13 @@ objects  desks (chipboard) with monitor and    wooden tables, sofas, wooden book
          radiators, waste bins
 ======== ===================================== =====================================================
 
-Furniture (multi-part, ``scenes.furniture``) is placed by rejection sampling of footprints: inside the floor polygon, 5 cm apart from each
-other, clear of a 1 m zone in front of each door and (for objects taller than the sill) of a 0.6 m zone
-in front of each window. Objects that do not fit after 60 tries are skipped. The same (seed, style)
-gives the same room bit for bit: the layout's random numbers come from ``numpy.random.default_rng([seed, style])``,
-the books on the shelves and the clutter (``scenes.clutter``: small objects on desk and table tops and the
-floor, density ``clutter``) from ``default_rng([seed, style, 1])``, so the density changes nothing else.
+Furniture (multi-part, ``scenes.furniture``) is placed by rejection sampling of footprints: inside the floor
+polygon, 5 cm apart from each other, clear of a 1 m zone in front of each door and (for objects taller than
+the sill) of a 0.6 m zone in front of each window. Objects that do not fit after 60 tries are skipped. The
+same (seed, style) gives the same room bit for bit: the layout's random numbers come from
+``numpy.random.default_rng([seed, style])``, the books on the shelves and the clutter (``scenes.clutter``:
+small objects on desk and table tops and the floor, density ``clutter``) from ``default_rng([seed, style, 1])``,
+so the density changes nothing else.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ from scenes.room import Room
 
 STYLES = ("A", "B")
 HEIGHT_RANGE = {"A": (2.8, 3.2), "B": (3.4, 4.8)}
-FURNITURE = {"A": ("desk", "office_chair", "monitor", "bookshelf", "metal_cabinet", "whiteboard", "radiator", "waste_bin"),
+FURNITURE = {"A": ("desk", "office_chair", "monitor", "bookshelf", "metal_cabinet", "whiteboard", "radiator",
+                   "waste_bin"),
              "B": ("table", "sofa", "bookshelf", "metal_cabinet", "pillar", "radiator")}
 KINDS = {style: kinds + CLUTTER_KINDS for style, kinds in FURNITURE.items()}   # what a room of the style may hold
 

@@ -31,7 +31,8 @@ def save_room(room: Room, out_dir, preview: bool = True) -> Path:
 
 def _part(d: dict, obj: str = "") -> Part:
     return Part(str(d["material"]), tuple(map(float, d["center"])), tuple(map(float, d["size"])), float(d.get("yaw", 0.0)),
-                str(d.get("object", obj)), float(d.get("pitch", 0.0)), float(d.get("roll", 0.0)), str(d.get("shape", "box")))
+                str(d.get("object", obj)), float(d.get("pitch", 0.0)), float(d.get("roll", 0.0)),
+                str(d.get("shape", "box")))
 
 
 def load(room_dir) -> Room:

@@ -1,5 +1,6 @@
-"""``millipcd room list`` · ``room builtin NAME -o DIR`` · ``room generate --seed S [--style A|B] [--clutter D] -o DIR``:
-write scene folders (docs/CONTRACTS.md) from the built-in rooms or the seeded generator."""
+"""``millipcd room list`` · ``room builtin NAME -o DIR`` ·
+``room generate --seed S [--style A|B] [--clutter D] -o DIR``: write scene folders (docs/CONTRACTS.md)
+from the built-in rooms or the seeded generator."""
 
 from __future__ import annotations
 
@@ -20,7 +21,8 @@ def register(sub):
     g.add_argument("--seed", type=nonneg_int, required=True, help="random seed (>= 0); the same seed gives the same room")
     g.add_argument("--style", choices=["A", "B"], default="A", help="A: modern office, B: older concrete building")
     g.add_argument("--clutter", type=float_in(0.0), default=None,
-                   help="density of small objects on desks and floor (0 = none; default scenes.clutter.CLUTTER_DEFAULT)")
+                   help="density of small objects on desks and floor "
+                        "(0 = none; default scenes.clutter.CLUTTER_DEFAULT)")
     g.add_argument("-o", "--output", "--out", dest="out", required=True, help="output scene folder")
     g.add_argument("--no-preview", action="store_true", help="skip preview.png")
     g.set_defaults(func=run_generate)

@@ -10,7 +10,7 @@ coefficient of the upholstery group: that material sets the chair's strongest re
 import numpy as np
 import pytest
 
-from millipcd.radar import C, IWR6843ISK
+from millipcd.radar import IWR6843ISK, C
 from scenes import furniture as F
 from scenes.geometry import Obj, Part
 from scenes.materials import MATERIALS
@@ -43,7 +43,8 @@ def strongest(tracer, y, z):
 
 def test_chair_is_20_db_below_a_metal_plate_of_its_size(chair, t_chair):
     lo, hi = chair.bounds()
-    plate = Obj("plate", "plate", [Part("metal", (R + 0.01, 0.0, (lo[2] + hi[2]) / 2), (0.02, hi[1] - lo[1], hi[2] - lo[2]))])
+    size = (0.02, hi[1] - lo[1], hi[2] - lo[2])
+    plate = Obj("plate", "plate", [Part("metal", (R + 0.01, 0.0, (lo[2] + hi[2]) / 2), size)])
     t_plate = RoomTracer(Room("plate", POLY, 2.5, [], [plate]), F0, TraceOptions())
     mirror = LAM / (4 * np.pi * 2 * R)
     a_plate, _, _ = strongest(t_plate, 0.0, 0.65)
