@@ -1,7 +1,7 @@
 """scenes: parametric indoor rooms with 60 GHz materials and dense ground truth (numpy + trimesh only).
 
     import scenes
-    room = scenes.builtin("small_office")          # or scenes.generate(seed, style="A"|"B")
+    room = scenes.builtin("small_office")          # or scenes.generate(seed, style="A"|"B", clutter=1.0)
     room.save("out/office")                        # scene folder (docs/CONTRACTS.md)
     room = scenes.load("out/office")
     room.meshes, room.materials, room.ground_truth, room.walkable(xy, clearance), room.bounds
