@@ -101,7 +101,7 @@ def office_chair(name, x, y, yaw, back="upholstered", arms=True, base="plastic")
         ps.append(C(base, (0.17 * ca, 0.17 * sa, 0.07), (0.035, 0.045, 0.30), yaw=a, pitch=HALF_PI + 0.12, roll=0.0))
         ps.append(C(base, (0.31 * ca, 0.31 * sa, 0.028), (0.05, 0.05, 0.022), yaw=a + HALF_PI, pitch=HALF_PI))
     ps += [C(base, (0, 0, 0.20), (0.055, 0.055, 0.18)), C("steel", (0, 0, 0.36), (0.028, 0.028, 0.14)),
-           P("steel", (0, 0, 0.43), (0.20, 0.22, 0.04)),
+           P("steel", (0, 0, 0.43), (0.20, 0.22, 0.04), roll=-0.26),   # its front faces the floor
            P("fabric", (0, -0.02, 0.48), (0.48, 0.40, 0.07), roll=0.04),
            C("fabric", (0, 0.19, 0.485), (0.075, 0.075, 0.48), pitch=HALF_PI)]
     thick, gap = (0.035, 0.002) if back == "upholstered" else (0.012, 0.012)

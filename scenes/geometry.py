@@ -1,5 +1,5 @@
 """Geometry of rooms: oriented convex parts (boxes and prism cylinders), rectilinear floor polygons, walls
-with openings, and the 2-D tests used for placement and walkability. numpy, scipy and trimesh only.
+with openings, and the 2-D tests used for placement and walkability. numpy and trimesh only.
 
 Conventions: world frame, metres, z up, floor at z = 0. A part is ``center [3]``, ``size [3]`` (extent
 along its own x, y, z), ``yaw`` [rad] about +z and optionally ``pitch``, ``roll`` (a leg lying along a

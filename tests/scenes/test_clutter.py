@@ -72,3 +72,15 @@ def test_a_book_on_a_shelf_is_in_the_ground_truth():
         front = np.abs(pts[:, 1] - (b.center[1] + b.size[1] / 2)) < 1e-4
         inside = np.all(np.abs(pts[:, [0, 2]] - np.array(b.center)[[0, 2]]) <= np.array(b.size)[[0, 2]] / 2, axis=1)
         assert np.count_nonzero(front & inside & (nrm[:, 1] > 0.99)) >= 1
+
+
+def test_every_object_of_the_grid_office_is_in_the_ground_truth():
+    r = scenes.builtin("grid_scan_office")
+    pts, _ = r.ground_truth
+    assert len(r.objects) >= 15 and {"office_chair", "desk", "monitor", "box", "container", "cable", "tv"} <= {
+        o.kind for o in r.objects}
+    for o in r.objects:
+        lo, hi = o.bounds()
+        assert np.count_nonzero(np.all((pts >= lo - 0.01) & (pts <= hi + 0.01), axis=1)) >= 20, o.name
+    chair = next(o for o in r.objects if o.name == "chair")
+    assert not any(p.material == "metal" and p.size[0] * p.size[2] > 0.01 for p in chair.parts)   # no flat metal face

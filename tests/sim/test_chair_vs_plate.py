@@ -22,7 +22,7 @@ F0 = IWR6843ISK.center_frequency
 LAM = C / F0
 R = 2.0
 POLY = np.array([[-1, -2], [3.5, -2], [3.5, 2], [-1, 2]], float)
-SCAN = [(0.0, 0.3), (0.0, 0.65), (0.3, 0.8), (-0.3, 0.5)]      # (y, z) of the radar [m]
+SCAN = [(0.0, 0.3), (0.0, 0.43), (0.0, 0.65), (0.3, 0.8), (-0.3, 0.5)]   # (y, z) of the radar [m]; 0.43: the mechanism
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +37,8 @@ def t_chair(chair):
 
 def strongest(tracer, y, z):
     p = tracer.trace((0.0, y, z))
+    if len(p.a) == 0:
+        return 0.0, p, -1
     k = int(np.argmax(np.abs(p.a)))
     return float(np.abs(p.a[k])), p, k
 
@@ -49,7 +51,9 @@ def test_chair_is_20_db_below_a_metal_plate_of_its_size(chair, t_chair):
     mirror = LAM / (4 * np.pi * 2 * R)
     a_plate, _, _ = strongest(t_plate, 0.0, 0.65)
     assert 20 * np.log10(a_plate / mirror) == pytest.approx(0.0, abs=0.1)
-    worst = max(strongest(t_chair, y, z)[0] for y, z in SCAN)
+    found = [strongest(t_chair, y, z)[0] for y, z in SCAN]
+    assert sum(a > 0 for a in found) >= 3                 # the chair is seen
+    worst = max(found)
     print(f"plate {20 * np.log10(a_plate):.1f} dB, chair {20 * np.log10(worst):.1f} dB (strongest path |a|)")
     assert 20 * np.log10(worst / a_plate) <= -20.0
 
