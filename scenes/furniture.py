@@ -6,7 +6,7 @@ is five round-ish legs, castors, a column, a cushion and a curved backrest; a sh
 random widths and depths. So each builder here composes boxes and 8-sided prism cylinders
 (``scenes.geometry.Part``), some tilted, and large flat metal planes stay only where real rooms have them
 (steel cabinets and drawer fronts, whiteboards, the TV). Every part is traced geometry and gets diffuse
-scatter points, so objects keep to a few hundred triangles (a chair: 24 parts).
+scatter points, so objects keep to a few hundred triangles (a chair: 26 parts, 584 triangles).
 
 Every builder takes the footprint centre ``(x, y)`` on the floor and a ``yaw`` [rad]; in the object's own
 frame x runs along its width, +y is its front and its back is at y = -depth/2, so an object "against a
