@@ -33,6 +33,15 @@ def test_room_generate_is_reproducible(tmp_path):
     assert np.array_equal(scenes.load(tmp_path / "a").ground_truth[0], scenes.load(tmp_path / "b").ground_truth[0])
 
 
+def test_room_generate_clutter_density(tmp_path):
+    for d, density in (("none", "0"), ("dense", "3")):
+        args = ["room", "generate", "--seed", "27", "--clutter", density, "-o", str(tmp_path / d), "--no-preview"]
+        assert main(args) == 0
+    count = {d: sum("_clutter_" in o["name"] for o in json.loads((tmp_path / d / "room.json").read_text())["objects"])
+             for d in ("none", "dense")}
+    assert count["none"] == 0 and count["dense"] > 12
+
+
 def test_errors_are_one_line(tmp_path, capsys):
     assert main(["room", "builtin", "castle", "-o", str(tmp_path / "x")]) == 1
     err = capsys.readouterr().err.strip()
