@@ -128,3 +128,22 @@ def test_broken_folder_is_a_one_line_error(saved, tmp_path, breakage, error, wor
 def test_ground_truth_ply_has_normals(saved):
     P, N = read_point_ply(saved / "ground_truth.ply")
     assert P.shape == N.shape and P.shape[1] == 3 and np.allclose(np.linalg.norm(N, axis=1), 1)
+
+
+def test_older_folders_of_upright_boxes_load_and_new_parts_round_trip(tmp_path):
+    from scenes.geometry import Obj, Part
+    from scenes.room import Room
+
+    poly = np.array([[0, 0], [3, 0], [3, 2], [0, 2]], float)
+    old = Obj("crate", "box", [Part("wood", (1.0, 1.0, 0.2), (0.4, 0.3, 0.4), 0.3, "crate")])
+    new = Obj("leg", "leg", [Part("metal", (2.0, 1.0, 0.1), (0.05, 0.04, 0.3), 0.2, "leg", 1.4, 0.1, "cylinder")])
+    Room("mixed", poly, 2.5, [], [old, new], seed=1).save(tmp_path / "r", preview=False)
+    meta = json.loads((tmp_path / "r" / "room.json").read_text())
+    parts = {o["name"]: o["parts"][0] for o in meta["objects"]}
+    assert set(parts["crate"]) == {"material", "center", "size", "yaw"}          # the keys older folders carry
+    assert parts["leg"]["shape"] == "cylinder" and parts["leg"]["pitch"] == pytest.approx(1.4)
+    room = scenes.load(tmp_path / "r")
+    crate, leg = (o.parts[0] for o in room.objects)
+    assert (crate.pitch, crate.roll, crate.shape) == (0.0, 0.0, "box") and crate.upright
+    assert (leg.shape, leg.pitch, leg.roll) == ("cylinder", 1.4, 0.1)
+    assert np.allclose(leg.mesh().vertices, new.parts[0].mesh().vertices)
