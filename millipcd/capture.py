@@ -290,7 +290,8 @@ class Capture:
 
 
 class CaptureWriter:
-    """Writes a capture frame by frame; each ``append`` is flushed to disk before it returns.
+    """Writes a capture frame by frame (``append``) or a block at a time (``append_frames``); each call is
+    flushed to disk before it returns.
 
     ``resume=True`` continues an existing file (e.g. after a crash): its committed frames are kept and new
     frames are appended; the radar configuration must match. Ground truth may be set at any time; set
@@ -376,25 +377,41 @@ class CaptureWriter:
         ``extras_columns`` {name: [column names]} names the last axis of an extra (HDF5 attribute
         ``columns`` of ``sim/<name>``, read back by ``Capture.extras_columns``); used at the first frame.
         """
+        self.append_frames(np.asarray(adc)[None], [t], np.asarray(world_T_radar)[None],
+                           {k: np.asarray(v)[None] for k, v in (extras or {}).items()} or None, extras_columns)
+
+    def append_frames(self, adc, t, world_T_radar, extras: dict | None = None, extras_columns: dict | None = None):
+        """Append F frames at once, committed together by one flush (a writer killed meanwhile leaves the file
+        at its previous commit): adc complex [F, loop, tx, rx, sample], t [F] [s], world_T_radar [F, 4, 4],
+        extras {name: [F, ...]} (as ``append``'s, with a leading frame axis)."""
         adc = np.asarray(adc)
-        if adc.shape != self.radar.frame_shape:
-            self._fail(f"frame {self.num_frames}: adc shape {adc.shape} does not match the radar's "
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        F = len(t)
+        if adc.shape != (F,) + tuple(self.radar.frame_shape):
+            self._fail(f"frame {self.num_frames}: adc shape {adc.shape[1:]} does not match the radar's "
                        f"{self.radar.frame_shape} (loop, tx, rx, sample)")
-        if not np.all(np.isfinite(adc)):
-            self._fail(f"frame {self.num_frames}: adc has non-finite samples")
-        t = float(t)
-        if not np.isfinite(t) or t <= self._last_t:
-            self._fail(f"frame {self.num_frames}: t = {float(t)!r} s is not finite and after the previous frame "
-                       f"({float(self._last_t)!r} s)")
-        try:
-            pose = check_pose(world_T_radar, f"frame {self.num_frames}: world_T_radar")
-        except ValueError as e:
-            self._fail(str(e))
+        poses = np.asarray(world_T_radar, dtype=np.float64)
         extras = {k: np.asarray(v) for k, v in (extras or {}).items()}
+        last = self._last_t
+        for j in range(F):
+            i = self.num_frames + j
+            if not np.all(np.isfinite(adc[j])):
+                self._fail(f"frame {i}: adc has non-finite samples")
+            if not np.isfinite(t[j]) or t[j] <= last:
+                self._fail(f"frame {i}: t = {float(t[j])!r} s is not finite and after the previous frame "
+                           f"({float(last)!r} s)")
+            last = t[j]
+            try:
+                check_pose(poses[j], f"frame {i}: world_T_radar")
+            except ValueError as e:
+                self._fail(str(e))
+        if F == 0:
+            return
         h, i = self._h5, self.num_frames
         if i == 0 and "adc" not in h:
             self._create_frame_datasets()
             for k, v in extras.items():
+                v = v[0]
                 ds = h.create_dataset(f"sim/{k}", shape=(0,) + v.shape, maxshape=(None,) + v.shape, dtype=v.dtype,
                                       chunks=(max(1, 4096 // max(1, v.size)),) + v.shape)
                 cols = (extras_columns or {}).get(k)
@@ -411,15 +428,17 @@ class CaptureWriter:
             self._extras_names = tuple(sorted(h["sim"].keys())) if "sim" in h else ()
         if tuple(sorted(extras)) != self._extras_names:
             self._fail(f"frame {i}: extras {sorted(extras)} differ from the first frame's {list(self._extras_names)}")
-        for name, value in (("adc", adc.astype(np.complex64)), ("t", t), ("world_T_radar", pose),
+        for name, value in (("adc", adc.astype(np.complex64)), ("t", t), ("world_T_radar", poses),
                             *((f"sim/{k}", v) for k, v in extras.items())):
+            if len(value) != F:
+                self._fail(f"frame {i}: {name} has {len(value)} frames, adc has {F}")
             ds = h[name]
-            ds.resize(i + 1, axis=0)
-            ds[i] = value
-        h.attrs["num_frames"] = i + 1  # commit marker: written after the frame's data
+            ds.resize(i + F, axis=0)
+            ds[i:i + F] = value
+        h.attrs["num_frames"] = i + F  # commit marker: written after the frames' data
         h.flush()
-        self.num_frames = i + 1
-        self._last_t = t
+        self.num_frames = i + F
+        self._last_t = float(t[-1])
 
     def set_ground_truth(self, points):
         """Dense surface points, float32 [M, 3] in the world frame [m]."""

@@ -171,37 +171,82 @@ def segment_lengths(anchor, traced_len, slides, origin, antenna):
     origin float64 [3], antenna float64 [..., 3] -> float64 [..., P].
     Written with matrix products (|a - q|^2 = |a|^2 - 2 a.q + |q|^2; float64 keeps it exact to ~1e-14 m).
     """
-    q = antenna.reshape(-1, 3)                                        # [Q, 3]
-    aq = q @ anchor.T                                                 # [Q, P]
-    fixed = torch.sqrt(((anchor * anchor).sum(-1) - 2 * aq + (q * q).sum(-1, keepdim=True)).clamp_min(0))
-    u = (anchor - origin) / traced_len[:, None].clamp_min(1e-9)       # traced direction, unit [P, 3]
-    sliding = traced_len + (origin @ u.T) - q @ u.T                   # plane slides: linear in position
-    out = torch.where(slides, sliding, fixed)
-    return out.reshape(antenna.shape[:-1] + (anchor.shape[0],))
+    return _PathEnd(anchor, traced_len, slides, origin).lengths(antenna)
 
 
-def _powers(cycles, count):
-    """complex64 [..., count]: z^k for k < count, z = exp(j 2 pi cycles) (cycles float64 [...] in [0, 1))."""
+class _PathEnd:
+    """One end of every path, with what ``lengths`` needs from it precomputed (it is reused every frame)."""
+
+    def __init__(self, anchor, traced_len, slides, origin):
+        self.anchor, self.slides = anchor, slides                              # [P, 3], bool [P]
+        self.anchor_sq = (anchor * anchor).sum(-1)                             # [P]
+        self.u = (anchor - origin) / traced_len[:, None].clamp_min(1e-9)       # traced direction, unit [P, 3]
+        self.slide_base = traced_len + (origin @ self.u.T)                     # [P]
+
+    def lengths(self, antenna):
+        """float64 [..., P]: length from antenna positions float64 [..., 3] to this end (see segment_lengths)."""
+        q = antenna.reshape(-1, 3)                                                         # [Q, 3]
+        aq = q @ self.anchor.T                                                             # [Q, P]
+        fixed = torch.sqrt((self.anchor_sq - 2 * aq + (q * q).sum(-1, keepdim=True)).clamp_min(0))
+        sliding = self.slide_base - q @ self.u.T                                           # plane slides: linear
+        out = torch.where(self.slides, sliding, fixed)
+        return out.reshape(antenna.shape[:-1] + (self.anchor.shape[0],))
+
+
+def _powers(cycles, count, out=None):
+    """complex64 [..., count, P]: z^k for k < count, z = exp(j 2 pi cycles) (cycles float64 [..., P] in [0, 1));
+    written into ``out`` when given.
+
+    By doubling (z^(k + m) = z^k z^m for m = 1, 2, 4, ...): each entry carries at most log2(count)
+    float32 roundings, fewer than a cumulative product's count - 1, in log2(count) contiguous steps."""
     ang = (2 * np.pi * cycles).to(torch.float32)
     z = torch.polar(torch.ones_like(ang), ang)
-    out = torch.empty(cycles.shape + (count,), dtype=torch.complex64)
-    out[..., 0] = 1.0
-    if count > 1:
-        out[..., 1:] = torch.cumprod(z[..., None].expand(cycles.shape + (count - 1,)), dim=-1)
+    shape = cycles.shape[:-1] + (count, cycles.shape[-1])
+    out = torch.empty(shape, dtype=torch.complex64, device=cycles.device) if out is None else out.view(shape)
+    out[..., 0, :] = 1.0
+    m = 1
+    while m < count:
+        k = min(m, count - m)
+        torch.mul(out[..., :k, :], z[..., None, :], out=out[..., m:m + k, :])
+        z = z * z
+        m *= 2
     return out
 
 
-class Synthesizer:
-    """IF samples of one frame from ``ReturnPaths`` and the radar's trajectory within that frame."""
+@dataclass
+class _Prepared:
+    """Per-path tensors of one ``ReturnPaths`` on the synthesiser's device (shared by a block's frames)."""
 
-    def __init__(self, radar: RadarConfig, front_end: FrontEnd = FrontEnd()):
+    paths: ReturnPaths
+    origin: torch.Tensor       # float64 [3]
+    first: _PathEnd
+    last: _PathEnd
+    middle: torch.Tensor       # float64 [P] traced length between the two end segments [m]
+    amp: torch.Tensor          # complex128 [P] conj(a) sqrt(P_tx)
+
+
+class Synthesizer:
+    """IF samples of one frame from ``ReturnPaths`` and the radar's trajectory within that frame.
+
+    ``device``: torch device of the synthesis ("cpu", "cuda"; None: ``sim.device.torch_device()``). The
+    thermal noise and ADC model always run on the CPU with the CPU generator, so a seed gives the same noise
+    on any device. The paths of the last frame are kept prepared for the next (a block of frames shares
+    them): do not modify a ``ReturnPaths``' arrays in place between frames.
+    """
+
+    def __init__(self, radar: RadarConfig, front_end: FrontEnd = FrontEnd(), device=None):
+        from sim.device import torch_device
+
         self.radar, self.fe = radar, front_end
+        self.device = torch.device(device) if device is not None else torch_device()
         r = radar
-        self.tx_local = torch.as_tensor(r.tx_positions[list(r.tx_order)])            # [T, 3] slot order
-        self.rx_local = torch.as_tensor(r.rx_positions)                               # [R, 3]
+        dev = self.device
+        self.tx_local = torch.as_tensor(r.tx_positions[list(r.tx_order)], device=dev)  # [T, 3] slot order
+        self.rx_local = torch.as_tensor(r.rx_positions, device=dev)                    # [R, 3]
         # time of the middle of each chirp's sampling window from the frame start [s], [L, T]
-        self.t_chirp = torch.as_tensor(r.chirp_start_times() + r.adc_start_time + r.num_samples / (2 * r.sample_rate))
-        self.n_over_fs = torch.arange(r.num_samples, dtype=torch.float64) / r.sample_rate   # [N] [s]
+        self.t_chirp = torch.as_tensor(r.chirp_start_times() + r.adc_start_time + r.num_samples / (2 * r.sample_rate),
+                                       device=dev)
+        self.n_over_fs = torch.arange(r.num_samples, dtype=torch.float64, device=dev) / r.sample_rate  # [N] [s]
         self.amp_scale = np.sqrt(1e-3 * 10 ** (front_end.tx_power_dbm / 10))               # sqrt(P_tx) [sqrt(W)]
         self.noise_sigma = np.sqrt(front_end.noise_power * r.sample_rate)                  # complex rms [sqrt(W)]
         self.counts_per_unit = front_end.adc_noise_rms * np.sqrt(2) / self.noise_sigma     # per-I/Q rms -> counts
@@ -210,47 +255,76 @@ class Synthesizer:
         # N = N1 * N2 for the factorised beat tone; N1 = 8 (4 loops) or 4 (>= 8 loops) measured fastest
         want = 8 if r.num_loops < 8 else 4
         self._n1 = want if n % want == 0 else max(d for d in range(1, int(np.sqrt(n)) + 1) if n % d == 0)
+        self._prepared: _Prepared | None = None
+        self._buf: dict | None = None
+
+    def _prepare(self, paths: ReturnPaths) -> _Prepared:
+        p = self._prepared
+        if p is not None and p.paths is paths:
+            return p
+        dev = self.device
+        f64 = dict(dtype=torch.float64, device=dev)
+        o = torch.as_tensor(paths.origin, **f64)
+        first = torch.as_tensor(paths.first, **f64)
+        last = torch.as_tensor(paths.last, **f64)
+        d_first = torch.linalg.norm(first - o, dim=-1)
+        d_last = torch.linalg.norm(last - o, dim=-1)
+        middle = torch.as_tensor(paths.tau, **f64) * C - d_first - d_last
+        amp = torch.as_tensor(np.conj(paths.a).astype(np.complex128), device=dev) * self.amp_scale
+        self._prepared = _Prepared(paths, o, _PathEnd(first, d_first, torch.as_tensor(paths.first_slides, device=dev), o),
+                                   _PathEnd(last, d_last, torch.as_tensor(paths.last_slides, device=dev), o), middle, amp)
+        return self._prepared
+
+    def _buffers(self, P: int) -> dict[str, torch.Tensor]:
+        """Work arrays of the beat tables and the left factor for P paths, reused from frame to frame
+        (allocating ~5 MB afresh every frame costs more than filling it)."""
+        if self._buf is None or self._buf["P"] != P:
+            L, T, R, N = self.radar.frame_shape
+            n1 = self._n1
+            new = lambda *shape: torch.empty(shape, dtype=torch.complex64, device=self.device)  # noqa: E731
+            self._buf = {"P": P, "e1": new(T, R, n1, P), "e2": new(T, R, N // n1, P), "x": new(T, R, L, n1, P)}
+        return self._buf
 
     def delays(self, paths: ReturnPaths, tx_world, rx_world):
         """Round-trip delays [s]: tx_world float64 [..., 3], rx_world float64 [..., 3] -> float64 [..., P]."""
-        o = torch.as_tensor(paths.origin, dtype=torch.float64)
-        first = torch.as_tensor(paths.first, dtype=torch.float64)
-        last = torch.as_tensor(paths.last, dtype=torch.float64)
-        d_first = torch.linalg.norm(first - o, dim=-1)
-        d_last = torch.linalg.norm(last - o, dim=-1)
-        tau = torch.as_tensor(paths.tau, dtype=torch.float64)
-        middle = tau * C - d_first - d_last
-        s1 = segment_lengths(first, d_first, torch.as_tensor(paths.first_slides), o, tx_world)
-        s2 = segment_lengths(last, d_last, torch.as_tensor(paths.last_slides), o, rx_world)
-        return (s1 + s2 + middle) / C
+        p = self._prepare(paths)
+        return (p.first.lengths(tx_world) + p.last.lengths(rx_world) + p.middle) / C
 
     def clean_frame(self, paths: ReturnPaths, world_T_radar, velocity=(0.0, 0.0, 0.0), exact: bool = False):
-        """Noise-free IF, complex64 [loop, tx, rx, sample] in sqrt(W) at the mixer.
+        """Noise-free IF, complex64 [loop, tx, rx, sample] in sqrt(W) at the mixer (on ``self.device``).
 
         world_T_radar: float64 [4, 4] pose at the frame start; velocity: float64 [3] world [m/s] (constant
         over the frame; the orientation is held fixed within a frame).
         """
         r = self.radar
         L, T, R, N = r.frame_shape
+        dev = self.device
         if len(paths) == 0:
-            return torch.zeros((L, T, R, N), dtype=torch.complex64)
-        pose = torch.as_tensor(np.asarray(world_T_radar), dtype=torch.float64)
+            return torch.zeros((L, T, R, N), dtype=torch.complex64, device=dev)
+        p = self._prepare(paths)
+        pose = torch.as_tensor(np.asarray(world_T_radar), dtype=torch.float64, device=dev)
         rot, pos = pose[:3, :3], pose[:3, 3]
-        v = torch.as_tensor(np.asarray(velocity, dtype=np.float64))
+        v = torch.as_tensor(np.asarray(velocity, dtype=np.float64), device=dev)
         centre = pos[None, None, :] + self.t_chirp[..., None] * v                       # [L, T, 3]
         tx_w = centre + self.tx_local @ rot.T                                           # [L, T, 3]
         rx_w = centre[:, :, None, :] + (self.rx_local @ rot.T)[None, None]              # [L, T, R, 3]
-        tau = self.delays(paths, tx_w[:, :, None, :].expand(L, T, R, 3), rx_w)          # [L, T, R, P]
+        mid = pos + v * float(self.t_chirp.mean())
+        tx_m = mid + self.tx_local @ rot.T                                              # [T, 3]
+        rx_m = mid + self.rx_local @ rot.T                                              # [R, 3]
+        # each TX / RX position once (the chirps' and the frame centre's), then broadcast to the channels
+        s1 = p.first.lengths(torch.cat([tx_w.reshape(-1, 3), tx_m]))                   # [L T + T, P]
+        s2 = p.last.lengths(torch.cat([rx_w.reshape(-1, 3), rx_m]))                    # [L T R + R, P]
+        s1_w, s1_m = s1[:L * T].reshape(L, T, 1, -1), s1[L * T:][:, None]
+        s2_w, s2_m = s2[:L * T * R].reshape(L, T, R, -1), s2[L * T * R:][None]
+        tau = (s1_w + s2_w + p.middle) / C                                              # [L, T, R, P]
+        tau_ref = (s1_m + s2_m + p.middle) / C                                          # [T, R, P] frame centre
 
         # Antenna pattern from the radar centre at the frame centre towards each end of each path.
-        mid = pos + v * float(self.t_chirp.mean())
-        first = torch.as_tensor(paths.first, dtype=torch.float64)
-        last = torch.as_tensor(paths.last, dtype=torch.float64)
-        o = torch.as_tensor(paths.origin, dtype=torch.float64)
-        dir_first = torch.where(torch.as_tensor(paths.first_slides)[:, None], first - o, first - mid) @ rot
-        dir_last = torch.where(torch.as_tensor(paths.last_slides)[:, None], last - o, last - mid) @ rot
-        gain = antenna_amplitude(dir_first, self.fe) * antenna_amplitude(dir_last, self.fe)        # [P]
-        amp = torch.as_tensor(np.conj(paths.a).astype(np.complex128)) * gain * self.amp_scale       # [P]
+        ends = torch.cat([torch.where(p.first.slides[:, None], p.first.anchor - p.origin, p.first.anchor - mid),
+                          torch.where(p.last.slides[:, None], p.last.anchor - p.origin, p.last.anchor - mid)]) @ rot
+        g = antenna_amplitude(ends, self.fe)                                            # [2 P]
+        P = len(paths)
+        amp = p.amp * (g[:P] * g[P:])                                                   # [P]
 
         f0 = r.sampling_start_frequency
         S = r.slope
@@ -262,28 +336,26 @@ class Synthesizer:
             x = (amp[:, None] * torch.polar(torch.ones_like(phase), phase)).sum(-2)
             return x.to(torch.complex64)
         # Beat tone per virtual channel at the frame centre, exp(j theta n) with n = N1 n2 + n1 factorised
-        # as exp(j theta n1) exp(j theta N1 n2): two short tables (powers of one phasor each, by cumulative
-        # product) and a batched matmul instead of P*N sincos.
-        tx_m = mid + self.tx_local @ rot.T                                              # [T, 3]
-        rx_m = mid + self.rx_local @ rot.T                                              # [R, 3]
-        tau_ref = self.delays(paths, tx_m[:, None, :].expand(T, R, 3), rx_m[None].expand(T, R, 3))  # [T,R,P]
+        # as exp(j theta n1) exp(j theta N1 n2): two short tables (powers of one phasor each) and a batched
+        # matmul instead of P*N sincos.
         # Carrier phase per chirp. The exact phase of sample n is f0 tau - S tau^2 / 2 + S tau t_n (t_n = n / fs
         # from the first sample) = f_c tau - S tau^2 / 2 + S tau (t_n - t_mid), f_c the frequency at the centre of
         # the sampled ramp (t_mid = (N - 1) / (2 fs)). With the beat held at tau_ref the last term is
         # S tau_ref (t_n - t_mid): the chirp-to-chirp (Doppler, motion) phase runs at f_c, and for tau = tau_ref
         # it is the exact phase (a static target is unchanged). Reduced mod 1 in float64 (f_c tau ~ 1e3 cycles).
+        # laid out [T, R, L, P] and [T, R, N1 | N2, P] so that every elementwise step runs over contiguous P
         t_mid = (N - 1) / (2 * r.sample_rate)
-        cycles = torch.remainder(r.center_frequency * tau - 0.5 * S * tau * tau - S * tau_ref[None] * t_mid, 1.0)
-        amp32 = amp.to(torch.complex64)
+        tau = tau.permute(1, 2, 0, 3)                                                   # [T, R, L, P]
+        cycles = torch.remainder(r.center_frequency * tau - 0.5 * S * tau * tau - S * tau_ref[:, :, None] * t_mid, 1.0)
         phase = (2 * np.pi * cycles).to(torch.float32)
-        a_lp = amp32 * torch.polar(torch.ones_like(phase), phase)                       # [L, T, R, P]
+        a_lp = amp.to(torch.complex64) * torch.polar(torch.ones_like(phase), phase)    # [T, R, L, P]
         n1_len = self._n1
         cyc_per_sample = S * tau_ref / r.sample_rate                                    # [T, R, P]
-        e1 = _powers(torch.remainder(cyc_per_sample, 1.0), n1_len)                      # [T, R, P, N1]
-        e2 = _powers(torch.remainder(cyc_per_sample * n1_len, 1.0), N // n1_len)        # [T, R, P, N2]
-        P = len(paths)
-        x = a_lp.permute(1, 2, 0, 3)[:, :, :, None, :] * e1.permute(0, 1, 3, 2)[:, :, None]  # [T,R,L,N1,P]
-        y = torch.bmm(x.reshape(T * R, L * n1_len, P), e2.reshape(T * R, P, -1))        # [T*R, L*N1, N2]
+        buf = self._buffers(P)
+        e1 = _powers(torch.remainder(cyc_per_sample, 1.0), n1_len, buf["e1"])          # [T, R, N1, P]
+        e2 = _powers(torch.remainder(cyc_per_sample * n1_len, 1.0), N // n1_len, buf["e2"])  # [T, R, N2, P]
+        x = torch.mul(a_lp[:, :, :, None, :], e1[:, :, None], out=buf["x"])             # [T, R, L, N1, P]
+        y = torch.bmm(x.view(T * R, L * n1_len, P), e2.view(T * R, -1, P).transpose(1, 2))  # [T R, L N1, N2]
         y = y.reshape(T, R, L, n1_len, -1).transpose(-1, -2).reshape(T, R, L, N)       # n = N1 n2 + n1
         return y.permute(2, 0, 1, 3).contiguous()
 
@@ -312,4 +384,5 @@ class Synthesizer:
     def frame(self, paths: ReturnPaths, world_T_radar, velocity=(0.0, 0.0, 0.0),
               generator: torch.Generator | None = None, noise: bool = True, exact: bool = False) -> np.ndarray:
         """One frame of ADC data, complex64 [loop, tx, rx, sample] (integer-valued counts)."""
-        return self.to_adc(self.clean_frame(paths, world_T_radar, velocity, exact), generator, noise).numpy()
+        clean = self.clean_frame(paths, world_T_radar, velocity, exact).cpu()
+        return self.to_adc(clean, generator, noise).numpy()

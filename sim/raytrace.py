@@ -55,6 +55,9 @@ class TraceOptions:
 
 
 def sionna_versions() -> dict[str, str]:
+    from sim.device import set_mitsuba_variant
+
+    set_mitsuba_variant()
     import drjit
     import mitsuba
     import sionna.rt
@@ -71,6 +74,9 @@ class RoomTracer:
     """
 
     def __init__(self, room, frequency: float, options: TraceOptions = TraceOptions()):
+        from sim.device import set_mitsuba_variant
+
+        set_mitsuba_variant()
         import mitsuba as mi
         import sionna.rt as rt
 

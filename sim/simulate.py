@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -148,7 +149,8 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     synthesise its block (after ``config.paths`` selected them): for studies of which path made what.
 
     Returns figures: frames written, wall and CPU time (all threads of this process) and frames per
-    second of each, time spent tracing (+ hidden scatter) and synthesising (+ writing).
+    second of each, time spent tracing (+ hidden scatter, on the tracing thread, overlapped with synthesis),
+    waiting for it, and synthesising (+ writing; frames are committed a block of ``keyframe_every`` at a time).
     """
     import torch
 
@@ -181,43 +183,64 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     n, K = len(traj), config.keyframe_every
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # tiny tensors: one thread is ~10x faster than two on a shared 2-core machine
-    t_trace = t_synth = 0.0
+    t_trace = t_synth = t_wait = 0.0
     written = 0
     t_start, cpu_start = time.time(), time.process_time()
     try:
         with CaptureWriter(out_path, radar=radar, source="sim", provenance=provenance, overwrite=overwrite,
                            resume=resume) as w:
             start = w.num_frames
-            if start == 0:
-                gt = visible_ground_truth(room, traj.world_T_radar, config.gt_fov, config.gt_max_range)
-                if gt is not None:
-                    w.set_ground_truth(gt)
             bar = None
             if progress:
                 from tqdm import tqdm
                 bar = tqdm(total=n, initial=start, unit="frame", desc=f"simulate {room.name}")
-            for block in range(start // K, (n + K - 1) // K) if start < n else ():
-                frames = range(max(block * K, start), min((block + 1) * K, n))
+            blocks = list(range(start // K, (n + K - 1) // K)) if start < n else []
+
+            def keyframe(block):
+                """(key, paths, stats, hidden count, seconds) of a block: run on the tracing thread."""
+                t0 = time.perf_counter()
                 key = min(block * K + K // 2, n - 1)
-                t0 = time.time()
                 paths = tracer.trace(traj.world_T_radar[key, :3, 3], seed=_trace_seed(config.seed, block))
                 paths, n_hidden = keyframe_paths(paths, hidden, traj.world_T_radar[key], config)
-                stats = paths.stats()
-                if on_block is not None:
-                    on_block(key, paths)
-                t1 = time.time()
-                t_trace += t1 - t0
-                for f in frames:
-                    g = torch.Generator().manual_seed(int(np.random.SeedSequence([config.seed, f, 7]).generate_state(1)[0]))
-                    adc = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g, noise=config.noise)
-                    w.append(adc, traj.t[f], traj.recorded_T_radar[f],
-                             extras={**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)},
-                             extras_columns=STATS_COLUMNS)
-                    written += 1
+                return key, paths, paths.stats(), n_hidden, time.perf_counter() - t0
+
+            # The next block's keyframe is traced (Dr.Jit, numpy: mostly outside the GIL) on another thread while
+            # this block is synthesised (torch, one thread): two cores busy instead of one in turn. The ground
+            # truth's visibility runs beside the first trace and is written before the first frame (SWMR allows
+            # no new dataset after it), so a killed run keeps it.
+            with ThreadPoolExecutor(max_workers=2, thread_name_prefix="millipcd-sim") as pool:
+                gt_job = pool.submit(visible_ground_truth, room, traj.world_T_radar, config.gt_fov,
+                                     config.gt_max_range) if start == 0 else None
+                pending = pool.submit(keyframe, blocks[0]) if blocks else None
+                for bi, block in enumerate(blocks):
+                    frames = range(max(block * K, start), min((block + 1) * K, n))
+                    t0 = time.time()
+                    key, paths, stats, n_hidden, dt = pending.result()
+                    t_wait += time.time() - t0
+                    t_trace += dt
+                    pending = pool.submit(keyframe, blocks[bi + 1]) if bi + 1 < len(blocks) else None
+                    if on_block is not None:
+                        on_block(key, paths)
+                    t1 = time.time()
+                    adc = np.empty((len(frames),) + radar.frame_shape, np.complex64)
+                    for j, f in enumerate(frames):
+                        g = torch.Generator().manual_seed(int(np.random.SeedSequence([config.seed, f, 7]).generate_state(1)[0]))
+                        adc[j] = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g, noise=config.noise)
+                    extras = {**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)}
+                    if gt_job is not None:
+                        gt, gt_job = gt_job.result(), None
+                        if gt is not None:
+                            w.set_ground_truth(gt)
+                    w.append_frames(adc, traj.t[frames], traj.recorded_T_radar[frames],
+                                    {k: np.repeat(np.asarray(v)[None], len(frames), 0) for k, v in extras.items()},
+                                    extras_columns=STATS_COLUMNS)
+                    written += len(frames)
+                    t_synth += time.time() - t1
                     if bar is not None:
-                        bar.update(1)
+                        bar.update(len(frames))
                         bar.set_postfix(fps=f"{written / (time.time() - t_start):.1f}", refresh=False)
-                t_synth += time.time() - t1
+                if gt_job is not None and gt_job.result() is not None:   # no frame to simulate
+                    w.set_ground_truth(gt_job.result())
             if bar is not None:
                 bar.close()
     finally:
@@ -226,4 +249,5 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     return {"frames": n, "frames_written": written, "wall_s": round(wall, 3),
             "frames_per_s": round(written / wall, 3) if wall > 0 else None,
             "cpu_s": round(cpu, 3), "frames_per_cpu_s": round(written / cpu, 3) if cpu > 0 else None,
-            "trace_s": round(t_trace, 3), "synth_and_write_s": round(t_synth, 3), "path": str(out_path)}
+            "trace_s": round(t_trace, 3), "trace_wait_s": round(t_wait, 3), "synth_and_write_s": round(t_synth, 3),
+            "path": str(out_path)}

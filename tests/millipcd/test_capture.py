@@ -92,6 +92,51 @@ def test_killed_writer_leaves_readable_file(tmp_path):
         np.testing.assert_array_equal(cap.adc[7], frame(7))
 
 
+_KILLED_BLOCK_WRITER = """
+import os, sys, numpy as np
+sys.path.insert(0, {root!r})
+from tests.millipcd.test_capture import RADAR, frame, pose
+from millipcd.capture import CaptureWriter
+w = CaptureWriter({path!r}, radar=RADAR, source="sim")
+w.append_frames(np.stack([frame(i) for i in range(5)]), 0.05 * np.arange(5), np.stack([pose(i) for i in range(5)]))
+h = w._h5
+h["adc"].resize(9, axis=0)          # most of the next block is on disk when the process dies
+h["adc"][5:9] = np.stack([frame(i) for i in range(5, 9)])
+h.flush()
+os._exit(9)
+"""
+
+
+def test_block_writes_equal_frame_writes_and_a_killed_block_is_ignored(tmp_path):
+    a = write(tmp_path / "a.capture.h5", gt=False)
+    b = tmp_path / "b.capture.h5"
+    with CaptureWriter(b, radar=RADAR, source="sim", provenance={"seed": 3}) as w:
+        w.append_frames(np.stack([frame(i) for i in range(2)]), [0.0, 0.05], np.stack([pose(0), pose(1)]),
+                        extras={"num_paths": np.array([[0, 0], [1, 2]], np.int32)})
+        w.append_frames(np.stack([frame(i) for i in range(2, 5)]), 0.05 * np.arange(2, 5),
+                        np.stack([pose(i) for i in range(2, 5)]),
+                        extras={"num_paths": np.array([[i, 2 * i] for i in range(2, 5)], np.int32)})
+        # a bad frame anywhere in a block writes none of it
+        with pytest.raises(ValueError, match="frame 6: adc has non-finite"):
+            bad = np.stack([frame(5), frame(6)])
+            bad[1, 0, 0, 0, 0] = np.nan
+            w.append_frames(bad, [0.25, 0.3], np.stack([pose(5), pose(6)]),
+                            extras={"num_paths": np.zeros((2, 2), np.int32)})
+        assert w.num_frames == 5
+    with Capture.open(a) as x, Capture.open(b) as y:
+        np.testing.assert_array_equal(np.asarray(x.adc), np.asarray(y.adc))
+        np.testing.assert_array_equal(x.t, y.t)
+        np.testing.assert_array_equal(x.world_T_radar, y.world_T_radar)
+        np.testing.assert_array_equal(x.extras()["num_paths"], y.extras()["num_paths"])
+    p = tmp_path / "killed.capture.h5"
+    root = str(__import__("pathlib").Path(__file__).resolve().parents[2])
+    r = subprocess.run([sys.executable, "-c", _KILLED_BLOCK_WRITER.format(root=root, path=str(p))])
+    assert r.returncode == 9
+    with Capture.open(p) as cap:
+        assert cap.num_frames == 5
+        np.testing.assert_array_equal(cap.adc[4], frame(4))
+
+
 def test_resume_with_other_config_fails(tmp_path):
     p = write(tmp_path / "a.capture.h5")
     with pytest.raises(CaptureError, match="radar configuration differs"):

@@ -1,6 +1,7 @@
 """`dataset build` on tiny simulated rooms: manifest, split by room, resume after an interruption."""
 
 import json
+import tempfile
 
 import numpy as np
 import pytest
@@ -99,6 +100,73 @@ def test_ray_build_matches_local_build(built, tmp_path):
     shutil.copy(out_full / "captures/room_00000.capture.h5", out / "captures")
     try:
         m = build_dataset(out, CFG, ray_address="local", progress=False)   # starts a local Ray instance
+    finally:
+        ray.shutdown()
+    assert m["_errors"] == []
+    _same_dataset(out_full, out)
+
+
+@pytest.fixture
+def ray_cluster(tmp_path_factory):
+    """A real two-CPU Ray cluster on loopback, as a user's `ray start --head` makes one: its address.
+
+    ``ray start --block`` in a child process, so that ending that process (SIGTERM) stops the raylet,
+    GCS and workers it started, and nothing else (``ray stop`` would stop every Ray on the machine)."""
+    import os
+    import shutil
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    pytest.importorskip("ray", reason="Ray is the optional extra millipcd[ray]")
+    ray_bin = shutil.which("ray") or str(Path(sys.executable).with_name("ray"))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+           "RAY_USAGE_STATS_ENABLED": "0"}
+    temp = Path(tempfile.mkdtemp(prefix="ray-", dir="/tmp"))   # short: Ray's socket paths have a length limit
+    log = tmp_path_factory.mktemp("ray-log") / "ray-start.log"
+    with open(log, "w") as fh:
+        proc = subprocess.Popen([ray_bin, "start", "--head", "--block", "--num-cpus", "2", "--port", str(port),
+                                 "--node-ip-address", "127.0.0.1", "--include-dashboard", "false",
+                                 "--disable-usage-stats", "--temp-dir", str(temp)],
+                                stdout=fh, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    address = f"127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 120
+        while True:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            if proc.poll() is not None or time.time() > deadline:
+                raise RuntimeError(f"ray start did not come up: {log.read_text()[-2000:]}")
+            time.sleep(0.5)
+        yield address
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)      # its own session: the head and the processes it started
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_ray_cluster_build_matches_local_build(built, tmp_path, ray_cluster):
+    """`dataset build --ray ADDRESS` against a real cluster (`ray start --head`, two CPUs, loopback): both
+    rooms built there as tasks, the same dataset as the local build."""
+    import ray
+
+    out_full, _ = built
+    out = tmp_path / "cluster"
+    try:
+        m = build_dataset(out, CFG, ray_address=ray_cluster, progress=False)   # what `--ray ADDRESS` calls
+        assert ray.cluster_resources().get("CPU") == 2.0
     finally:
         ray.shutdown()
     assert m["_errors"] == []

@@ -136,3 +136,51 @@ def test_synthesiser_agrees_with_the_analytic_point_targets(exact, tolerance):
     ref = point_target_adc(radar, pts, T, amplitudes=amps, spreading=False)[0]
     x = syn.clean_frame(paths, T, exact=exact).numpy()
     assert np.abs(x - ref).max() / np.abs(ref).max() < tolerance
+
+
+def _random_paths(rng, n):
+    """n point-like paths 0.5-6 m ahead with random complex amplitudes; a third of the first ends and a
+    quarter of the last ends slide (specular), as the traced paths' mix does."""
+    pts = rng.uniform([0.5, -3, -1], [6, 3, 1.5], size=(n, 3))
+    far = pts + rng.normal(scale=0.5, size=(n, 3))
+    paths = ReturnPaths.point_scatterers(pts, (rng.normal(size=n) + 1j * rng.normal(size=n)) * 1e-4, (0, 0, 0))
+    paths.last[:] = far
+    paths.tau += (np.linalg.norm(far, axis=1) - np.linalg.norm(pts, axis=1)) / C
+    paths.first_slides[: n // 3] = True
+    paths.last_slides[: n // 4] = True
+    return paths
+
+
+@pytest.mark.parametrize("loops, n_paths", [(4, 700), (16, 50), (2, 1)])
+def test_clean_frame_matches_the_reference_implementation(loops, n_paths):
+    """The synthesiser equals millipcd.testing.reference_fmcw (the first per-path implementation, same model)
+    to float32 rounding on random paths, poses and velocities, and both agree with the exact sum as before.
+    Tolerance: max error / max sample; measured 5.6e-7 (700 paths, 4 loops): beat tables by doubling
+    against the reference's cumulative product, and float64 sums in another order."""
+    from millipcd.testing.reference_fmcw import reference_clean_frame
+
+    radar = IWR6843ISK.replace(num_loops=loops)
+    rng = np.random.default_rng(loops)
+    syn = Synthesizer(radar)
+    for _ in range(3):
+        paths = _random_paths(rng, n_paths)
+        T = pose_at(*rng.uniform(-0.2, 0.2, 3))
+        v = rng.uniform(-1, 1, 3)
+        x = syn.clean_frame(paths, T, velocity=v).numpy()
+        ref = reference_clean_frame(syn, paths, T, velocity=v).numpy()
+        assert np.abs(x - ref).max() / np.abs(ref).max() < 3e-6
+        exact = syn.clean_frame(paths, T, velocity=v, exact=True).numpy()
+        assert np.linalg.norm(x - exact) / np.linalg.norm(exact) < 0.01
+
+
+def test_clean_frame_follows_new_paths_and_reuses_its_buffers():
+    """The prepared paths and work arrays carried between frames never leak into the next paths' frame."""
+    from millipcd.testing.reference_fmcw import reference_clean_frame
+
+    rng = np.random.default_rng(5)
+    syn = Synthesizer(RADAR)
+    a, b = _random_paths(rng, 30), _random_paths(rng, 30)
+    for paths in (a, b, a):
+        x = syn.clean_frame(paths, IDENTITY).numpy()
+        ref = reference_clean_frame(syn, paths, IDENTITY).numpy()
+        assert np.abs(x - ref).max() / np.abs(ref).max() < 3e-6

@@ -77,26 +77,28 @@ def test_resume_after_interruption_gives_the_same_capture(office, tmp_path, monk
     full = tmp_path / "full.capture.h5"
     simulate(office, full, cfg, progress=False)
     part = tmp_path / "part.capture.h5"
-    append = CaptureWriter.append
+    append = CaptureWriter.append_frames
 
-    def crash_at_13(self, *a, **kw):
-        if self.num_frames == 13:
+    # frames are committed a block (keyframe_every) at a time: dying while frames 10-14 were being made
+    # leaves the file at frame 10
+    def crash_at_10(self, *a, **kw):
+        if self.num_frames == 10:
             raise KeyboardInterrupt
         return append(self, *a, **kw)
-    monkeypatch.setattr(CaptureWriter, "append", crash_at_13)
+    monkeypatch.setattr(CaptureWriter, "append_frames", crash_at_10)
     with pytest.raises(KeyboardInterrupt):
         simulate(office, part, cfg, progress=False)
-    monkeypatch.setattr(CaptureWriter, "append", append)
+    monkeypatch.setattr(CaptureWriter, "append_frames", append)
     with Capture.open(part) as c:
-        assert c.num_frames == 13
+        assert c.num_frames == 10 and c.ground_truth is not None
     figures = simulate(office, part, cfg, resume=True, progress=False)
-    assert figures["frames_written"] == 7
+    assert figures["frames_written"] == 10
     with Capture.open(full) as a, Capture.open(part) as b:
         assert b.num_frames == 20
         x, y = np.asarray(a.adc), np.asarray(b.adc)
         # the same samples up to Sionna's multithreaded float sums, which flip the odd 16-bit rounding between
         # two runs (any two runs, resumed or not); a wrong seed, pose or keyframe differs by ~100 %
-        for part_ in (slice(0, 13), slice(13, 20)):
+        for part_ in (slice(0, 10), slice(10, 20)):
             assert np.linalg.norm(x[part_] - y[part_]) <= 1e-3 * np.linalg.norm(x[part_])
         assert np.array_equal(a.world_T_radar, b.world_T_radar) and np.array_equal(a.ground_truth, b.ground_truth)
         extras = a.extras()
