@@ -263,7 +263,7 @@ class Synthesizer:
         if p is not None and p.paths is paths:
             return p
         dev = self.device
-        f64 = dict(dtype=torch.float64, device=dev)
+        f64 = {"dtype": torch.float64, "device": dev}
         o = torch.as_tensor(paths.origin, **f64)
         first = torch.as_tensor(paths.first, **f64)
         last = torch.as_tensor(paths.last, **f64)
@@ -271,8 +271,9 @@ class Synthesizer:
         d_last = torch.linalg.norm(last - o, dim=-1)
         middle = torch.as_tensor(paths.tau, **f64) * C - d_first - d_last
         amp = torch.as_tensor(np.conj(paths.a).astype(np.complex128), device=dev) * self.amp_scale
-        self._prepared = _Prepared(paths, o, _PathEnd(first, d_first, torch.as_tensor(paths.first_slides, device=dev), o),
-                                   _PathEnd(last, d_last, torch.as_tensor(paths.last_slides, device=dev), o), middle, amp)
+        ends = (_PathEnd(first, d_first, torch.as_tensor(paths.first_slides, device=dev), o),
+                _PathEnd(last, d_last, torch.as_tensor(paths.last_slides, device=dev), o))
+        self._prepared = _Prepared(paths, o, *ends, middle, amp)
         return self._prepared
 
     def _buffers(self, P: int) -> dict[str, torch.Tensor]:

@@ -40,6 +40,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from millipcd.radar import IWR6843ISK, RadarConfig
 from sim.fmcw import DIFFUSE, PATH_STATS_COLUMNS, THROUGH_WALL, FrontEnd, ReturnPaths, Synthesizer
 from sim.raytrace import TraceOptions
 from sim.trajectory import HandheldStyle, PoseErrorModel, handheld_trajectory, wall_scan_trajectory
+
+if TYPE_CHECKING:
+    from sim.hidden import HiddenScatterers
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,10 @@ def keyframe_paths(paths: ReturnPaths, hidden: HiddenScatterers | None, world_T_
     if config.paths != "all":
         paths = paths.select(paths.categories()[config.paths])
     return paths, n_hidden
+
+
+def _noise_seed(seed: int, frame: int) -> int:
+    return int(np.random.SeedSequence([seed, frame, 7]).generate_state(1)[0])
 
 
 def _trace_seed(seed: int, block: int) -> int:
@@ -224,8 +232,9 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                     t1 = time.time()
                     adc = np.empty((len(frames),) + radar.frame_shape, np.complex64)
                     for j, f in enumerate(frames):
-                        g = torch.Generator().manual_seed(int(np.random.SeedSequence([config.seed, f, 7]).generate_state(1)[0]))
-                        adc[j] = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g, noise=config.noise)
+                        g = torch.Generator().manual_seed(_noise_seed(config.seed, f))
+                        adc[j] = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g,
+                                           noise=config.noise)
                     extras = {**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)}
                     if gt_job is not None:
                         gt, gt_job = gt_job.result(), None

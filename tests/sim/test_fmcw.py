@@ -154,7 +154,8 @@ def _random_paths(rng, n):
 @pytest.mark.parametrize("loops, n_paths", [(4, 700), (16, 50), (2, 1)])
 def test_clean_frame_matches_the_reference_implementation(loops, n_paths):
     """The synthesiser equals millipcd.testing.reference_fmcw (the first per-path implementation, same model)
-    to float32 rounding on random paths, poses and velocities, and both agree with the exact sum as before.
+    to float32 rounding on random paths, poses and velocities, and both depart from the exact sum alike (the
+    beat held at the frame centre: up to 2.4 % at 16 loops and 1 m/s, 0.6 % at 4 loops).
     Tolerance: max error / max sample; measured 5.6e-7 (700 paths, 4 loops): beat tables by doubling
     against the reference's cumulative product, and float64 sums in another order."""
     from millipcd.testing.reference_fmcw import reference_clean_frame
@@ -170,7 +171,8 @@ def test_clean_frame_matches_the_reference_implementation(loops, n_paths):
         ref = reference_clean_frame(syn, paths, T, velocity=v).numpy()
         assert np.abs(x - ref).max() / np.abs(ref).max() < 3e-6
         exact = syn.clean_frame(paths, T, velocity=v, exact=True).numpy()
-        assert np.linalg.norm(x - exact) / np.linalg.norm(exact) < 0.01
+        err, err_ref = (np.linalg.norm(y - exact) / np.linalg.norm(exact) for y in (x, ref))
+        assert err < 0.03 and abs(err - err_ref) < 1e-5     # the model's own approximation, unchanged
 
 
 def test_clean_frame_follows_new_paths_and_reuses_its_buffers():
