@@ -127,6 +127,13 @@ def main():
         syn.frame(paths, poses[0], velocity=(0.5, 0, 0))
     figures["synth_s_per_frame"] = (time.perf_counter() - t0) / (reps * 3)
     figures["synth_paths"] = len(paths)
+    from millipcd.testing.reference_fmcw import reference_clean_frame   # the first implementation, same model
+    t0 = time.perf_counter()
+    for i in range(reps * 3):
+        syn.to_adc(reference_clean_frame(syn, paths, poses[0], velocity=(0.5, 0, 0)))
+    figures["synth_reference_s_per_frame"] = (time.perf_counter() - t0) / (reps * 3)
+    print(f"synthesis, reference implementation (millipcd.testing.reference_fmcw): "
+          f"{figures['synth_reference_s_per_frame'] * 1e3:.1f} ms/frame")
     print(f"hidden scatter: {figures['hidden_s_per_pose'] * 1e3:.1f} ms/pose; synthesis ({len(paths)} paths, "
           f"{radar.num_loops} loops): {figures['synth_s_per_frame'] * 1e3:.1f} ms/frame")
 
@@ -174,9 +181,11 @@ def main():
         figures[f"cpu_time_after_over_before_{room_name}"] = ratio
         print(f"{room_name}: CPU time with everything on / before = {ratio:.2f}")
     per_frame = figures["end_to_end_default"]["cpu_s"] / figures["end_to_end_default"]["frames"]
-    print(f"real time (50 frames/s) needs {per_frame / 0.02:.1f}x less CPU time per frame: e.g. a CUDA GPU for tracing and "
-          "synthesis, a trace every 20-25 frames, or fewer diffuse/hidden paths per frame.")
+    wall_frame = figures["end_to_end_default"]["wall_s"] / figures["end_to_end_default"]["frames"]
+    print(f"default: {per_frame * 1e3:.1f} CPU-ms per frame (tracing thread and synthesis together), "
+          f"{wall_frame * 1e3:.1f} ms wall per frame = {0.02 / wall_frame:.2f}x real time (50 frames/s)")
     figures["realtime_factor"] = per_frame / 0.02
+    figures["realtime_factor_wall"] = wall_frame / 0.02
     shutil.rmtree(tmp, ignore_errors=True)
     print(json.dumps(figures))
 

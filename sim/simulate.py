@@ -189,8 +189,13 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if behind_walls else None
     syn = Synthesizer(radar, config.front_end)
     n, K = len(traj), config.keyframe_every
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # tiny tensors: one thread is ~10x faster than two on a shared 2-core machine
+    import drjit as dr
+
+    threads, dr_threads = torch.get_num_threads(), dr.thread_count()
+    # one thread each: synthesis (tiny tensors: one torch thread is ~10x faster than two on a shared 2-core
+    # machine) beside tracing (Dr.Jit's LLVM pool on one thread spends ~10 % less CPU time than on two)
+    torch.set_num_threads(1)
+    dr.set_thread_count(1)
     t_trace = t_synth = t_wait = 0.0
     written = 0
     t_start, cpu_start = time.time(), time.process_time()
@@ -254,6 +259,7 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 bar.close()
     finally:
         torch.set_num_threads(threads)
+        dr.set_thread_count(dr_threads)
     wall, cpu = time.time() - t_start, time.process_time() - cpu_start
     return {"frames": n, "frames_written": written, "wall_s": round(wall, 3),
             "frames_per_s": round(written / wall, 3) if wall > 0 else None,
