@@ -26,6 +26,11 @@ speckle jumped at each keyframe; the fixed points' returns evolve with the radar
 (``tests/sim/test_simulate.py``). Sionna's higher-order diffuse paths are kept (about 18 % of the diffuse
 power seen through the antennas in the small office; they are still redrawn per trace).
 
+Threads: the next block's keyframe is traced (Sionna, ``sim.hidden``: Dr.Jit and numpy, mostly outside the
+GIL) on a second thread while the current block is synthesised (torch, one thread), and frames are committed
+to the capture a block at a time (``CaptureWriter.append_frames``), so a killed run keeps its last complete
+block.
+
 Resuming: the trajectory, traces (Sionna's deterministic solver) and noise (one generator per frame) are
 functions of the seed and frame index, so an interrupted run continues at its last committed frame and
 gives the same file as an uninterrupted one (up to the last bits of Sionna's multithreaded sums, which

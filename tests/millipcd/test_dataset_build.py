@@ -66,19 +66,19 @@ def test_interrupted_build_resumes_to_the_same_manifest(built, tmp_path, monkeyp
 
     out_full, _ = built
     out = tmp_path / "resumed"
-    original = capture.CaptureWriter.append
+    original = capture.CaptureWriter.append_frames
     calls = {"n": 0}
 
     def dying_append(self, *a, **k):
         calls["n"] += 1
-        if calls["n"] == 30:          # room 0 (24 frames) is done; die inside room 1's scan
+        if calls["n"] == 5:           # room 0 (24 frames: 3 blocks) is done; die inside room 1's scan
             raise KeyboardInterrupt
         return original(self, *a, **k)
 
-    monkeypatch.setattr(capture.CaptureWriter, "append", dying_append)
+    monkeypatch.setattr(capture.CaptureWriter, "append_frames", dying_append)
     with pytest.raises(KeyboardInterrupt):
         build_dataset(out, CFG, progress=False)
-    monkeypatch.setattr(capture.CaptureWriter, "append", original)
+    monkeypatch.setattr(capture.CaptureWriter, "append_frames", original)
     assert (out / "patches" / "room_00000" / "done.json").exists()
     assert not (out / "patches" / "room_00001" / "done.json").exists()
     build_dataset(out, CFG, progress=False)
