@@ -7,6 +7,8 @@
 - :mod:`millipcd.testing.synthetic`: analytic FMCW returns of point reflectors (numpy only).
 - :mod:`millipcd.testing.reference_imaging`: the paper's Algorithm 1 transcribed, the reference that
   ``millipcd.imaging.Backprojector`` is tested and benchmarked against.
+- :mod:`millipcd.testing.reference_fmcw`: the first per-path frame synthesis of ``sim.fmcw``, the reference
+  that the faster ``Synthesizer.clean_frame`` is tested and benchmarked against.
 - :mod:`millipcd.testing.rooms`: minimal scene folders from trimesh meshes (a lone plate, a box room).
 - :mod:`millipcd.testing.models`: networks small enough for quick tests (``tiny_millipcd``).
 - :mod:`millipcd.testing.browser`: load a viewer page in headless Chromium and report what it drew.
