@@ -292,11 +292,15 @@ class Synthesizer:
         return (p.first.lengths(tx_world) + p.last.lengths(rx_world) + p.middle) / C
 
     def clean_frame(self, paths: ReturnPaths, world_T_radar, velocity=(0.0, 0.0, 0.0), exact: bool = False):
-        """Noise-free IF, complex64 [loop, tx, rx, sample] in sqrt(W) at the mixer (on ``self.device``).
+        """Noise-free IF, complex64 [loop, tx, rx, sample] in sqrt(W) at the mixer, a CPU tensor (computed on
+        ``self.device``).
 
         world_T_radar: float64 [4, 4] pose at the frame start; velocity: float64 [3] world [m/s] (constant
         over the frame; the orientation is held fixed within a frame).
         """
+        return self._clean_frame(paths, world_T_radar, velocity, exact).cpu()
+
+    def _clean_frame(self, paths: ReturnPaths, world_T_radar, velocity, exact: bool):
         r = self.radar
         L, T, R, N = r.frame_shape
         dev = self.device
@@ -385,5 +389,4 @@ class Synthesizer:
     def frame(self, paths: ReturnPaths, world_T_radar, velocity=(0.0, 0.0, 0.0),
               generator: torch.Generator | None = None, noise: bool = True, exact: bool = False) -> np.ndarray:
         """One frame of ADC data, complex64 [loop, tx, rx, sample] (integer-valued counts)."""
-        clean = self.clean_frame(paths, world_T_radar, velocity, exact).cpu()
-        return self.to_adc(clean, generator, noise).numpy()
+        return self.to_adc(self.clean_frame(paths, world_T_radar, velocity, exact), generator, noise).numpy()

@@ -51,7 +51,10 @@ def _powers(cycles, count):
 
 
 def reference_clean_frame(syn: Synthesizer, paths: ReturnPaths, world_T_radar, velocity=(0.0, 0.0, 0.0)):
-    """Noise-free IF, complex64 [loop, tx, rx, sample] in sqrt(W), as ``syn.clean_frame`` (same model)."""
+    """Noise-free IF, complex64 [loop, tx, rx, sample] in sqrt(W), as ``syn.clean_frame`` (same model), on
+    the CPU whatever ``syn.device`` is."""
+    if syn.device.type != "cpu":
+        syn = Synthesizer(syn.radar, syn.fe, device="cpu")
     r = syn.radar
     L, T, R, N = r.frame_shape
     if len(paths) == 0:
