@@ -10,6 +10,7 @@ demo: setup
 	.venv/bin/millipcd demo -o $(OUT)
 
 test: setup
+	.venv/bin/ruff check .
 	.venv/bin/python -m pytest tests
 
 bench: setup

@@ -76,7 +76,7 @@ def main():
         print(f"{n}: per-chirp peak at [m]: share {res[n]['peak_bins']}; per-chirp peak level [dBFS] "
               + ", ".join(f"{w} {v:.1f}" for w, v in res[n]["peak_dbfs_in"].items()))
     rb, nb = res[names[0]]["range_bin"], res[names[0]]["bins"]
-    print(f"\nrange [m]  per-chirp median profile, max in window [dBFS] | coherent median profile, median in window")
+    print("\nrange [m]  per-chirp median profile, max in window [dBFS] | coherent median profile, median in window")
     rows = []
     for lo in np.arange(0.0, nb * rb, args.step):
         k = np.arange(nb)[(np.arange(nb) * rb >= lo) & (np.arange(nb) * rb < lo + args.step)]

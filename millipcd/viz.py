@@ -89,7 +89,7 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
         if traj is not None:
             ax.plot(traj[:, 0], traj[:, 1], traj[:, 2], color=TRAJECTORY_COLOR, lw=1.2)
             ax.scatter(*traj[0], color=TRAJECTORY_COLOR, s=14)
-        ax.set_xlim(lo[0], hi[0]); ax.set_ylim(lo[1], hi[1]); ax.set_zlim(lo[2], hi[2])
+        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]))
         ax.set_box_aspect(hi - lo)  # equal axes: a metre is a metre in every direction
         ax.view_init(elev=elev, azim=azim)
         for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
@@ -111,9 +111,10 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
             top.scatter(traj[0, 0], traj[0, 1], color=TRAJECTORY_COLOR, s=14, label="start")
             if i == 0:
                 top.legend(fontsize=7, loc="upper right", framealpha=0.8)
-        top.set_xlim(lo[0], hi[0]); top.set_ylim(lo[1], hi[1]); top.set_aspect("equal")
+        top.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal")
         top.set_title(f"top view (z < {z_cut:.2f} m)", fontsize=9)
-        top.set_xlabel("x [m]", fontsize=8); top.set_ylabel("y [m]", fontsize=8)
+        top.set_xlabel("x [m]", fontsize=8)
+        top.set_ylabel("y [m]", fontsize=8)
         top.tick_params(labelsize=6)
     bar = fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap="viridis"), cax=fig.add_subplot(outer[0, 1]))
     bar.set_label("height z [m]", fontsize=8)

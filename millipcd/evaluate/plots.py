@@ -56,7 +56,7 @@ def render_gallery(patches: list[dict], titles: list[str], path, max_points: int
             ax = fig.add_subplot(len(patches), len(cols), r * len(cols) + c + 1, projection="3d")
             ax.scatter(xyz[:, 0], xyz[:, 1], xyz[:, 2], c=xyz[:, 2], cmap="viridis", vmin=lo[2], vmax=hi[2],
                        s=2.5, linewidths=0)
-            ax.set_xlim(lo[0], hi[0]); ax.set_ylim(lo[1], hi[1]); ax.set_zlim(lo[2], hi[2])
+            ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]))
             ax.set_box_aspect(hi - lo)
             ax.view_init(elev=elev, azim=azim)
             ax.tick_params(labelsize=5)

@@ -41,11 +41,11 @@ def browser_check(html_path, screenshot=None, size=(1400, 800), fragment: str = 
         proc = subprocess.run(cmd + [html_path.as_uri() + (f"#{fragment}" if fragment else "")], capture_output=True, text=True, timeout=timeout)
     body = re.search(r"<body([^>]*)>", proc.stdout)
     attrs = dict(re.findall(r'data-([a-z0-9-]+)="([^"]*)"', body.group(1))) if body else {}
-    console = [l for l in proc.stderr.splitlines() if ":CONSOLE" in l]
+    console = [line for line in proc.stderr.splitlines() if ":CONSOLE" in line]
     report = {"status": attrs.get("status"), "points_drawn": int(attrs.get("points-drawn", -1)),
               "lit_pixels": int(attrs.get("lit-pixels", -1)), "errors": int(attrs.get("errors", -1)),
               "error_text": html.unescape(attrs.get("error-text", "")),
-              "console_errors": [l for l in console if any(w in l for w in _CONSOLE_ERROR_WORDS)],
+              "console_errors": [line for line in console if any(w in line for w in _CONSOLE_ERROR_WORDS)],
               "screenshot_lit_fraction": None, "attributes": attrs}
     if screenshot is not None and Path(screenshot).exists():
         from matplotlib.image import imread

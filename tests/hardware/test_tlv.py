@@ -80,8 +80,8 @@ def test_damage_is_contained():
     packets, truth = make_frames(5)
     p = list(packets)
     p[1] = p[1][:60]                                          # lost bytes: cut by the next magic
-    b = bytearray(p[2]); b[44:48] = (10 ** 9).to_bytes(4, "little"); p[2] = bytes(b)  # absurd TLV length
-    b = bytearray(p[3]); b[12:16] = (2 ** 31).to_bytes(4, "little"); p[3] = bytes(b)  # absurd packet length
+    p[2] = p[2][:44] + (10 ** 9).to_bytes(4, "little") + p[2][48:]   # absurd TLV length
+    p[3] = p[3][:12] + (2 ** 31).to_bytes(4, "little") + p[3][16:]   # absurd packet length
     stream = b"noise" + p[0] + b"\xff" * 13 + p[1] + p[2] + p[3] + p[4][:-40]          # end cut short
     frames, summary = parse_stream(stream)
     numbers = [f.frame_number for f in frames]
@@ -137,6 +137,6 @@ def test_fuzz_mutated_stream_keeps_untouched_frames(mutations, chunk):
 def test_parser_never_waits_forever_on_absurd_length():
     p = TlvParser(max_packet_len=4096)
     packets, _ = make_frames(2)
-    bad = bytearray(packets[0]); bad[12:16] = (4000).to_bytes(4, "little")  # says 4000 bytes, has ~300
+    bad = packets[0][:12] + (4000).to_bytes(4, "little") + packets[0][16:]  # says 4000 bytes, has ~300
     out = p.feed(bytes(bad)) + p.feed(packets[1])
     assert [f.frame_number for f in out] == [1, 2] and out[0].damaged and not out[1].damaged

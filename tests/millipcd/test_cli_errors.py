@@ -1,7 +1,6 @@
 """Every bad input is one line on stderr naming the file or the option, with a known exit status and no
 traceback (issue 19); other exceptions keep their traceback, and --debug shows it on every subcommand."""
 
-import shutil
 
 import numpy as np
 import pytest

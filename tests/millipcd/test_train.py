@@ -29,7 +29,7 @@ def test_small_preset_overfits_a_handful_of_patches(tmp_path):
     data = write_toy_dataset(tmp_path / "ds", n_train=4, n_val=0, input_points=256, output_points=512, seed=0)
     summary = train(data, tmp_path / "run", epochs=40, batch_size=4, lr=2e-3, augment=False,
                     emd_points=128, val_every=10, progress=False)
-    rows = [json.loads(l) for l in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     first, last = rows[0]["val_l1_chamfer"], summary["final_val_l1_chamfer"]
     assert rows[0]["epoch"] == 0 and rows[-1]["epoch"] == 40
     assert last < 0.5 * first, (first, last)
@@ -46,8 +46,8 @@ def test_resume_reproduces_the_uninterrupted_run_exactly(tiny_data, tmp_path):
     assert a["epoch"] == b["epoch"] == 2 and a["global_step"] == b["global_step"] == 4
     for k in a["model"]:
         assert torch.equal(a["model"][k], b["model"][k]), k
-    ra = [json.loads(l) for l in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
-    rb = [json.loads(l) for l in (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()]
+    ra = [json.loads(line) for line in (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()]
+    rb = [json.loads(line) for line in (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in rb] == [0, 1, 2]
     assert ra[2]["train"] == rb[2]["train"] and ra[2]["val_l1_chamfer"] == rb[2]["val_l1_chamfer"]
 
@@ -67,7 +67,7 @@ def test_checkpoint_contents_and_loader(tiny_data, tmp_path):
 
 def test_learning_rate_halves_every_step_epochs(tiny_data, tmp_path):
     train(tiny_data, tmp_path / "run", epochs=3, lr=1e-3, lr_step_epochs=1, **FAST)
-    rows = [json.loads(l) for l in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()][1:]
+    rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()][1:]
     assert [r["lr"] for r in rows] == pytest.approx([5e-4, 2.5e-4, 1.25e-4])
 
 

@@ -49,8 +49,8 @@ def test_two_process_ddp_equals_one_process_with_the_global_batch(tmp_path):
     gap = sum(((ddp["model"][k] - single["model"][k]) ** 2).sum() for k in init).sqrt()
     moved = sum(((single["model"][k] - init[k]) ** 2).sum() for k in init).sqrt()
     assert gap < 0.01 * moved, (gap, moved)
-    rows = [json.loads(l) for l in (tmp_path / "ddp" / "metrics.jsonl").read_text().splitlines()]
-    srows = [json.loads(l) for l in (tmp_path / "single" / "metrics.jsonl").read_text().splitlines()]
+    rows = [json.loads(line) for line in (tmp_path / "ddp" / "metrics.jsonl").read_text().splitlines()]
+    srows = [json.loads(line) for line in (tmp_path / "single" / "metrics.jsonl").read_text().splitlines()]
     assert rows[-1]["train"]["total"] == pytest.approx(srows[-1]["train"]["total"], rel=1e-4)
 
 
@@ -112,7 +112,7 @@ def test_deeppoint_trains_under_ddp_through_the_shared_loop(tmp_path):
     assert ddp["global_step"] == one["global_step"] == 4
     for k in one["model"]:
         assert torch.allclose(ddp["model"][k], one["model"][k], atol=1e-4, rtol=1e-3), k
-    rows = [json.loads(l) for l in (tmp_path / "ddp" / "metrics.jsonl").read_text().splitlines()]
-    srows = [json.loads(l) for l in (tmp_path / "single" / "metrics.jsonl").read_text().splitlines()]
+    rows = [json.loads(line) for line in (tmp_path / "ddp" / "metrics.jsonl").read_text().splitlines()]
+    srows = [json.loads(line) for line in (tmp_path / "single" / "metrics.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in rows] == [0, 1, 2]
     assert rows[-1]["train"]["total"] == pytest.approx(srows[-1]["train"]["total"], rel=1e-4)
