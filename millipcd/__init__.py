@@ -4,4 +4,10 @@ Library modules (numpy/h5py only unless noted): ``radar`` (RadarConfig), ``captu
 ``imaging`` (backprojection, torch), ``metrics``. Command line: ``millipcd`` (``millipcd.cli``).
 """
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    # The one version number is pyproject.toml's; the installed metadata carries it (`pip install -e .`).
+    __version__ = version("millipcd")
+except PackageNotFoundError:   # a source tree on PYTHONPATH that was never installed
+    __version__ = "0+unknown"
