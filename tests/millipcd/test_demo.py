@@ -5,7 +5,11 @@ import json
 
 import pytest
 
+from millipcd.capture import Capture
 from millipcd.cli.main import main
+from millipcd.metrics import gate_to_range, l1_chamfer, precision_recall_f
+from millipcd.pointcloud import read_ply
+from millipcd.workflows.demo import summary_text
 
 pytestmark = pytest.mark.slow
 
@@ -18,10 +22,18 @@ def test_demo_writes_its_outputs_and_honest_metrics(tmp_path, capsys):
         assert (out / name).is_file(), name
     m = json.loads((out / "metrics.json").read_text())
     assert m["frames"] == 50 and m["coarse_gate_m"] == m["ground_truth_max_range_m"] == 5.0
-    for cloud in ("coarse", "coarse_ungated", "dense"):
-        v = m[cloud]
-        assert 0 <= v["precision_0.2"] <= 1 and 0 <= v["recall_0.2"] <= 1 and v["points"] > 0
-        assert v["precision_0.1"] <= v["precision_0.2"] <= v["precision_0.3"]   # a larger threshold admits more
-    assert m["coarse"]["points"] <= m["coarse_ungated"]["points"]                 # the gate only removes
+    # the metrics are those of the files it wrote: recomputed from the PLYs and the capture's path
+    gt, _ = read_ply(out / "ground_truth.ply")
+    coarse, _ = read_ply(out / "coarse.ply")
+    dense, _ = read_ply(out / "dense.ply")
+    with Capture(out / "scan.capture.h5") as cap:
+        gated = coarse[gate_to_range(coarse, cap.world_T_radar[:, :3, 3], 5.0)]
+    assert m["ground_truth_points"] == len(gt) > 0
+    for name, xyz in (("coarse", gated), ("coarse_ungated", coarse), ("dense", dense)):
+        assert m[name]["points"] == len(xyz) > 0, name
+        for d in (0.1, 0.2, 0.3):
+            p, r, f = precision_recall_f(xyz, gt, d)
+            assert [m[name][f"{k}_{d}"] for k in ("precision", "recall", "f")] == pytest.approx([p, r, f], abs=1e-4)
+        assert m[name]["l1_chamfer"] == pytest.approx(l1_chamfer(xyz, gt), abs=1e-4)
     printed = capsys.readouterr().out
-    assert "F@0.2 m" in printed and "traditional gated to the same 5 m" in printed
+    assert summary_text(m) in printed            # what it prints is what it measured (the README's block)

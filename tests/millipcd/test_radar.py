@@ -30,16 +30,35 @@ def test_preset_known_figures():
     assert r.beat_frequency(2.0) == pytest.approx(1.3343e6, rel=1e-4)       # 2 * 2 m * 1e14 / c
 
 
-def test_derived_quantities():
-    r = IWR6843ISK
-    assert r.bandwidth == pytest.approx(r.slope * r.num_samples / r.sample_rate)
-    assert r.range_resolution == pytest.approx(C / (2 * r.bandwidth))
-    assert r.range_bin == pytest.approx(r.range_resolution)
-    assert r.max_range == pytest.approx(C * r.sample_rate / (2 * r.slope))
-    assert r.beat_frequency(2.0) == pytest.approx(2 * 2.0 * r.slope / C)
-    assert 60e9 < r.center_frequency < 64e9
-    assert r.wavelength == pytest.approx(C / r.center_frequency)
+def test_a_ti_profile_has_tis_documented_resolution_and_range():
+    """TI's worked example (Iovescu & Rao, "The fundamentals of millimeter wave sensors", SPRY311): a chirp
+    sampled over 4 GHz resolves c / 2B = 3.75 cm; with complex sampling at fs the IF bandwidth is fs, so the
+    maximum range is fs c / 2S: 6.4 Msps at 100 MHz/us -> 9.59 m. The sampled sweep's centre frequency is
+    60 GHz + S (t_adc + (N - 1) / 2fs) = 62.29 GHz, midway between the first and last sample
+    (wavelength 4.813 mm)."""
+    r = IWR6843ISK.replace(sample_rate=6.4e6, ramp_end_time=45e-6)     # 256 samples: 40 us of a 100 MHz/us ramp
+    assert r.bandwidth == pytest.approx(4e9)
+    assert r.range_resolution == pytest.approx(0.03747, rel=1e-3)
+    assert r.max_range == pytest.approx(9.593, rel=1e-3)
+    assert r.center_frequency == pytest.approx(62.2922e9, rel=1e-6)
+    assert r.wavelength == pytest.approx(4.8127e-3, rel=1e-4)
     assert r.frame_shape == (16, 3, 4, 256)
+
+
+@pytest.mark.parametrize("distance", [1.0, 2.5, 6.0])
+def test_a_point_targets_beat_tone_is_where_the_radar_says(distance):
+    """The IF of a reflector at a known distance (synthesised from its delay, not from the formulas under
+    test) peaks at the beat frequency and range bin the config derives."""
+    from millipcd.imaging.range import range_fft
+    from millipcd.testing.synthetic import point_target_adc
+
+    r = IWR6843ISK.replace(num_loops=1)
+    adc = point_target_adc(r, [[distance, 0.0, 0.0]], np.eye(4))[0, 0, 0, 0]      # TX1 -> RX1 [sample]
+    spectrum = np.abs(np.fft.fft(adc * np.hanning(len(adc)), 64 * len(adc)))
+    f_peak = np.argmax(spectrum) * r.sample_rate / len(spectrum)
+    assert f_peak == pytest.approx(r.beat_frequency(distance), abs=0.01 * r.sample_rate / r.num_samples)
+    profile, ranges = range_fft(adc, r)
+    assert abs(ranges[np.argmax(np.abs(profile))] - distance) <= r.range_bin / 2 + 1e-3   # antenna offsets: mm
 
 
 def test_json_round_trip():
