@@ -31,9 +31,9 @@ def test_preset_known_figures():
 
 
 def test_a_ti_profile_has_tis_documented_resolution_and_range():
-    """TI's worked example (Iovescu & Rao, "The fundamentals of millimeter wave sensors", SPRY311): a chirp
-    sampled over 4 GHz resolves c / 2B = 3.75 cm; with complex sampling at fs the IF bandwidth is fs, so the
-    maximum range is fs c / 2S: 6.4 Msps at 100 MHz/us -> 9.59 m. The sampled sweep's centre frequency is
+    """TI's worked example (S. Rao, "Introduction to mmWave sensing: FMCW radars"): a chirp sampled over 4 GHz
+    resolves c / 2B = 3.75 cm; complex sampling at fs sees beat frequencies up to fs, so the maximum range is
+    fs c / 2S: 6.4 Msps at 100 MHz/us -> 9.59 m. The sampled sweep's centre frequency is
     60 GHz + S (t_adc + (N - 1) / 2fs) = 62.29 GHz, midway between the first and last sample
     (wavelength 4.813 mm)."""
     r = IWR6843ISK.replace(sample_rate=6.4e6, ramp_end_time=45e-6)     # 256 samples: 40 us of a 100 MHz/us ramp
