@@ -1,4 +1,4 @@
-"""hardware: real IWR6843ISK recordings -> Capture (DESIGN.md). numpy/scipy/h5py/pyserial only.
+"""hardware: real IWR6843ISK recordings -> Capture (docs/ARCHITECTURE.md). numpy/scipy/h5py/pyserial only.
 
     ticfg        TI mmWave CLI .cfg and mmWave Studio *.mmwave.json -> RadarConfig (+ ADC layout)
     dca1000      DCA1000 adc_data.bin -> complex64 [frame, loop, tx, rx, sample] (memory-mapped)

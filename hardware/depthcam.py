@@ -3,7 +3,7 @@
 Pinhole model: pixel (u, v) (column, row, 0-based, pixel centres at integers) with depth D along the
 optical axis (a ZED reports this Z-depth, not the distance along the ray) lies at
 ``x_cam = (u - cx) D / f``, ``y_cam = (v - cy) D / f``, ``z_cam = D`` in the camera's optical frame
-(x right, y down, z forward). The radar frame (DESIGN.md: +x boresight, +y left, +z up) of a camera looking
+(x right, y down, z forward). The radar frame (docs/ARCHITECTURE.md: +x boresight, +y left, +z up) of a camera looking
 along the radar's boresight has ``x = z_cam``, ``y = -x_cam``, ``z = -y_cam`` (``OPTICAL_TO_RADAR``); the
 camera-to-radar offset ``t`` [m] (where the camera's centre sits in the radar frame) is then added:
 ``p_radar = OPTICAL_TO_RADAR @ p_cam + t``.

@@ -39,7 +39,7 @@ ZHUOMING34_CONFIG = CONFIG_DIR / "iwr6843isk_sar_grid_zhuoming34.cfg"
 CHIRP_ORDERS = ("interleaved", "blocked")
 HALF_WAVELENGTH_62GHZ = 299_792_458.0 / 62e9 / 2   # 2.418 mm, the IWR6843ISK's antenna unit
 
-# Defaults for iwr6843isk_sar_grid_zhuoming34 (see ESTABLISHED and the README's real-hardware section).
+# Defaults for iwr6843isk_sar_grid_zhuoming34 (see ESTABLISHED and docs/real_grid_scan.md).
 GRID_DEFAULTS = {
     "config": ZHUOMING34_CONFIG,
     "chirp_order": "interleaved",

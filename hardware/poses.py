@@ -1,6 +1,6 @@
 """Phone poses -> ``world_T_radar`` at each radar frame (MilliPCD Section 5.1: clock offset, then splines).
 
-Frames (DESIGN.md: world z up; radar +x boresight, +y left, +z up):
+Frames (docs/ARCHITECTURE.md: world z up; radar +x boresight, +y left, +z up):
 
 * TUM files (RTAB-Map "Export poses", ``t x y z qx qy qz qw``): the world is already z up (RTAB-Map and
   ROS use x forward, y left, z up) and the pose is of the phone's body frame in that convention, so it is

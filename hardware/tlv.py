@@ -30,7 +30,7 @@ come from the radar's configuration (``TlvParser(radar=...)``, ``hw parse-uart -
 100 m and 100 m/s, beyond any IWR6843ISK profile.
 
 Points are converted once, here, from TI's frame (x right, y forward/boresight, z up) to the radar frame
-of DESIGN.md (+x boresight, +y left, +z up): ``x, y, z = y_ti, -x_ti, z_ti`` (``ti_to_radar_frame``).
+of docs/ARCHITECTURE.md (+x boresight, +y left, +z up): ``x, y, z = y_ti, -x_ti, z_ti`` (``ti_to_radar_frame``).
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ class TlvFrame:
     Attributes:
         header: the 8 header fields (HEADER_FIELDS).
         offset: stream offset of its magic word [bytes]; ``nbytes``: bytes of the stream it spans.
-        points: float32 [N, 4] x, y, z [m] in the radar frame (DESIGN.md) and radial velocity [m/s].
+        points: float32 [N, 4] x, y, z [m] in the radar frame (docs/ARCHITECTURE.md) and radial velocity [m/s].
         snr_db, noise_db: float32 [N] from the side-info TLV, or None.
         range_profile, noise_profile: uint16 [bins] (log2 magnitude, Q9), or None.
         stats: dict of STATS_FIELDS, or None.

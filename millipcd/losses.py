@@ -1,7 +1,7 @@
 """Training losses of the paper (Eq. 1-3): Chamfer, an approximate EMD, the score loss, and their sum.
 
 All clouds are batched ``[B, N, 3]`` in metres; each loss returns a per-sample ``[B]`` tensor (the
-training objective takes the batch mean). ``l1_chamfer`` is the evaluation metric of DESIGN.md in torch.
+training objective takes the batch mean). ``l1_chamfer`` is the evaluation metric of millipcd.metrics in torch.
 """
 
 from __future__ import annotations

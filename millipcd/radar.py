@@ -1,6 +1,6 @@
 """FMCW radar configuration: chirp parameters and antenna layout (numpy only).
 
-Frames and units (DESIGN.md): SI units; radar frame +x boresight, +y left, +z up.
+Frames and units (docs/ARCHITECTURE.md): SI units; radar frame +x boresight, +y left, +z up.
 
 A frame is ``num_loops`` repetitions of one chirp per TX in ``tx_order`` (TDM MIMO), so the ADC data of
 one frame is ``complex64 [loop, tx, rx, sample]`` with ``tx`` indexing ``tx_order`` slots.
@@ -216,7 +216,7 @@ class RadarConfig:
 
 
 def _iwr6843isk() -> RadarConfig:
-    # Antenna layout (DESIGN.md), in half-wavelengths at the design frequency 62 GHz (centre of 60-64 GHz):
+    # Antenna layout (docs/ARCHITECTURE.md), in half-wavelengths at the design frequency 62 GHz (centre of 60-64 GHz):
     # (azimuth, elevation) RX j at (j, 0); TX1 (0, 0), TX2 (2, 1), TX3 (4, 0). Azimuth index grows towards
     # -y (to the right, as TI's x axis), elevation towards +z. The sign of the azimuth axis on the real board
     # is not verified by a capture (see the shared DCA1000 README); it only mirrors images left/right.

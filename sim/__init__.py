@@ -1,4 +1,4 @@
-"""sim: scene + handheld trajectory -> Sionna-RT paths -> FMCW IF samples -> Capture (DESIGN.md).
+"""sim: scene + handheld trajectory -> Sionna-RT paths -> FMCW IF samples -> Capture (docs/ARCHITECTURE.md).
 
 Only this package imports Sionna, Mitsuba and Dr.Jit. ``sim._llvm`` runs first so that Dr.Jit finds a
 working libLLVM (>= 17) before anything imports it.

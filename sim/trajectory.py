@@ -8,7 +8,7 @@ direction, pitch up to +-20 deg (clipped to +-40), plus a small tremor. Every co
 function of time, so positions and orientations have continuous velocity. All randomness comes from one
 seed.
 
-Radar frame (DESIGN.md): +x boresight, +y left, +z up; ``world_T_radar`` maps radar to world coordinates.
+Radar frame (docs/ARCHITECTURE.md): +x boresight, +y left, +z up; ``world_T_radar`` maps radar to world coordinates.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The design's import rules (DESIGN.md): import-linter contracts from pyproject.toml, no import circles,
+"""The design's import rules (docs/ARCHITECTURE.md): import-linter contracts from pyproject.toml, no import circles,
 and light modules that really import light (in a fresh interpreter, so nothing loaded earlier hides it)."""
 
 import json

@@ -1,6 +1,6 @@
 """The imaging configuration and the local polar voxel grid in the radar frame.
 
-Default grid, for the IWR6843ISK preset (documented in README "Imaging"):
+Default grid, for the IWR6843ISK preset (documented in docs/imaging.md):
 
 - range 0.3 m .. min(0.95 max_range, 10 m) in steps of the range resolution c/2B (4.2 cm): the first
   0.3 m hold the TX-RX leakage and the hand holding the radar;

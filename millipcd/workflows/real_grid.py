@@ -37,7 +37,7 @@ THRESHOLDS = (0.1, 0.2, 0.3)
 # bounds of the camera-to-radar offset search [m]: a plausible few centimetres ("the camera sat next to the
 # radar"). Wider bounds do not help: the radar's strongest returns (the chair's seat mechanism, the wall
 # under the TV, the TV, which has no valid depth) are not the surfaces the camera sees, and the cost over
-# +-0.3 m is flat within 10 % (README, real hardware)
+# +-0.3 m is flat within 10 % (docs/real_grid_scan.md)
 OFFSET_BOUNDS = {"x": (-0.05, 0.05), "y": (-0.05, 0.05), "z": (-0.05, 0.05)}
 
 
@@ -223,7 +223,8 @@ def profile_peaks(ranges, mag, n: int = 6, min_separation: int = 2) -> list[dict
             for i in out]
 
 
-TARGETS = {"chair": (1.6, 2.0), "wall": (2.9, 3.4)}   # range windows [m] (README: peaks at 1.80 and 3.16 m)
+# range windows [m] around the peaks at 1.80 and 3.16 m (docs/real_grid_scan.md)
+TARGETS = {"chair": (1.6, 2.0), "wall": (2.9, 3.4)}
 
 
 def target_places(image, windows=TARGETS) -> dict:

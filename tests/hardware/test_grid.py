@@ -82,7 +82,7 @@ def test_chair_and_wall_ranges_from_the_imported_capture(full_capture):
         r, mag = range_profile(cap.adc[95], cap.radar)
         peaks = [p["range_m"] for p in profile_peaks(r, mag, n=4)]
         bin_m = cap.radar.range_resolution
-    assert abs(peaks[0] - 1.80) <= bin_m                  # README: strongest peak at 1.80 m (the chair)
+    assert abs(peaks[0] - 1.80) <= bin_m                  # docs/real_grid_scan.md: strongest peak at 1.80 m (the chair)
     assert any(abs(p - 3.16) <= bin_m for p in peaks[:2])  # then 3.16 m (the wall)
 
 

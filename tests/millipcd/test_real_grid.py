@@ -104,7 +104,7 @@ def test_example_script_on_a_reduced_grid(example_out):
             assert np.isfinite(m[key][field]), (key, field)
         assert 0 <= m[key]["f"] <= 1 and m[key]["points"] > 0
     bin_m = m["range_bin_m"]
-    assert abs(m["range_profile_peaks"][0]["range_m"] - 1.80) <= bin_m      # the chair, README's 1.80 m
+    assert abs(m["range_profile_peaks"][0]["range_m"] - 1.80) <= bin_m      # the chair, docs/real_grid_scan.md's 1.80 m
     assert abs(m["targets"]["chair"]["range_m"] - 1.80) <= bin_m
     assert abs(m["targets"]["wall"]["range_m"] - 3.16) <= bin_m
     chair, seen = m["targets"]["chair"], m["depth_targets"]["chair"]
