@@ -148,7 +148,7 @@ def test_the_checker_catches_a_wrong_name_and_a_wrong_path():
         "x: path `sim/fmcw2.py` does not exist", "x: `millipcd.imaging.range.range_fftt` does not resolve",
         "x: `millipcd.nomodule.f` does not resolve"]
     assert _missing("x", "`sim/path_counts` (an HDF5 name), `cap.adc[i]`, `meshes/GROUP.ply`") == []
-    # the signature CONTRACTS.md gave range_fft before radar= joined it, and a wrong default
+    # range_fft without its radar= parameter, and with a wrong default
     assert _signature_errors("millipcd.imaging.range.range_fft", 'adc, window="hann", pad=1')
     assert _signature_errors("millipcd.imaging.range.range_fft", "adc, radar=None, window='hamming'")
     assert not _signature_errors("millipcd.imaging.range.range_fft", "adc, radar=None, window='hann'")

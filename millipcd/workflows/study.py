@@ -25,8 +25,8 @@ from pathlib import Path
 from millipcd.errors import RunFailed
 
 
-# Default sizes: what was run for the tables of docs/study.md (scripts/train_shipped_weights.sh builds the same two
-# datasets): ~1.5 h of simulation, ~1 h of training and 4 min of evaluation on the 2-core CPU, shared.
+# Default sizes: what was run for the tables of docs/study.md (scripts/train_shipped_weights.sh builds the
+# same two datasets; the times are in docs/study.md).
 @dataclass(frozen=True)
 class StudyConfig:
     rooms_a: int = 40
