@@ -11,7 +11,7 @@ demo: setup
 
 test: setup
 	.venv/bin/ruff check .
-	.venv/bin/python -m pytest tests
+	.venv/bin/python -m pytest -n 2 tests   # pytest-xdist: one worker per core
 
 bench: setup
 	.venv/bin/python benchmarks/bench_imaging.py
