@@ -10,7 +10,8 @@ demo: setup
 	.venv/bin/millipcd demo -o $(OUT)
 
 test: setup
-	.venv/bin/python -m pytest tests
+	.venv/bin/ruff check .
+	.venv/bin/python -m pytest -n 2 tests   # pytest-xdist: one worker per core
 
 bench: setup
 	.venv/bin/python benchmarks/bench_imaging.py
