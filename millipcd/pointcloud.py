@@ -240,17 +240,17 @@ def read_ply(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         raise ValueError(f"{path}: not a PLY file")
     lines = head[:end].decode("ascii", "replace").splitlines()
     if "format binary_little_endian 1.0" in lines:
-        elements = [l for l in lines if l.startswith("element ")]
+        elements = [line for line in lines if line.startswith("element ")]
         if elements and elements[0].split()[1] == "vertex":
             n = int(elements[0].split()[2])
             props, started = [], False
-            for l in lines:
-                if l.startswith("element "):
+            for line in lines:
+                if line.startswith("element "):
                     if started:
                         break
-                    started = l.split()[1] == "vertex"
-                elif started and l.startswith("property ") and "list" not in l:
-                    _, t, name = l.split()
+                    started = line.split()[1] == "vertex"
+                elif started and line.startswith("property ") and "list" not in line:
+                    _, t, name = line.split()
                     props.append((name, "<" + _NP_TYPES[t]))
             data = np.fromfile(path, dtype=props, count=n, offset=end + len(b"end_header\n"))
             if len(data) != n:
