@@ -150,7 +150,7 @@ def checkpoints(tmp_path_factory):
     save_checkpoint(root / "millipcd.pt", MilliPCD(preset("small", input_points=64, output_points=128)))
     data = _dataset(root / "ds", n_test=4, n_train=2, toy=True)
     train_deeppoint(data, root / "dp", epochs=1, batch_size=2, progress=False,
-                    model=dict(encoder=(16, 32), decoder=(32,), disc_encoder=(16,), disc_head=(8,)))
+                    model_options=dict(encoder=(16, 32), decoder=(32,), disc_encoder=(16,), disc_head=(8,)))
     return data, root / "millipcd.pt", root / "dp" / "last.pt"
 
 

@@ -87,7 +87,7 @@ DEEPPOINT_SCRIPT = textwrap.dedent("""
     torch.set_num_threads(1)
     from millipcd.baselines.deeppoint import train_deeppoint
     s = train_deeppoint(sys.argv[1], sys.argv[2], epochs=2, batch_size=int(sys.argv[3]), val_every=1,
-                        progress=False, model=dict(encoder=(32, 64), decoder=(64,), disc_encoder=(32, 64),
+                        progress=False, model_options=dict(encoder=(32, 64), decoder=(64,), disc_encoder=(32, 64),
                                                    disc_head=(32,)))
     print("SUMMARY", json.dumps(s))
 """)
