@@ -19,7 +19,20 @@ recording's own blind estimate (``Receiver.with_image_db``, what a user does for
 that the estimate reads back what the model puts in next to the scene, leakage, floor and DC.
 Target: every statistic within 3 dB (dB figures) or 25 % (counts, metres, number of peaks) of the real one.
 
-    .venv/bin/python benchmarks/real_vs_sim.py [--frames 4]
+Scene section (``scene``): the grid recording against its ray-traced office, ``scenes.builtin("grid_scan_office")``
+simulated at the recording's poses as ``millipcd hw grid-scan`` does (``millipcd.workflows.real_grid.simulate_grid``:
+one trace per 16 positions, 2e4 rays, the default receiver; ``--positions N``: every (192 / N)-th position,
+one trace per 16 / (192 / N) of them, so the traces stay 12). Both sides, the same positions:
+(a) static floor and per-chirp peak/median (``adcstats``, median over frames), within 3 dB;
+(b) the per-chirp peak level of the chair (1.60-1.88 m) and of the TV and wall behind it (3.04-3.32 m)
+(``grid_profiles.WINDOWS``: median over chirps and channels of the window's largest bin) within 3 dB, and
+those peaks over the chirp's median bin within 6 dB;
+(c) the frame-mode coarse clouds (``millipcd.imaging.image_frames``, the network's input): points per
+position, the share of the points in the depth image's view (``real_grid.crop``) lying more than 0.2 m from
+its surfaces (the depth image as points, zero camera offset), and the 10/50/90 % quantiles of the points'
+SNR, within 25 %.
+
+    .venv/bin/python benchmarks/real_vs_sim.py [--frames 4] [--positions 48] [--skip-scene]
 """
 
 from __future__ import annotations
@@ -108,9 +121,138 @@ def within(key, real, sim):
     return abs(sim - real) <= 0.25 * abs(real)
 
 
+# ---- scene section: the grid recording against its simulated office ------------------------------------
+SCENE_DB = ("static_floor_dbfs", "peak_median_chirp_db", "chair_dbfs", "tv_dbfs")     # within 3 dB
+SCENE_OVER = ("chair_over_median_db", "tv_over_median_db")                            # within 6 dB
+SCENE_REL = ("points_per_position", "share_far_from_depth", "snr_p10_db", "snr_p50_db", "snr_p90_db")  # 25 %
+SCENE_STATS = SCENE_DB + SCENE_OVER + SCENE_REL
+
+
+def grid_subset(positions: int, total: int = 192) -> tuple[np.ndarray, int]:
+    """(indices int [N] of every (total / N)-th position, keyframe_every keeping one trace per 16 positions)."""
+    stride = max(1, total // max(1, positions))
+    return np.arange(0, total, stride)[:positions], max(1, 16 // stride)
+
+
+def real_grid_capture(out_dir) -> Path:
+    """The grid recording imported (``hw import-grid``) into ``out_dir``/scan.capture.h5."""
+    from hardware.grid import import_grid
+
+    path = Path(out_dir) / "scan.capture.h5"
+    import_grid(REAL / "iwr6843isk_sar_grid_zhuoming34" / "sardata", path, overwrite=True, log=lambda *a, **k: None)
+    return path
+
+
+def depth_cloud() -> np.ndarray:
+    """float64 [M, 3] the depth image's surfaces as points in the radar frame (zero camera offset), cropped."""
+    from millipcd.workflows.real_grid import crop, default_recording, depth_points, voxel_downsample
+
+    raw, _ = depth_points(default_recording())
+    return voxel_downsample(crop(raw))
+
+
+def scene_stats(adc, poses, radar, depth) -> dict:
+    """The scene statistics (module docstring) of grid frames ``adc`` complex [F, L, T, R, N] at ``poses``
+    float64 [F, 4, 4] (the capture's world frame), against ``depth`` float [M, 3] [m]."""
+    from scipy.spatial import cKDTree
+
+    from grid_profiles import WINDOWS
+    from millipcd.imaging import adcstats
+    from millipcd.imaging.pipeline import image_frames
+    from millipcd.workflows.real_grid import crop
+
+    x = np.asarray(adc)
+    per = [adcstats.all_stats(f) for f in x]
+    out = {k: float(np.median([p[k] for p in per])) for k in ("static_floor_dbfs", "peak_median_chirp_db")}
+    power = (np.abs(adcstats.range_spectrum(x)) ** 2).reshape(-1, x.shape[-1])
+    median_db = 10 * np.log10(np.maximum(np.median(power, -1), 1e-30))
+    rb = float(radar.range_bin)
+    for name, key in zip(WINDOWS, ("chair", "tv")):
+        lo, hi = WINDOWS[name]
+        k = np.arange(int(np.ceil(lo / rb)), int(np.floor(hi / rb)) + 1)
+        peak_db = 10 * np.log10(np.maximum(power[:, k].max(-1), 1e-30))
+        out[f"{key}_dbfs"] = float(np.median(peak_db))
+        out[f"{key}_over_median_db"] = float(np.median(peak_db - median_db))
+    cloud = image_frames(x, poses, radar, mode="frame", progress=False)
+    out["points_per_position"] = len(cloud) / len(x)
+    seen = crop(cloud.xyz)
+    d = cKDTree(depth).query(seen)[0] if len(seen) else np.zeros(0)
+    out["share_far_from_depth"] = float(np.mean(d > 0.2)) if len(d) else float("nan")
+    snr = np.asarray(cloud.attributes["snr_db"], np.float64)
+    for q in (10, 50, 90):
+        out[f"snr_p{q}_db"] = float(np.percentile(snr, q)) if len(snr) else float("nan")
+    return out
+
+
+def simulate_office(radar, poses, work_dir, room=None, rays: int = 20_000, keyframe_every: int = 16,
+                    seed: int = 0) -> np.ndarray:
+    """complex [F, L, T, R, N]: ``room`` (default ``scenes.builtin("grid_scan_office")``) simulated at the
+    grid ``poses`` [F, 4, 4] as ``millipcd hw grid-scan`` does (its room saved to ``work_dir``/room first)."""
+    import scenes
+    from millipcd.capture import Capture
+    from millipcd.workflows.real_grid import simulate_grid
+    from scenes.grid_office import room_T_radar
+
+    room = room if room is not None else scenes.builtin("grid_scan_office")
+    room_dir = room.save(Path(work_dir) / "room", preview=False)
+    sim_path = Path(work_dir) / "sim.capture.h5"
+    simulate_grid(room_dir, sim_path, radar, poses, room_T_radar(), seed=seed, rays=rays,
+                  keyframe_every=keyframe_every)
+    with Capture(sim_path) as c:
+        return np.asarray(c.adc[:])
+
+
+def scene_within(key, real, sim) -> bool:
+    if key in SCENE_DB:
+        return abs(sim - real) <= 3.0
+    if key in SCENE_OVER:
+        return abs(sim - real) <= 6.0
+    return abs(sim - real) <= 0.25 * abs(real)
+
+
+def scene_rows(real: dict, sim: dict) -> dict:
+    """{statistic: {real, sim, diff, met}} of two ``scene_stats`` dicts."""
+    return {k: {"real": round(real[k], 3), "sim": round(sim[k], 3), "diff": round(sim[k] - real[k], 3),
+                "met": bool(scene_within(k, real[k], sim[k]))} for k in SCENE_STATS}
+
+
+def print_scene_table(rows: dict) -> None:
+    print(f"{'statistic':24s} {'real':>9s} {'sim':>9s} {'diff':>8s} {'met':>5s}  target")
+    for k, r in rows.items():
+        target = "3 dB" if k in SCENE_DB else "6 dB" if k in SCENE_OVER else "25 %"
+        print(f"{k:24s} {r['real']:9.3f} {r['sim']:9.3f} {r['diff']:+8.3f} {'yes' if r['met'] else 'NO':>5s}  {target}")
+
+
+def scene_section(positions: int = 192, rays: int = 20_000, room=None) -> dict:
+    """The grid recording against its simulated office at ``positions`` of its 192 poses (see the module)."""
+    import tempfile
+
+    from millipcd.capture import Capture
+
+    idx, every = grid_subset(positions)
+    t0 = time.time()
+    with tempfile.TemporaryDirectory(prefix="real-vs-sim-") as tmp:
+        with Capture(real_grid_capture(tmp)) as c:
+            radar, poses, real_adc = c.radar, np.asarray(c.world_T_radar)[idx], np.asarray(c.adc[idx.tolist()])
+        depth = depth_cloud()
+        real = scene_stats(real_adc, poses, radar, depth)
+        t1 = time.time()
+        sim = scene_stats(simulate_office(radar, poses, tmp, room, rays, every), poses, radar, depth)
+    rows = scene_rows(real, sim)
+    print(f"\nscene: grid recording against scenes.builtin('grid_scan_office'), {len(idx)} of 192 positions, "
+          f"{rays} rays, one trace per {every} positions")
+    print_scene_table(rows)
+    return {"positions": int(len(idx)), "rays": rays, "keyframe_every": every, "stats": rows,
+            "met": sum(r["met"] for r in rows.values()), "of": len(rows),
+            "sim_wall_s": round(time.time() - t1, 1), "wall_s": round(time.time() - t0, 1)}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=4, help="simulated frames per recording (median of their stats)")
+    ap.add_argument("--positions", type=int, default=192, help="grid positions of the scene section (of 192)")
+    ap.add_argument("--rays", type=int, default=20_000, help="rays per trace of the scene section")
+    ap.add_argument("--skip-scene", action="store_true", help="only the receiver statistics (point targets)")
     args = ap.parse_args()
     from sim.receiver import Receiver
 
@@ -146,6 +288,8 @@ def main():
                          "trimmed_samples": trimmed, "stats": rows,
                          "within": sum(v["within"] for v in default.values()), "of": len(default),
                          "board_iq": {"iq_gain": board.iq_gain, "iq_phase_deg": board.iq_phase_deg}}
+    if not args.skip_scene:
+        results["scene"] = scene_section(args.positions, args.rays)
     results["wall_s"] = round(time.time() - t0, 1)
     results["receiver"] = Receiver().__dict__
     print(json.dumps(results))

@@ -25,6 +25,9 @@ Where the numbers come from
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from math import comb
+
+import numpy as np
 
 # Sionna RT ITU materials defined at 60 GHz (the contract with sim/).
 ITU_60GHZ = ("concrete", "plasterboard", "glass", "wood", "metal", "floorboard", "ceiling_board", "chipboard")
@@ -42,16 +45,76 @@ ITU_ABCD = {
 }
 
 
+PATTERNS = ("lambertian", "directive", "backscattering")
+REFERENCE_FREQUENCY_HZ = 61.5e9      # the middle of the IWR6843's 60-64 GHz band
+C0 = 299_792_458.0                   # [m/s]
+
+
+def rayleigh_factor(roughness_m: float, frequency_hz: float = REFERENCE_FREQUENCY_HZ, cos_theta=1.0):
+    """Power factor of a rough surface's specular return against a smooth one's (Kirchhoff, Gaussian
+    heights): rho^2 = exp(-(4 pi sigma cos(theta) / lambda)^2), sigma the rms height [m]."""
+    g = (4 * np.pi * roughness_m * np.asarray(cos_theta) * frequency_hz / C0) ** 2
+    return np.exp(-g)
+
+
+def scattering_from_roughness(roughness_m: float, frequency_hz: float = REFERENCE_FREQUENCY_HZ) -> float:
+    """Sionna's scattering coefficient S for an rms height ``roughness_m`` [m]: its effective-roughness model
+    scales the specular field by sqrt(1 - S^2), so S^2 = 1 - rho^2 at normal incidence, the only incidence at
+    which a plane returns specularly to a monostatic radar."""
+    return float(np.sqrt(1.0 - rayleigh_factor(roughness_m, frequency_hz)))
+
+
+def monostatic_pattern(cos_theta, pattern: str = "lambertian", alpha_r: int = 1, alpha_i: int = 1,
+                       lambda_: float = 1.0) -> np.ndarray:
+    """Sionna RT's scattering pattern f_s(k_i, k_o) [1/sr] evaluated back towards the source (k_o = -k_i), at
+    incidence cos(theta) (float [M]): the Lambertian cos(theta)/pi, or Degli-Esposti's directive /
+    backscattering lobes (``sionna.rt.BackscatteringPattern``: the specular lobe gives cos^(2 alpha_r)(theta)
+    back to a monostatic radar, the backscatter lobe 1), normalised over the hemisphere as Sionna does."""
+    c = np.clip(np.abs(np.asarray(cos_theta, np.float64)), 0.0, 1.0)
+    if pattern == "lambertian":
+        return c / np.pi
+    lam = 1.0 if pattern == "directive" else float(lambda_)
+    a_i = 1 if pattern == "directive" else int(alpha_i)
+    w = lam * c ** (2 * int(alpha_r)) + (1 - lam)
+    s2 = 1.0 - c * c
+
+    def norm(alpha):      # F_alpha of Degli-Esposti et al. 2007, eq. (14), as Sionna evaluates it
+        f, k = np.zeros_like(c), np.zeros_like(c)
+        for j in range(alpha + 1):
+            if j % 2 == 0:
+                i_j = 2 * np.pi / (j + 1)
+            else:
+                n = (j - 1) // 2
+                k = k + s2 ** n * comb(2 * n, n) / 4.0 ** n
+                i_j = c * k * 2 * np.pi / (j + 1)
+            f = f + i_j * comb(alpha, j)
+        return f / 2.0 ** alpha
+
+    return w / (lam * norm(int(alpha_r)) + (1 - lam) * norm(a_i))
+
+
 @dataclass(frozen=True)
 class Material:
-    """One material group of a room: what Sionna needs (``itu``, ``thickness_m``, ``scattering_coefficient``)
-    plus a preview colour and a human description."""
+    """One material group of a room: what Sionna needs (``itu``, ``thickness_m``, ``scattering_coefficient``,
+    the scattering pattern) plus a preview colour and a human description.
+
+    ``roughness_m``: rms surface height [m]; when set, the scattering coefficient at a frequency is
+    :func:`scattering_from_roughness` of it (``scattering_at``) and ``scattering_coefficient`` is that value at
+    :data:`REFERENCE_FREQUENCY_HZ`; when None (room folders written before roughness was stored),
+    ``scattering_coefficient`` is used at every frequency. ``pattern``: one of :data:`PATTERNS`; ``alpha_r``,
+    ``alpha_i`` (integers >= 1) and ``lambda_`` (in [0, 1]) are the lobe parameters of Sionna's
+    ``DirectivePattern`` (alpha_r) and ``BackscatteringPattern`` (all three)."""
 
     itu: str
     thickness_m: float
     scattering_coefficient: float
     color: tuple[float, float, float]
     description: str = ""
+    roughness_m: float | None = None
+    pattern: str = "lambertian"
+    alpha_r: int = 1
+    alpha_i: int = 1
+    lambda_: float = 1.0
 
     def __post_init__(self):
         if self.itu not in ITU_60GHZ:
@@ -59,6 +122,33 @@ class Material:
                              f"(one of {', '.join(ITU_60GHZ)})")
         if not (self.thickness_m > 0 and 0.0 <= self.scattering_coefficient <= 1.0):
             raise ValueError(f"material {self.itu}: thickness_m must be > 0 and scattering_coefficient in [0, 1]")
+        if self.roughness_m is not None and not (0.0 <= self.roughness_m < 0.05):
+            raise ValueError(f"material {self.itu}: roughness_m must be in [0, 0.05) m (got {self.roughness_m})")
+        if self.pattern not in PATTERNS:
+            raise ValueError(f"material {self.itu}: pattern must be one of {', '.join(PATTERNS)} (got {self.pattern!r})")
+        if not (int(self.alpha_r) == self.alpha_r >= 1 and int(self.alpha_i) == self.alpha_i >= 1
+                and 0.0 <= self.lambda_ <= 1.0):
+            raise ValueError(f"material {self.itu}: alpha_r and alpha_i must be integers >= 1 and lambda_ in [0, 1] "
+                             f"(got {self.alpha_r}, {self.alpha_i}, {self.lambda_})")
+
+    def scattering_at(self, frequency_hz: float) -> float:
+        """The scattering coefficient S at ``frequency_hz`` [Hz]."""
+        if self.roughness_m is None:
+            return self.scattering_coefficient
+        return scattering_from_roughness(self.roughness_m, frequency_hz)
+
+    def pattern_kwargs(self) -> dict:
+        """Keyword arguments of Sionna's ``RadioMaterial`` for the scattering pattern."""
+        if self.pattern == "directive":
+            return {"scattering_pattern": "directive", "alpha_r": int(self.alpha_r)}
+        if self.pattern == "backscattering":
+            return {"scattering_pattern": "backscattering", "alpha_r": int(self.alpha_r),
+                    "alpha_i": int(self.alpha_i), "lambda_": float(self.lambda_)}
+        return {"scattering_pattern": "lambertian"}
+
+    def monostatic(self, cos_theta) -> np.ndarray:
+        """This material's scattering pattern back towards the source (:func:`monostatic_pattern`) [1/sr]."""
+        return monostatic_pattern(cos_theta, self.pattern, self.alpha_r, self.alpha_i, self.lambda_)
 
     def to_json(self) -> dict:
         d = asdict(self)
@@ -67,10 +157,13 @@ class Material:
 
     @classmethod
     def from_json(cls, d: dict) -> "Material":
+        r = d.get("roughness_m")
         return cls(itu=d["itu"], thickness_m=float(d["thickness_m"]),
                    scattering_coefficient=float(d["scattering_coefficient"]),
                    color=tuple(float(c) for c in d.get("color", (0.5, 0.5, 0.5))),
-                   description=str(d.get("description", "")))
+                   description=str(d.get("description", "")), roughness_m=None if r is None else float(r),
+                   pattern=str(d.get("pattern", "lambertian")), alpha_r=int(d.get("alpha_r", 1)),
+                   alpha_i=int(d.get("alpha_i", 1)), lambda_=float(d.get("lambda_", 1.0)))
 
 
 def permittivity(itu: str, frequency_hz: float = 61.5e9) -> tuple[float, float]:

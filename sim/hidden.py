@@ -21,8 +21,9 @@ position (``HiddenScatterers``):
   ``max_visible_points``, kind DIFFUSE) stand in for Sionna's single-bounce diffuse paths
   (``SimConfig.diffuse = "fixed"``), so the speckle evolves with the radar's motion instead of being
   redrawn at every trace. Amplitude: the radar equation |a| = lambda sqrt(sigma) / ((4 pi)^1.5 R^2) of a
-  Lambertian patch, sigma = 4 S^2 |R|^2 cos^2(theta) dA (S the scattering coefficient, R the slab
-  reflection coefficient of its material at normal incidence, as Sionna's diffuse model), times the
+  patch, sigma = 4 pi S^2 |R|^2 f_s cos(theta) dA (S the scattering coefficient, R the slab reflection
+  coefficient of its material at normal incidence, f_s the material's scattering pattern back towards the
+  radar, as Sionna's diffuse model; Lambertian f_s = cos(theta) / pi gives 4 S^2 |R|^2 cos^2(theta) dA), times the
   two-way transmission T^2 of every surface crossed, and a fixed random phase per point (roughness).
 
 ``tests/sim/test_hidden.py`` checks the diffuse amplitude against Sionna's own diffuse scatter on a
@@ -125,13 +126,15 @@ class HiddenScatterers:
         # the specular reflection coefficient Sionna applies: slab, normal incidence (monostatic), reduced
         # by sqrt(1 - S^2) for roughness
         slabs = [slab_coefficients(m.itu, m.thickness_m, self.frequency) for m in mats]
-        self.specular_gamma = np.array([s[0] * np.sqrt(1 - m.scattering_coefficient ** 2) for s, m in zip(slabs, mats)])
+        self.specular_gamma = np.array([s[0] * np.sqrt(1 - m.scattering_at(self.frequency) ** 2)
+                                        for s, m in zip(slabs, mats)])
         # Lambertian sigma with the slab's reflection coefficient, as Sionna's diffuse model uses (multiple
         # reflections inside a 12.5 mm board: |R_slab| = 1.29 |Gamma_half-space| for plasterboard at 62 GHz)
         self.gamma = np.array([abs(s[0]) for s in slabs])
         # one-face transmission as Sionna applies it (slab, normal incidence; phase as Sionna's)
         self.transmission = np.array([s[2] for s in slabs])
-        self.scattering = np.array([m.scattering_coefficient for m in mats])
+        self.scattering = np.array([m.scattering_at(self.frequency) for m in mats])
+        self._lobes = [m.monostatic for m in mats]              # f_s back towards the radar [1/sr]
         self.opaque = np.array([m.itu == "metal" for m in mats])
         # Mitsuba shape pointer -> group index, to know what a ray crossed
         self._shape_group = {}
@@ -209,7 +212,10 @@ class HiddenScatterers:
         r_i = r[idx]
         cos = np.abs(np.einsum("ij,ij->i", self.normals[idx], d[idx])) / r_i
         g = self.group[idx]
-        sigma = 4 * (self.scattering[g] * self.gamma[g]) ** 2 * cos ** 2 * self.area[idx]
+        lobe = np.empty_like(cos)
+        for gi in np.unique(g):
+            lobe[g == gi] = self._lobes[gi](cos[g == gi])
+        sigma = 4 * np.pi * (self.scattering[g] * self.gamma[g]) ** 2 * lobe * cos * self.area[idx]
         amp = self.wavelength * np.sqrt(sigma) / ((4 * np.pi) ** 1.5 * r_i ** 2) * trans[keep_m] \
             * np.exp(1j * self.phase[idx])
         crossed = np.zeros(len(self.points), int)

@@ -88,8 +88,9 @@ class RoomTracer:
         objects = []
         for group, path in mesh_files.items():
             m = room.materials[group]
+            # S from the material's roughness at this frequency, and its scattering lobe (scenes.materials)
             mat = rt.ITURadioMaterial(name=f"mat-{group}", itu_type=m.itu, thickness=m.thickness_m,
-                                      scattering_coefficient=m.scattering_coefficient)
+                                      scattering_coefficient=m.scattering_at(float(frequency)), **m.pattern_kwargs())
             objects.append(rt.SceneObject(fname=str(path), name=f"obj-{group}", radio_material=mat))
         self.scene.edit(add=objects)
         self.scene.tx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
