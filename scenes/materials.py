@@ -173,20 +173,53 @@ def permittivity(itu: str, frequency_hz: float = 61.5e9) -> tuple[float, float]:
     return a * f ** b, c * f ** d
 
 
-# Material groups: the key is the group name, used for meshes/GROUP.ply and room.json "materials".
-MATERIALS: dict[str, Material] = {
-    "plasterboard_wall": Material("plasterboard", 0.0125, 0.25, (0.90, 0.88, 0.82), "painted gypsum stud wall"),
-    "concrete_wall": Material("concrete", 0.20, 0.40, (0.62, 0.62, 0.60), "poured concrete wall"),
-    "concrete_floor": Material("concrete", 0.20, 0.40, (0.50, 0.50, 0.50), "concrete floor slab"),
-    "concrete_ceiling": Material("concrete", 0.20, 0.40, (0.75, 0.75, 0.73), "concrete ceiling slab"),
-    "concrete_pillar": Material("concrete", 0.20, 0.40, (0.58, 0.58, 0.56), "concrete pillar"),
-    "floorboard": Material("floorboard", 0.015, 0.20, (0.66, 0.50, 0.30), "engineered wood floor"),
-    "ceiling_board": Material("ceiling_board", 0.015, 0.40, (0.95, 0.95, 0.93), "suspended mineral-fibre tiles"),
-    "glass": Material("glass", 0.006, 0.05, (0.55, 0.75, 0.90), "float glass pane"),
-    "wood": Material("wood", 0.025, 0.20, (0.55, 0.36, 0.20), "solid wood (doors, tables, frames)"),
-    "chipboard": Material("chipboard", 0.018, 0.25, (0.80, 0.70, 0.55), "melamine chipboard furniture"),
-    "metal": Material("metal", 0.001, 0.10, (0.35, 0.38, 0.42), "sheet steel (cabinets, frames, radiators)"),
-    "whiteboard": Material("metal", 0.001, 0.05, (0.97, 0.97, 0.99), "enamelled steel whiteboard"),
-    "upholstery": Material("chipboard", 0.018, 0.30, (0.25, 0.30, 0.45),
-                           "fabric over chipboard frame (fabric is nearly transparent at 60 GHz)"),
+# Global parameters the literature leaves open, fitted on the grid recording by benchmarks/calibrate_materials.py
+# (the same for every room): a common factor on the rms heights below, and the scattering lobe of every
+# rough material ((pattern, alpha_r, alpha_i, lambda_), Sionna's names).
+ROUGHNESS_SCALE = 1.0
+LOBE = ("lambertian", 1, 1, 1.0)
+
+
+def rough(itu: str, thickness_m: float, roughness_m: float, color, description: str,
+          scale: float = ROUGHNESS_SCALE, lobe=LOBE) -> Material:
+    """A material whose scattering coefficient comes from its rms height ``roughness_m`` [m] times ``scale``
+    (:func:`scattering_from_roughness` at :data:`REFERENCE_FREQUENCY_HZ`), with the scattering ``lobe``."""
+    r = roughness_m * scale
+    pattern, alpha_r, alpha_i, lambda_ = lobe
+    return Material(itu, thickness_m, round(scattering_from_roughness(r), 6), tuple(color), description,
+                    roughness_m=r, pattern=pattern, alpha_r=alpha_r, alpha_i=alpha_i, lambda_=lambda_)
+
+
+# rms surface heights [m] of each group's finish (the module docstring says where each comes from)
+ROUGHNESS_M = {
+    "plasterboard_wall": 0.15e-3, "concrete_wall": 0.3e-3, "concrete_floor": 0.3e-3, "concrete_ceiling": 0.3e-3,
+    "concrete_pillar": 0.3e-3, "floorboard": 0.05e-3, "ceiling_board": 0.5e-3, "glass": 1e-6, "wood": 0.05e-3,
+    "chipboard": 0.02e-3, "metal": 0.01e-3, "whiteboard": 2e-6, "upholstery": 0.3e-3,
 }
+
+# (itu, thickness [m], preview colour, description) of each group
+_GROUPS = {
+    "plasterboard_wall": ("plasterboard", 0.0125, (0.90, 0.88, 0.82), "painted gypsum stud wall"),
+    "concrete_wall": ("concrete", 0.20, (0.62, 0.62, 0.60), "poured concrete wall"),
+    "concrete_floor": ("concrete", 0.20, (0.50, 0.50, 0.50), "concrete floor slab"),
+    "concrete_ceiling": ("concrete", 0.20, (0.75, 0.75, 0.73), "concrete ceiling slab"),
+    "concrete_pillar": ("concrete", 0.20, (0.58, 0.58, 0.56), "concrete pillar"),
+    "floorboard": ("floorboard", 0.015, (0.66, 0.50, 0.30), "engineered wood floor"),
+    "ceiling_board": ("ceiling_board", 0.015, (0.95, 0.95, 0.93), "suspended mineral-fibre tiles"),
+    "glass": ("glass", 0.006, (0.55, 0.75, 0.90), "float glass pane"),
+    "wood": ("wood", 0.025, (0.55, 0.36, 0.20), "solid wood (doors, tables, frames)"),
+    "chipboard": ("chipboard", 0.018, (0.80, 0.70, 0.55), "melamine chipboard furniture"),
+    "metal": ("metal", 0.001, (0.35, 0.38, 0.42), "sheet steel (cabinets, frames, radiators)"),
+    "whiteboard": ("metal", 0.001, (0.97, 0.97, 0.99), "enamelled steel whiteboard"),
+    "upholstery": ("chipboard", 0.018, (0.25, 0.30, 0.45),
+                   "fabric over chipboard frame (fabric is nearly transparent at 60 GHz)"),
+}
+
+
+def build_materials(scale: float = ROUGHNESS_SCALE, lobe=LOBE) -> dict[str, Material]:
+    """Every material group with its rms height times ``scale`` and the scattering ``lobe``."""
+    return {g: rough(itu, t, ROUGHNESS_M[g], color, desc, scale, lobe) for g, (itu, t, color, desc) in _GROUPS.items()}
+
+
+# Material groups: the key is the group name, used for meshes/GROUP.ply and room.json "materials".
+MATERIALS: dict[str, Material] = build_materials()
