@@ -103,7 +103,8 @@ def main():
             rows = scene_rows(real, sim)
             res = residuals(rows)
             cost = float(np.mean(np.square(list(res.values()))))
-            results.append({"scale": k, "lobe": list(lobe), "cost": round(cost, 3), "met": sum(r["met"] for r in rows.values()),
+            results.append({"scale": k, "lobe": list(lobe), "cost": round(cost, 3),
+                            "met": sum(r["met"] for r in rows.values()),
                             "residuals": {s: round(v, 2) for s, v in res.items()}, "rows": rows,
                             "wall_s": round(time.time() - t1, 1)})
             print(f"k {k:4.2f} lobe {':'.join(map(str, lobe)):24s} cost {cost:7.2f} met {results[-1]['met']:2d}/"
@@ -115,7 +116,7 @@ def main():
     print(f"\nchosen: roughness scale k = {best['scale']} (ROUGHNESS_SCALE = {ROUGHNESS_SCALE * best['scale']:g}), "
           f"lobe {tuple(best['lobe'])}, cost {best['cost']}, {len(idx)} positions, {args.rays} rays")
     print_scene_table(best["rows"])
-    print(json.dumps({"positions": int(len(idx)), "rays": args.rays, "roughness_scale_in_force": ROUGHNESS_SCALE,
+    print(json.dumps({"positions": len(idx), "rays": args.rays, "roughness_scale_in_force": ROUGHNESS_SCALE,
                       "chosen": {"scale": best["scale"], "roughness_scale": ROUGHNESS_SCALE * best["scale"],
                                  "lobe": best["lobe"], "cost": best["cost"]},
                       "candidates": [{k: v for k, v in r.items() if k != "rows"} for r in results],

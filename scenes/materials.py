@@ -13,12 +13,32 @@ Where the numbers come from
   concrete partition 0.2 m; chipboard 18 mm and solid-wood 25 mm furniture panels; engineered
   floorboard 15 mm; mineral-fibre ceiling tile 15 mm; sheet steel 1 mm (irrelevant: metal reflects).
   A stud wall is built as a box ~0.1 m deep, so a ray through it crosses two 12.5 mm boards, as in reality.
-- ``scattering_coefficient`` S (Sionna's effective-roughness model, 0 = purely specular): assumptions
-  within the range fitted to indoor mm-wave measurements (Pascual-Garcia et al., IEEE Access 2016,
-  "On the importance of diffuse scattering model parameterization in indoor wireless channels at
-  mm-wave frequencies"; Degli-Esposti et al., IEEE TAP 2007, for the model): smooth glass and metal
-  low (0.05-0.1), painted plaster and furniture panels ~0.2-0.3, rough concrete and acoustic ceiling
-  tiles ~0.4. These are not measured for this project and are documented as such.
+- ``roughness_m`` sigma (rms surface height) -> ``scattering_coefficient`` S, Sionna's effective-roughness model
+  (Degli-Esposti et al., "Measurement and modelling of scattering from buildings", IEEE TAP 55(1), 2007, the
+  model Sionna RT implements: the specular field times sqrt(1 - S^2), the rest scattered diffusely).
+  Measured relation used: the specular power of a rough surface with Gaussian heights falls by the Rayleigh
+  (Kirchhoff) factor rho^2 = exp(-(4 pi sigma cos(theta) / lambda)^2) against a smooth one (Beckmann and
+  Spizzichino 1963; measured on smooth and rough walls by Landron, Feuerstein and Rappaport, "In situ
+  microwave reflection coefficient measurements for smooth and rough exterior wall surfaces", IEEE VTC 1993).
+  Mapping: S^2 = 1 - rho^2 at normal incidence, the one incidence at which a plane returns specularly to a
+  monostatic radar (``scattering_from_roughness``; ``tests/sim/test_roughness.py`` checks a rough plate's
+  traced specular return against the factor). At 60-64 GHz, indoor materials have been parameterised for
+  this model from measurements by Lu et al. (InterDigital, "Propagation characterization of an office building
+  in the 60 GHz band", EuCAP 2014: Lambert-law S of painted and unpainted building materials at 60 GHz),
+  Pascual-Garcia et al. (IEEE Access 4, 2016: Lambertian and directive parameters of indoor materials at
+  60 GHz) and Ju et al. (IEEE ICC 2019: drywall and other indoor surfaces, the directive model confirmed at
+  140 GHz). Their common finding is the ordering used here: glass, metal and laminates are nearly specular at
+  60 GHz, painted plaster, concrete and acoustic tiles scatter a large share. Their tables were not at hand
+  when these values were set: the per-group rms heights ``ROUGHNESS_M`` are ASSUMED typical finishes (float
+  glass 1 um; enamel 2 um; painted sheet steel 10 um; melamine 20 um; lacquered floorboard and planed wood
+  50 um; painted gypsum 0.15 mm; formed concrete 0.3 mm; upholstery fabric and folds 0.3 mm; fissured
+  mineral-fibre tile 0.5 mm), and what they leave open, one common factor on all of them (``ROUGHNESS_SCALE``)
+  and the scattering lobe of all (``LOBE``), is FITTED on the grid-scan recording's scene statistics by
+  ``benchmarks/calibrate_materials.py`` (docs/simulator_realism.md has the fit and its residuals). The factor
+  also absorbs what a wall carries at 5 mm wavelength besides its finish (sockets, frames, seams).
+- ``pattern``, ``alpha_r``, ``alpha_i``, ``lambda_``: Sionna's scattering lobe (Degli-Esposti 2007:
+  Lambertian, directive around the specular direction, or with a backscattering lobe towards the source);
+  ``monostatic_pattern`` evaluates it back towards the radar for ``sim.hidden``'s world-fixed diffuse points.
 - ``color``: RGB in [0, 1] for previews only.
 """
 
@@ -125,7 +145,8 @@ class Material:
         if self.roughness_m is not None and not (0.0 <= self.roughness_m < 0.05):
             raise ValueError(f"material {self.itu}: roughness_m must be in [0, 0.05) m (got {self.roughness_m})")
         if self.pattern not in PATTERNS:
-            raise ValueError(f"material {self.itu}: pattern must be one of {', '.join(PATTERNS)} (got {self.pattern!r})")
+            raise ValueError(f"material {self.itu}: pattern must be one of {', '.join(PATTERNS)} "
+                             f"(got {self.pattern!r})")
         if not (int(self.alpha_r) == self.alpha_r >= 1 and int(self.alpha_i) == self.alpha_i >= 1
                 and 0.0 <= self.lambda_ <= 1.0):
             raise ValueError(f"material {self.itu}: alpha_r and alpha_i must be integers >= 1 and lambda_ in [0, 1] "
@@ -156,7 +177,7 @@ class Material:
         return d
 
     @classmethod
-    def from_json(cls, d: dict) -> "Material":
+    def from_json(cls, d: dict) -> Material:
         r = d.get("roughness_m")
         return cls(itu=d["itu"], thickness_m=float(d["thickness_m"]),
                    scattering_coefficient=float(d["scattering_coefficient"]),

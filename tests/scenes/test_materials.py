@@ -52,9 +52,11 @@ def test_invalid_scattering_parameters_are_rejected(bad):
 def test_monostatic_pattern_equals_sionnas(pattern, kw):
     """The numpy pattern back towards the source is Sionna RT's own scattering pattern at k_o = -k_i."""
     pytest.importorskip("mitsuba")
-    import sim  # noqa: F401
+    import sim  # noqa: F401  (sets DRJIT_LIBLLVM_PATH before mitsuba is imported)
     import mitsuba as mi
     from sionna.rt.radio_materials.scattering_pattern import scattering_pattern_registry
+
+    import sim  # noqa: F401
 
     c = np.array([1.0, 0.9, 0.7, 0.3])
     s = np.sqrt(1 - c * c)
