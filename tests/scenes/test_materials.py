@@ -56,8 +56,6 @@ def test_monostatic_pattern_equals_sionnas(pattern, kw):
     import mitsuba as mi
     from sionna.rt.radio_materials.scattering_pattern import scattering_pattern_registry
 
-    import sim  # noqa: F401
-
     c = np.array([1.0, 0.9, 0.7, 0.3])
     s = np.sqrt(1 - c * c)
     ki, ko = mi.Vector3f(s, 0 * s, -c), mi.Vector3f(-s, 0 * s, c)
