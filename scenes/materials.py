@@ -197,8 +197,8 @@ def permittivity(itu: str, frequency_hz: float = 61.5e9) -> tuple[float, float]:
 # Global parameters the literature leaves open, fitted on the grid recording by benchmarks/calibrate_materials.py
 # (the same for every room): a common factor on the rms heights below, and the scattering lobe of every
 # rough material ((pattern, alpha_r, alpha_i, lambda_), Sionna's names).
-ROUGHNESS_SCALE = 1.0
-LOBE = ("lambertian", 1, 1, 1.0)
+ROUGHNESS_SCALE = 3.0
+LOBE = ("backscattering", 1, 20, 0.1)
 
 
 def rough(itu: str, thickness_m: float, roughness_m: float, color, description: str,
