@@ -38,6 +38,9 @@ class TraceOptions:
     keep: "all" | "specular" (paths with only specular/refraction interactions) | "diffuse" (paths with
     at least one diffuse interaction), applied to the solver's output (`millipcd simulate --specular-only`
     / `--diffuse-only`; the specularity study selects with ``SimConfig.paths`` instead).
+    multibounce_diffuse: about how many of the paths with a diffuse interaction and more than one bounce to
+    keep (``thin_multibounce_diffuse``; None: all). Rough rooms give thousands of them per pose carrying a few
+    per cent of the power (2049 paths, 2.2 % in the small office), and synthesis costs per path.
     """
 
     max_depth: int = 2
@@ -46,10 +49,13 @@ class TraceOptions:
     diffuse: bool = True
     refraction: bool = True
     keep: str = "all"
+    multibounce_diffuse: int | None = 300
 
     def __post_init__(self):
         if self.keep not in ("all", "specular", "diffuse"):
             raise ValueError(f"TraceOptions.keep must be 'all', 'specular' or 'diffuse', got {self.keep!r}")
+        if self.multibounce_diffuse is not None and self.multibounce_diffuse < 0:
+            raise ValueError(f"TraceOptions.multibounce_diffuse must be >= 0 or None (got {self.multibounce_diffuse})")
         if self.max_depth < 1 or self.rays < 1:
             raise ValueError(f"TraceOptions needs max_depth >= 1 and rays >= 1 (got {self.max_depth}, {self.rays})")
 
@@ -112,7 +118,36 @@ class RoomTracer:
                             max_num_paths_per_src=max(o.rays, 10_000), los=False,
                             specular_reflection=o.specular, diffuse_reflection=o.diffuse,
                             refraction=o.refraction, synthetic_array=True, seed=int(seed))
-        return to_return_paths(paths, p, o.keep)
+        out = to_return_paths(paths, p, o.keep)
+        if o.multibounce_diffuse is not None:
+            out = thin_multibounce_diffuse(out, o.multibounce_diffuse, seed)
+        return out
+
+
+def thin_multibounce_diffuse(paths: ReturnPaths, budget: int, seed: int = 0) -> ReturnPaths:
+    """Keep about ``budget`` of the ``paths`` that have a diffuse interaction and more than one bounce: path
+    i with probability q_i = min(1, c |a_i|) (c such that the q_i sum to ``budget``), its amplitude scaled by
+    1 / sqrt(q_i), which keeps the expected power and keeps the strong ones; the draw is fixed by ``seed``.
+    Every other path is kept as it is."""
+    m = ((paths.kind & DIFFUSE) > 0) & (paths.depth > 1)
+    idx = np.flatnonzero(m)
+    if len(idx) <= budget:
+        return paths
+    mag = np.abs(paths.a[idx]).astype(np.float64)
+    if budget == 0 or not np.any(mag > 0):
+        return paths.select(~m)
+    lo, hi = 0.0, budget / mag[mag > 0].min()
+    for _ in range(60):
+        c = 0.5 * (lo + hi)
+        lo, hi = (c, hi) if np.minimum(1.0, c * mag).sum() < budget else (lo, c)
+    q = np.minimum(1.0, hi * mag)
+    kept = np.random.default_rng([int(seed), 0x7415]).random(len(idx)) < q
+    a = paths.a.copy()
+    a[idx[kept]] = (a[idx[kept]] / np.sqrt(q[kept])).astype(a.dtype)
+    keep = ~m
+    keep[idx[kept]] = True
+    return ReturnPaths(a, paths.tau, paths.origin, paths.first, paths.last, paths.first_slides, paths.last_slides,
+                       paths.kind, paths.depth).select(keep)
 
 
 def to_return_paths(paths, origin, keep: str = "all") -> ReturnPaths:

@@ -133,3 +133,24 @@ def test_a_room_in_memory_traces_like_its_scene_folder(box_room):
     assert len(a) > 0
     np.testing.assert_array_equal(a.tau, b.tau)
     np.testing.assert_array_equal(a.a, b.a)
+
+
+def test_thin_multibounce_diffuse_keeps_the_budget_the_power_and_the_rest():
+    from sim.fmcw import SPECULAR
+    from sim.raytrace import thin_multibounce_diffuse
+
+    rng = np.random.default_rng(0)
+    n = 10_000
+    p = ReturnPaths.point_scatterers(rng.uniform(1, 4, (n + 10, 3)), np.exp(2j * np.pi * rng.random(n + 10)) * 1e-3,
+                                     (0, 0, 0))
+    p.kind[:] = DIFFUSE
+    p.depth[:n] = 2                                       # multi-bounce diffuse
+    p.kind[n:], p.depth[n:] = SPECULAR, 1                 # 10 specular paths, left alone
+    out = thin_multibounce_diffuse(p, 300, seed=1)
+    multi = (out.kind == DIFFUSE) & (out.depth == 2)
+    assert 250 <= multi.sum() <= 350                       # binomial: 300 +- 17
+    # equal amplitudes: q = 0.03 each, so the kept ones carry 1/0.03 times their power: the total is kept
+    assert np.sum(np.abs(out.a[multi]) ** 2) == pytest.approx(n * 1e-6, rel=0.15)
+    np.testing.assert_array_equal(out.a[~multi], p.a[n:])
+    assert len(thin_multibounce_diffuse(p, 300, seed=1)) == len(out)          # deterministic per seed
+    assert thin_multibounce_diffuse(p, n + 5, seed=1) is p                      # under budget: unchanged
