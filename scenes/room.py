@@ -195,8 +195,10 @@ def sample_ground_truth(room: Room, spacing: float | None = None, contact_tol: f
             for box in room.air:
                 inside |= box.contains(probe)
             q = q[inside]
-            pts.append(q); nrm.append(np.broadcast_to(n, q.shape)); owner.append(np.full(len(q), k))
-    P, N, O = np.concatenate(pts), np.concatenate(nrm), np.concatenate(owner)
+            pts.append(q)
+            nrm.append(np.broadcast_to(n, q.shape))
+            owner.append(np.full(len(q), k))
+    P, N, part_of = np.concatenate(pts), np.concatenate(nrm), np.concatenate(owner)
     probe = P + air_offset * N
     keep = np.ones(len(P), bool)
     # covered (on or in another part), or facing another part closer than air_offset; points are sorted by x
@@ -209,7 +211,7 @@ def sample_ground_truth(room: Room, spacing: float | None = None, contact_tol: f
             a, b = np.searchsorted(xs, lo[0] - tol, "left"), np.searchsorted(xs, hi[0] + tol, "right")
             idx = order[a:b]
             q = Q[idx]
-            idx = idx[np.all((q[:, 1:] >= lo[1:] - tol) & (q[:, 1:] <= hi[1:] + tol), axis=1) & (O[idx] != k)]
+            idx = idx[np.all((q[:, 1:] >= lo[1:] - tol) & (q[:, 1:] <= hi[1:] + tol), axis=1) & (part_of[idx] != k)]
             if len(idx):
                 keep[idx[p.contains(Q[idx], tol)]] = False
     return P[keep].astype(np.float32), N[keep].astype(np.float32)

@@ -270,9 +270,10 @@ class HiddenScatterers:
                 single = fid < 0
                 fid[single] = next_id + np.arange(single.sum())
                 next_id += int(single.sum())
-                cols["v0"].append(tri[:, 0]); cols["e1"].append(tri[:, 1] - tri[:, 0])
-                cols["e2"].append(tri[:, 2] - tri[:, 0]); cols["n"].append(np.asarray(mesh.face_normals, np.float64))
-                cols["fid"].append(fid); cols["area"].append(area); cols["group"].append(np.full(nf, gi))
+                for key, value in (("v0", tri[:, 0]), ("e1", tri[:, 1] - tri[:, 0]), ("e2", tri[:, 2] - tri[:, 0]),
+                                   ("n", np.asarray(mesh.face_normals, np.float64)), ("fid", fid), ("area", area),
+                                   ("group", np.full(nf, gi))):
+                    cols[key].append(value)
             self._faces = tuple(np.concatenate(cols[k]) for k in ("v0", "e1", "e2", "n", "fid", "area", "group"))
         return self._faces
 
