@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from millipcd.viz import inside, scene_bounds
+from millipcd.viz import OUTSIDE_TOLERANCE, inside, scene_bounds
 
 # Cloud colours for "colour by cloud" and the legend; red is left out because it marks the trajectory.
 PALETTE = ["#4c9be8", "#f5a623", "#5cc98a", "#c678dd", "#e5c07b", "#56b6c2", "#d19a66", "#98c379"]
@@ -92,7 +92,7 @@ def viewer_payload(clouds: dict, title: str = "", trajectory=None, colors=None, 
     colors = dict(colors or {})
     entries = []
     for i, (name, (xyz, attrs)) in enumerate(zip(names, parts)):
-        out_all = ~inside(xyz, room_lo, room_hi)
+        out_all = ~inside(xyz, room_lo - OUTSIDE_TOLERANCE, room_hi + OUTSIDE_TOLERANCE)
         pick = np.arange(len(xyz))
         if len(pick) > max_points:   # every point outside the room is kept (they are few, and what one looks for)
             rng = np.random.default_rng(i)
@@ -184,7 +184,7 @@ html,body{margin:0;height:100%;overflow:hidden;background:#2a2e34;color:#e6e6e6;
   <label><input type="radio" name="cm" value="cloud">cloud</label>
   <span id="attrmodes"></span></div>
 <div class="row" id="heightrow"><span id="zlo"></span><span id="bar"></span><span id="zhi"></span></div>
-<div class="row" id="outrow"><span class="sw" style="background:#e040c8"></span>outside the room box
+<div class="row" id="outrow"><span class="sw" style="background:#e040c8"></span>more than 0.3 m outside the room box
   (the first cloud's), in height colouring</div>
 <div class="row" id="framerow">frame <input type="range" id="frame" min="0" value="0" style="vertical-align:middle">
   <span id="framelabel"></span></div>

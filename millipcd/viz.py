@@ -59,6 +59,9 @@ def all_bounds(clouds: list, trajectory=None, room=None, margin: float = 0.03) -
 
 
 OUTSIDE_COLOR = "#e040c8"   # points outside the room box (magenta: neither viridis nor the trajectory's red)
+# [m] a point counts as outside only this far past the room box: a wall's own echoes scatter a few range bins
+# around its face; a ghost behind a mirror lies metres beyond it
+OUTSIDE_TOLERANCE = 0.3
 
 
 def inside(xyz: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -103,11 +106,11 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
     box = np.array([[room_lo[0], room_lo[1]], [room_hi[0], room_lo[1]], [room_hi[0], room_hi[1]],
                     [room_lo[0], room_hi[1]], [room_lo[0], room_lo[1]]])
     for i, (name, xyz) in enumerate(zip(names, arrays)):
-        keep = inside(xyz, room_lo, room_hi)
+        keep = inside(xyz, room_lo - OUTSIDE_TOLERANCE, room_hi + OUTSIDE_TOLERANCE)
         shown = _subsample(xyz[keep], max_points, seed=i)
         out_pts = xyz[~keep]
         size = float(np.clip(90 / np.sqrt(max(len(shown), 1)), 0.4, 4.0))  # sparse clouds get bigger dots
-        out_size = max(size, 2.0)
+        out_size = max(size, 1.0)
         ax = fig.add_subplot(grid[0, i], projection="3d")
         ax.scatter(shown[:, 0], shown[:, 1], shown[:, 2], c=shown[:, 2], cmap="viridis", norm=norm, s=size,
                    linewidths=0, depthshade=False)
@@ -135,7 +138,7 @@ def render_clouds(clouds: dict, path, title: str = "", max_points: int = 20000, 
                     linewidths=0)
         top.plot(box[:, 0], box[:, 1], color="0.55", lw=0.7, ls="--", label="room box")
         top.scatter(out_pts[:, 0], out_pts[:, 1], color=OUTSIDE_COLOR, s=out_size * 0.8, linewidths=0,
-                    label=f"{len(out_pts):,} outside the room box")
+                    label=f"{len(out_pts):,} > {OUTSIDE_TOLERANCE:g} m outside the room box")
         if traj is not None:
             top.plot(traj[:, 0], traj[:, 1], color=TRAJECTORY_COLOR, lw=1.2, label="radar path")
             top.scatter(traj[0, 0], traj[0, 1], color=TRAJECTORY_COLOR, s=14, label="start")
