@@ -27,7 +27,8 @@ speckle jumped at each keyframe; the fixed points' returns evolve with the radar
 power seen through the antennas in the small office; they are still redrawn per trace).
 
 Threads: the next block's keyframe is traced (Sionna, ``sim.hidden``: Dr.Jit and numpy, mostly outside the
-GIL) on a second thread while the current block is synthesised (torch, one thread), and frames are committed
+GIL) on the main thread, where the scene was built, while a worker synthesises the current block (torch, one
+thread): Dr.Jit ray casts from a second thread crashed the LLVM backend now and then. Frames are committed
 to the capture a block at a time (``CaptureWriter.append_frames``), so a killed run keeps its last complete
 block.
 
@@ -162,8 +163,9 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     synthesise its block (after ``config.paths`` selected them): for studies of which path made what.
 
     Returns figures: frames written, wall and CPU time (all threads of this process) and frames per
-    second of each, time spent tracing (+ hidden scatter, on the tracing thread, overlapped with synthesis),
-    waiting for it, and synthesising (+ writing; frames are committed a block of ``keyframe_every`` at a time).
+    second of each, time spent tracing (+ hidden scatter, on the main thread, overlapped with the previous
+    block's synthesis), waiting for that synthesis, and synthesising (on a worker thread; frames are committed
+    a block of ``keyframe_every`` at a time).
     """
     import torch
 
@@ -215,50 +217,64 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
             blocks = list(range(start // K, (n + K - 1) // K)) if start < n else []
 
             def keyframe(block):
-                """(key, paths, stats, hidden count, seconds) of a block: run on the tracing thread."""
+                """(key, paths, stats, hidden count, seconds) of a block: Dr.Jit, on the thread that built the scene."""
                 t0 = time.perf_counter()
                 key = min(block * K + K // 2, n - 1)
                 paths = tracer.trace(traj.world_T_radar[key, :3, 3], seed=_trace_seed(config.seed, block))
                 paths, n_hidden = keyframe_paths(paths, hidden, traj.world_T_radar[key], config)
                 return key, paths, paths.stats(), n_hidden, time.perf_counter() - t0
 
-            # The next block's keyframe is traced (Dr.Jit, numpy: mostly outside the GIL) on another thread while
-            # this block is synthesised (torch, one thread): two cores busy instead of one in turn. The ground
-            # truth's visibility runs beside the first trace and is written before the first frame (SWMR allows
+            def synthesise(frames, paths):
+                """complex64 [frames, loop, tx, rx, sample] of a block and its seconds: torch, on the worker."""
+                t0 = time.perf_counter()
+                adc = np.empty((len(frames),) + radar.frame_shape, np.complex64)
+                for j, f in enumerate(frames):
+                    g = torch.Generator().manual_seed(_noise_seed(config.seed, f))
+                    adc[j] = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g,
+                                       noise=config.noise)
+                return adc, time.perf_counter() - t0
+
+            # Block b is synthesised (torch, one thread) on a worker while the main thread traces block b + 1:
+            # two cores busy instead of one in turn. Dr.Jit stays on the main thread, where the scene was built:
+            # ray casts from another thread crashed the LLVM backend now and then. The ground truth's
+            # visibility (Embree) runs beside the first trace and is written before the first frame (SWMR allows
             # no new dataset after it), so a killed run keeps it.
             with ThreadPoolExecutor(max_workers=2, thread_name_prefix="millipcd-sim") as pool:
                 # a resumed file cut short may have lost its ground truth: make it again
                 gt_job = pool.submit(visible_ground_truth, room, traj.world_T_radar, config.gt_fov,
                                      config.gt_max_range) if start == 0 or not w.has_ground_truth else None
-                pending = pool.submit(keyframe, blocks[0]) if blocks else None
-                for bi, block in enumerate(blocks):
-                    frames = range(max(block * K, start), min((block + 1) * K, n))
+                pending = None   # (frames, key, stats, n_hidden, future of synthesise)
+
+                def commit(frames, key, stats, n_hidden, job):
+                    nonlocal gt_job, written, t_synth, t_wait
                     t0 = time.time()
-                    key, paths, stats, n_hidden, dt = pending.result()
+                    adc, dt = job.result()
                     t_wait += time.time() - t0
-                    t_trace += dt
-                    pending = pool.submit(keyframe, blocks[bi + 1]) if bi + 1 < len(blocks) else None
-                    if on_block is not None:
-                        on_block(key, paths)
-                    t1 = time.time()
-                    adc = np.empty((len(frames),) + radar.frame_shape, np.complex64)
-                    for j, f in enumerate(frames):
-                        g = torch.Generator().manual_seed(_noise_seed(config.seed, f))
-                        adc[j] = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g,
-                                           noise=config.noise)
-                    extras = {**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)}
+                    t_synth += dt
                     if gt_job is not None:
                         gt, gt_job = gt_job.result(), None
                         if gt is not None:
                             w.set_ground_truth(gt)
+                    extras = {**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)}
                     w.append_frames(adc, traj.t[frames], traj.recorded_T_radar[frames],
                                     {k: np.repeat(np.asarray(v)[None], len(frames), 0) for k, v in extras.items()},
                                     extras_columns=STATS_COLUMNS)
                     written += len(frames)
-                    t_synth += time.time() - t1
                     if bar is not None:
                         bar.update(len(frames))
                         bar.set_postfix(fps=f"{written / (time.time() - t_start):.1f}", refresh=False)
+
+                for block in blocks:
+                    frames = range(max(block * K, start), min((block + 1) * K, n))
+                    key, paths, stats, n_hidden, dt = keyframe(block)
+                    t_trace += dt
+                    if pending is not None:
+                        commit(*pending)
+                    if on_block is not None:
+                        on_block(key, paths)
+                    pending = (frames, key, stats, n_hidden, pool.submit(synthesise, frames, paths))
+                if pending is not None:
+                    commit(*pending)
                 if gt_job is not None and gt_job.result() is not None:   # no frame to simulate
                     w.set_ground_truth(gt_job.result())
             if bar is not None:
@@ -270,5 +286,5 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     return {"frames": n, "frames_written": written, "wall_s": round(wall, 3),
             "frames_per_s": round(written / wall, 3) if wall > 0 else None,
             "cpu_s": round(cpu, 3), "frames_per_cpu_s": round(written / cpu, 3) if cpu > 0 else None,
-            "trace_s": round(t_trace, 3), "trace_wait_s": round(t_wait, 3), "synth_and_write_s": round(t_synth, 3),
+            "trace_s": round(t_trace, 3), "synth_wait_s": round(t_wait, 3), "synth_and_write_s": round(t_synth, 3),
             "path": str(out_path)}
