@@ -34,7 +34,8 @@ from scenes.furniture import C, P, _place
 from scenes.geometry import Obj, convex_overlap, points_in_polygon
 
 RATES = {"top": 3.0, "floor": 0.25, "cable": 0.6}
-CLUTTER_DEFAULT = 1.0     # scenes.generate's density: a plausible office (to be calibrated on the grid office)
+# scenes.generate's density; fitted on the grid office (``fit_density``, ``scenes.grid_office.CLUTTER_SEEN``)
+CLUTTER_DEFAULT = 1.0
 TRIES = 25
 CLEAR = 0.01              # [m] gap to other parts
 TOP_KINDS = {"desk", "table"}
@@ -194,6 +195,31 @@ def _kind(rng, col):
     return names[int(rng.choice(len(names), p=w / w.sum()))]
 
 
+def _tops(objects) -> list:
+    """The top (largest horizontal part) of every desk and table of ``objects`` inside the room."""
+    return [max(o.parts, key=lambda p: p.size[0] * p.size[1]) for o in objects
+            if o.kind in TOP_KINDS and not o.outside]
+
+
+def expected_counts(objects, poly, density: float = 1.0) -> dict[str, float]:
+    """Expected clutter counts ``{"top", "floor", "cable"}`` that :func:`add_clutter` draws at ``density`` for
+    furniture ``objects`` in floor polygon ``poly [K, 2]`` (before placements that do not fit are skipped)."""
+    area = sum(float(p.size[0] * p.size[1]) for p in _tops(objects))
+    walls = float(np.hypot(*(np.roll(poly, -1, axis=0) - poly).T).sum())
+    n_tops = len(_tops(objects))
+    return {"top": density * RATES["top"] * area, "floor": density * RATES["floor"] * walls,
+            "cable": density * RATES["cable"] * n_tops}
+
+
+def fit_density(observed: dict[str, int], expected: dict[str, float]) -> tuple[float, float]:
+    """(density, standard error): the maximum-likelihood common factor of Poisson counts ``observed`` whose
+    means at density 1 are ``expected`` (same keys): sum(observed) / sum(expected), error sqrt(n) / sum."""
+    n, m = float(sum(observed.values())), float(sum(expected[k] for k in observed))
+    if m <= 0:
+        raise ValueError("fit_density: the expected counts sum to zero (no desk, table or wall)")
+    return n / m, np.sqrt(max(n, 1.0)) / m
+
+
 def add_clutter(objects, poly, rng, density: float = CLUTTER_DEFAULT, keep_out=()) -> list[Obj]:
     """Clutter objects for a room of furniture ``objects`` (not modified) and floor polygon ``poly [K, 2]``;
     ``keep_out``: rectangles ``[4, 2]`` to leave free (in front of doors). Returns the new objects, named
@@ -219,11 +245,7 @@ def add_clutter(objects, poly, rng, density: float = CLUTTER_DEFAULT, keep_out=(
                 return
             count[kind] -= 1
 
-    tops = []
-    for o in objects:
-        if o.kind in TOP_KINDS and not o.outside:
-            top = max(o.parts, key=lambda p: p.size[0] * p.size[1])
-            tops.append(top)
+    tops = _tops(objects)
     for top in tops:
         ctr, size, yaw = top.plan()
         z = top.center[2] + top.size[2] / 2

@@ -68,8 +68,9 @@ def _legs(w, d, h, inset, dia, role="steel"):
 
 
 def desk(name, x, y, yaw, w=1.6, d=0.8, h=0.74, top="chipboard", legs="steel", frame="four") -> Obj:
-    """Top on four round steel legs with a rear rail, or ``frame="T"``: two steel columns on floor feet
-    (a sit-stand frame) with a cross beam."""
+    """Top on four round steel legs with a rear rail, ``frame="T"``: two steel columns on floor feet
+    (a sit-stand frame) with a cross beam, or ``frame="panel"``: a worksurface hung on a partition or cabinet
+    by two steel brackets under its back edge (no legs: nothing that glints from the floor up)."""
     t = 0.025
     ps = [P(top, (0, 0, h - t / 2), (w, d, t))]
     if frame == "T":
@@ -78,9 +79,13 @@ def desk(name, x, y, yaw, w=1.6, d=0.8, h=0.74, top="chipboard", legs="steel", f
                    P(legs, (sx * (w / 2 - 0.12), 0, 0.02), (0.06, d - 0.06, 0.04)),
                    P(legs, (sx * (w / 2 - 0.12), 0, h - t - 0.02), (0.05, d - 0.12, 0.04))]
         ps.append(C(legs, (0, -0.05, h - t - 0.08), (0.05, 0.04, w - 0.3), pitch=HALF_PI))
-    else:
+    elif frame == "panel":
+        ps += [P(legs, (sx * (w / 2 - 0.15), d / 2 - 0.2, h - t - 0.03), (0.03, 0.35, 0.06)) for sx in (-1, 1)]
+    elif frame == "four":
         ps += _legs(w, d, h - t, 0.05, 0.05, legs)
         ps.append(C(legs, (0, -(d / 2 - 0.05), h - t - 0.06), (0.03, 0.03, w - 0.15), pitch=HALF_PI))
+    else:
+        raise ValueError(f"desk {name!r}: frame must be 'four', 'T' or 'panel', got {frame!r}")
     return _place(name, "desk", x, y, yaw, ps)
 
 

@@ -30,6 +30,10 @@ from scenes.clutter import lift as on
 from scenes.geometry import build_shell
 from scenes.room import Room
 
+# the small objects the camera picture shows (the density calibration of scenes.clutter: ``clutter_fit``):
+# on the desk tops a keyboard, two containers and two boxes on the left desk with a container on one, on the
+# floor the box under the left desk, and two cables
+CLUTTER_SEEN = {"top": 6, "floor": 1, "cable": 2}
 RADAR_IN_ROOM = (0.0, 0.0, 0.65)   # [m] the array centre; the radar looks along +x, level
 PI = np.pi
 FACE_NX, FACE_NY = PI / 2, PI      # yaw turning an object's front (+y in its frame) to -x, -y
@@ -40,6 +44,15 @@ def room_T_radar() -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = RADAR_IN_ROOM
     return T
+
+
+def clutter_fit() -> tuple[float, float]:
+    """(density, standard error) of ``scenes.clutter`` that explains ``CLUTTER_SEEN`` on this office's
+    furniture (its desks, tables and walls): ``scenes.clutter.fit_density``. The unseen part of the office
+    (behind the radar) is modelled without clutter, so the fit leans low."""
+    room = grid_scan_office()
+    furniture = [o for o in room.objects if o.kind not in C.CLUTTER_KINDS]
+    return C.fit_density(CLUTTER_SEEN, C.expected_counts(furniture, room.floor_polygon))
 
 
 def grid_scan_office() -> Room:
@@ -61,7 +74,7 @@ def grid_scan_office() -> Room:
         on(C.keyboard("keyboard", 2.3, right + 0.05, FACE_NX, rng), top_r),
         on(C.container("container_right", 2.5, right - 0.5, FACE_NX, rng, size=(0.45, 0.3, 0.14)), top_r),
         F.office_chair("chair_right", 2.25, -2.05, FACE_NX, back="mesh", base="steel"),
-        F.desk("desk_left", 2.05, left, FACE_NY, w=1.2, d=0.6, h=0.85),
+        F.desk("desk_left", 2.05, left, FACE_NY, w=1.2, d=0.6, h=0.85, frame="panel"),
         on(C.box("box_left_1", 1.75, left + 0.05, FACE_NY + 0.1, rng, size=(0.3, 0.25, 0.25), open_top=False), top_l),
         on(C.box("box_left_2", 2.1, left + 0.1, FACE_NY, rng, size=(0.28, 0.3, 0.2), open_top=True), top_l),
         on(C.container("container_left_1", 2.45, left + 0.05, FACE_NY, rng, size=(0.3, 0.25, 0.12)), top_l),

@@ -84,3 +84,20 @@ def test_every_object_of_the_grid_office_is_in_the_ground_truth():
         assert np.count_nonzero(np.all((pts >= lo - 0.01) & (pts <= hi + 0.01), axis=1)) >= 20, o.name
     chair = next(o for o in r.objects if o.name == "chair")
     assert not any(p.material == "metal" and p.size[0] * p.size[2] > 0.01 for p in chair.parts)   # no flat metal face
+
+
+def test_expected_counts_and_density_fit_on_the_grid_office():
+    """The grid office's desks (1.3 x 0.75 and 1.2 x 0.6 m tops) and 15.8 m of wall give 5.085 + 3.95 + 1.2
+    expected objects at density 1; the 9 the camera shows fit 0.879 +- 0.293, and the default lies within
+    one standard error of that."""
+    from scenes import clutter, grid_office
+
+    room = grid_office.grid_scan_office()
+    furniture = [o for o in room.objects if o.kind not in clutter.CLUTTER_KINDS]
+    e = clutter.expected_counts(furniture, room.floor_polygon, density=2.0)
+    assert e == pytest.approx({"top": 2 * 3.0 * (1.3 * 0.75 + 1.2 * 0.6), "floor": 2 * 0.25 * 15.8, "cable": 2 * 1.2})
+    d, err = grid_office.clutter_fit()
+    assert d == pytest.approx(9 / 10.235, abs=1e-3) and err == pytest.approx(3 / 10.235, abs=1e-3)
+    assert abs(clutter.CLUTTER_DEFAULT - d) <= err
+    with pytest.raises(ValueError, match="sum to zero"):
+        clutter.fit_density({"top": 1}, {"top": 0.0})
