@@ -148,23 +148,28 @@ def choose_offset(offset, info, min_gain: float = MIN_REGISTRATION_GAIN) -> tupl
 # ---- simulation along the grid --------------------------------------------------------------------
 def simulate_grid(room_dir, out_path, radar, world_T_radar, room_T_world, seed: int = 0, rays: int = 20_000,
                   keyframe_every: int = 16, noise: bool = True, progress: bool = False) -> dict:
-    """Simulate a static grid scan: one Sionna trace per ``keyframe_every`` positions (the middle one),
-    every position synthesised from those paths at its own pose (``sim.fmcw``), written as a Capture whose
-    world frame is the real capture's (``world_T_radar`` [F, 4, 4]); ``room_T_world`` [4, 4] places that
-    frame in the room. Ground truth: the room's visible surface points, in the capture's world frame."""
+    """Simulate a static grid scan: one Sionna trace per ``keyframe_every`` positions (the middle one) with
+    what the training simulator adds to it (``sim.simulate.keyframe_paths`` at the default ``SimConfig``:
+    world-fixed diffuse scatter, hidden scatter and through-wall returns), every position synthesised from
+    those paths at its own pose (``sim.fmcw``), written as a Capture whose world frame is the real capture's
+    (``world_T_radar`` [F, 4, 4]); ``room_T_world`` [4, 4] places that frame in the room. Ground truth: the
+    room's visible surface points, in the capture's world frame."""
     import torch
 
     import scenes
     from millipcd.capture import CaptureWriter
     from sim.fmcw import FrontEnd, Synthesizer
+    from sim.hidden import HiddenScatterers
     from sim.raytrace import RoomTracer, TraceOptions, sionna_versions
     from sim.receiver import noise_rms_for
-    from sim.simulate import visible_ground_truth
+    from sim.simulate import SimConfig, keyframe_paths, visible_ground_truth
 
     room = scenes.load(room_dir)   # the one scene-folder reader; sim takes a scenes.Room
     poses = np.asarray(world_T_radar, dtype=np.float64)
     room_poses = room_T_world @ poses
-    tracer = RoomTracer(room, radar.center_frequency, TraceOptions(rays=rays))
+    config = SimConfig(trace=TraceOptions(rays=rays), seed=seed)
+    tracer = RoomTracer(room, radar.center_frequency, config.trace)
+    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=seed)
     # thermal noise at this recording's sample rate (FrontEnd's default is the 7.2 Msps preset's)
     front_end = FrontEnd(adc_noise_rms=noise_rms_for(radar.sample_rate))
     syn = Synthesizer(radar, front_end)
@@ -177,7 +182,7 @@ def simulate_grid(room_dir, out_path, radar, world_T_radar, room_T_world, seed: 
         with CaptureWriter(out_path, radar=radar, source="sim", overwrite=True, provenance={
                 "generator": "millipcd hw grid-scan (simulate_grid)", "room": str(Path(room_dir).resolve()),
                 "seed": seed, "rays": rays, "keyframe_every": keyframe_every, "versions": sionna_versions(),
-                "adc_noise_rms": front_end.adc_noise_rms,
+                "adc_noise_rms": front_end.adc_noise_rms, "config": config.to_dict(),
                 "room_T_world": np.asarray(room_T_world).tolist()}) as w:
             if gt is not None:
                 w.set_ground_truth((gt @ world_T_room[:3, :3].T + world_T_room[:3, 3]).astype(np.float32))
@@ -186,6 +191,7 @@ def simulate_grid(room_dir, out_path, radar, world_T_radar, room_T_world, seed: 
                 block = range(a, min(a + keyframe_every, n))
                 key = block[len(block) // 2]
                 paths = tracer.trace(room_poses[key, :3, 3], seed=int(seed * 100003 + a))
+                paths, _ = keyframe_paths(paths, hidden, room_poses[key], config)
                 for f in block:
                     g = torch.Generator().manual_seed(int(np.random.SeedSequence([seed, f, 7]).generate_state(1)[0]))
                     adc = syn.frame(paths, room_poses[f], np.zeros(3), generator=g, noise=noise)

@@ -121,6 +121,9 @@ def test_example_script_on_a_reduced_grid(example_out):
     with Capture(example_out / "sim.capture.h5") as sim:
         # thermal noise at the recording's 2.047 Msps: 4.97 counts at 4 Msps scaled by sqrt(fs) (sim.receiver)
         assert sim.provenance["adc_noise_rms"] == pytest.approx(4.97 * np.sqrt(2.047e6 / 4e6), rel=1e-6)
+        # the training simulator's path set (world-fixed diffuse, hidden scatter, through-wall returns)
+        cfg = sim.provenance["config"]
+        assert (cfg["diffuse"], cfg["hidden"], cfg["through_wall"], cfg["paths"]) == ("fixed", True, True, "all")
 
 
 def test_fine_tuning_path_on_the_real_capture(example_out, grid_dir, tmp_path):
