@@ -1,6 +1,6 @@
-"""Training settings, torch-free: :class:`TrainConfig` (MilliPCD) and :func:`option`, the metadata of a
-config field that the command line turns into an option (``millipcd train --field-name``, built by
-:func:`millipcd.cli.types.add_config_options`, so that defaults, types and help live here only).
+"""Training settings, torch-free: :class:`TrainConfig` (MilliPCD) and :class:`RunConfig`, what every trainer
+shares. Each field's metadata (:func:`millipcd.options.option`) makes its ``millipcd train --field-name``
+option (:func:`millipcd.cli.types.add_config_options`), so that defaults, types and help live here only.
 
 A config is stored in every checkpoint as plain JSON (``dataclasses.asdict``); the metadata is not.
 """
@@ -9,20 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from millipcd.options import option
+
 DEFAULT_EPOCHS = {"paper": 700, "small": 100, "surface": 30, "surface_far": 30}
 FREEZABLE = ("score", "extractor", "seed")
 PRESET_NAMES = ("surface", "surface_far", "paper", "small")
 SELECT_BY = ("f", "l1_chamfer")
-
-
-def option(help: str, *, flag: str | None = None, lo: float | None = None, lo_open: bool = False,
-           choices=None, metavar: str | None = None, default_help: str | None = None, cli: bool = True) -> dict:
-    """Field metadata for the field's command-line option: ``help`` (the default is added to it, or
-    ``default_help``), ``flag`` (the option's name when not ``--field-name``; for a bool field that is True
-    by default, the ``--no-...`` flag that sets it False), ``lo`` / ``lo_open`` (the lowest value allowed,
-    excluded when lo_open), ``choices``, ``metavar``; ``cli=False``: no option."""
-    return {"cli": cli, "help": help, "flag": flag, "lo": lo, "lo_open": lo_open, "choices": choices,
-            "metavar": metavar, "default_help": default_help}
 
 
 def check_select_by(select_by: str) -> None:

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from millipcd.train_config import SELECT_BY, RunConfig, option
+from millipcd.options import option
+from millipcd.train_config import SELECT_BY, RunConfig
 
 
 @dataclass

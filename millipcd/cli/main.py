@@ -32,10 +32,36 @@ ONE_LINE_ERRORS = (ValueError, FileNotFoundError, FileExistsError, IsADirectoryE
 
 
 class Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line: ``PROG: error: MESSAGE (see PROG --help)``."""
+    """An ArgumentParser whose errors are one line: ``PROG: error: MESSAGE (see PROG --help)``. Options whose
+    config needs heavy imports (``sim.simulate.SimConfig`` imports torch) are added by ``defer(add)`` when
+    this parser first parses or shows its help, so ``millipcd --help`` and the other commands stay light."""
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def defer(self, add) -> None:
+        """Call ``add(self)`` before this parser is first used."""
+        self.__dict__.setdefault("_deferred", []).append(add)
+
+    def _add_deferred(self) -> None:
+        for add in self.__dict__.pop("_deferred", []):
+            add(self)
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._add_deferred()
+        namespace, extras = super().parse_known_args(args, namespace)
+        for dest, flag in self.__dict__.get("_required_options", ()):   # required, with a hidden alias
+            if getattr(namespace, dest, None) is None:
+                self.error(f"the following arguments are required: {flag}")
+        return namespace, extras
+
+    def format_help(self):
+        self._add_deferred()
+        return super().format_help()
+
+    def format_usage(self):
+        self._add_deferred()
+        return super().format_usage()
 
 
 def _subparsers(parser):

@@ -8,12 +8,8 @@ from __future__ import annotations
 import json
 
 from millipcd.baselines.deeppoint_config import DeepPointTrainConfig
-from millipcd.cli.types import (
-    add_config_options,
-    config_options,
-    given_config_options,
-    torch_device,
-)
+from millipcd.cli.config_options import add_config_options, config_options, given_config_options
+from millipcd.cli.types import torch_device
 from millipcd.train_config import TrainConfig
 
 # --model NAME -> its training config; the loop (millipcd.train.train_loop) is the same for every model
@@ -34,7 +30,7 @@ def register(sub) -> None:
     p.add_argument("--device", type=torch_device, default="cpu",
                    help="torch device, e.g. cpu, cuda, cuda:1 (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    actions = add_config_options(p, CONFIGS, shared_title="training settings (every model)")
+    actions = add_config_options(p, CONFIGS, "training settings (every model)")
     p.set_defaults(func=run, _config_actions=actions)   # {config field: its option}
 
 

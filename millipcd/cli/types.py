@@ -4,7 +4,6 @@ the option (argparse adds it: ``argument --fps: must be > 0, got '0'``), never a
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 
@@ -25,6 +24,7 @@ def _number(kind, lo=None, hi=None, lo_open=False, hi_open=False):
         return v
 
     parse.__name__ = f"{kind.__name__}_in_range"  # argparse names the type in "invalid ... value" messages
+    parse.hi = hi   # the help of a generated option says "at most" (millipcd.cli.config_options)
     return parse
 
 
@@ -74,149 +74,8 @@ def ratio(n: int):
         return counts
 
     parse.__name__ = "ratio"
+    parse.show = lambda counts: ":".join(map(str, counts))   # a default in the help, as it is typed
     return parse
-
-
-# --- options generated from config dataclasses ------------------------------------------------------------
-
-GIVEN = "_config_given"   # namespace attribute: the config fields given on the command line
-
-
-def _field_type(hint):
-    """``int``, ``float``, ``str``, ``bool``, ``tuple`` or ``dict`` of a field's annotation (``X | None``: X)."""
-    import types
-    import typing
-
-    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
-        hint = next(a for a in typing.get_args(hint) if a is not type(None))
-    return typing.get_origin(hint) or hint
-
-
-def _field_default(f):
-    import dataclasses
-
-    return f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
-
-
-class ConfigOption(argparse.Action):
-    """The option of a config field: stores the value and records the field as given (``GIVEN``), so that a
-    value equal to the default still counts as given. ``config_defaults``: {model: its config's default}."""
-
-    def __init__(self, option_strings, dest, kind=None, config_defaults=None, **kwargs):
-        self.kind, self.config_defaults = kind, config_defaults or {}
-        super().__init__(option_strings, dest, **kwargs)
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        if self.kind is bool:
-            value = self.const
-        elif self.kind is tuple:
-            value = tuple(values)
-        elif self.kind is dict:
-            key, sep, text = values.partition("=")
-            if not sep or not key:
-                raise argparse.ArgumentError(self, f"expected FIELD=VALUE, got {values!r}")
-            try:
-                parsed = json.loads(text)
-            except json.JSONDecodeError:
-                parsed = text   # a bare word that is not JSON is taken as a string
-            value = {**(getattr(namespace, self.dest, None) or {}), key: parsed}
-        else:
-            value = values
-        setattr(namespace, self.dest, value)
-        setattr(namespace, GIVEN, set(getattr(namespace, GIVEN, ())) | {self.dest})
-
-
-def add_config_options(parser, configs: dict, shared_title: str | None = None) -> dict:
-    """Add an option for each field of the config dataclasses ``configs`` ({model name: config class})
-    whose metadata is ``millipcd.train_config.option(...)`` with ``cli`` true: ``--field-name`` (or the
-    metadata's ``flag``), its type from the annotation (numbers checked against ``lo``; a bool field that is
-    True by default is a ``--no-...`` flag; a tuple takes one or more values; a dict is repeatable
-    ``FIELD=JSON``), its help with the default appended. Fields that all models share go to ``parser``
-    (default: theirs when they agree, else None and the help names each), the others to a group per model.
-    Returns {field name: action}; with :func:`config_options` the values given for one model."""
-    import dataclasses
-    import typing
-
-    by_name: dict[str, list] = {}
-    for model, cls in configs.items():
-        hints = typing.get_type_hints(cls)
-        for f in dataclasses.fields(cls):
-            if f.metadata.get("cli"):
-                by_name.setdefault(f.name, []).append((model, f, _field_type(hints[f.name])))
-    shared = parser.add_argument_group(shared_title) if shared_title else parser
-    groups = {(m,): parser.add_argument_group(f"{m} only (--model {m})") for m in configs
-              if any([o[0] for o in owners] == [m] for owners in by_name.values())}
-    actions = {}
-    for name, owners in by_name.items():
-        models = [m for m, _, _ in owners]
-        _, f, kind = owners[0]
-        meta = f.metadata
-        defaults = {m: _field_default(g) for m, g, _ in owners}
-        values = list(defaults.values())
-        default = values[0] if all(v == values[0] for v in values) else None
-        if len(owners) == len(configs):
-            target = shared
-        else:
-            key = tuple(models)
-            if key not in groups:
-                groups[key] = parser.add_argument_group(f"{' and '.join(models)} only (--model {' or '.join(models)})")
-            target = groups[key]
-        helps = {m: g.metadata["help"] for m, g, _ in owners}
-        text = meta["help"] if len(set(helps.values())) == 1 else "; ".join(f"{m}: {h}" for m, h in helps.items())
-        shown = {m: (g.metadata["default_help"] or _show(_field_default(g))) for m, g, _ in owners}
-        if kind is bool or set(shown.values()) == {None}:
-            pass   # a flag, or nothing by default
-        elif len(set(shown.values())) == 1:
-            text += f" (default {next(iter(shown.values()))})"
-        else:
-            text += " (default " + "; ".join(f"{m} {s}" for m, s in shown.items()) + ")"
-        flag = meta["flag"] or "--" + name.replace("_", "-")
-        metavar = meta["metavar"] or flag[2:].upper().replace("-", "_")
-        kw = dict(dest=name, default=default, help=text, kind=kind, config_defaults=defaults, action=ConfigOption)
-        if kind is bool:
-            kw.update(nargs=0, const=not default)
-        elif kind in (int, float):
-            kw.update(type=_number(kind, meta["lo"], lo_open=meta["lo_open"]) if meta["lo"] is not None else
-                      _number(kind), metavar=metavar)
-        elif kind is str:
-            kw.update(type=str, choices=meta["choices"], metavar=None if meta["choices"] else metavar)
-        elif kind is tuple:
-            kw.update(nargs="+", choices=meta["choices"], metavar=meta["metavar"])
-        elif kind is dict:
-            kw.update(metavar=meta["metavar"] or "FIELD=JSON")
-        else:
-            raise TypeError(f"{name}: no command-line option for a field of type {kind}")
-        actions[name] = target.add_argument(flag, **kw)
-    return actions
-
-
-def _show(value) -> str | None:
-    """A default as the help shows it; None: nothing to show (no value, an empty collection)."""
-    if value is None or (isinstance(value, (tuple, list, dict)) and not value):
-        return None
-    return f"{value:g}" if isinstance(value, float) else str(value)
-
-
-def config_options(args, model: str, configs: dict, actions: dict) -> dict:
-    """The values of ``model``'s config fields on ``args``: each given one, and each whose parser default is
-    not None (the config's own default: tests compare the two). A field given on the command line that
-    ``model``'s config lacks is a one-line ValueError: ``--alpha applies to --model millipcd only``."""
-    import dataclasses
-
-    mine = {f.name for f in dataclasses.fields(configs[model])}
-    given = set(getattr(args, GIVEN, ()))
-    wrong = [name for name in actions if name in given and name not in mine]
-    if wrong:
-        owners = sorted({m for name in wrong for m in actions[name].config_defaults})
-        flags = " and ".join(actions[name].option_strings[-1] for name in wrong)
-        raise ValueError(f"{flags} {'applies' if len(wrong) == 1 else 'apply'} to --model {' or '.join(owners)} only")
-    return {name: getattr(args, name) for name in actions
-            if name in mine and (name in given or getattr(args, name) is not None)}
-
-
-def given_config_options(args) -> set:
-    """The config fields given on the command line."""
-    return set(getattr(args, GIVEN, ()))
 
 
 # --- torch devices -----------------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ import pytest
 from millipcd.baselines.deeppoint_config import DeepPointTrainConfig
 from millipcd.cli import train as cli_train
 from millipcd.cli.main import build_parser
-from millipcd.cli.types import config_options
+from millipcd.cli.config_options import config_options
 from millipcd.train_config import TrainConfig
 
 
