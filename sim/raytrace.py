@@ -19,12 +19,13 @@ the desired behaviour (TX->RX leakage is modelled in ``sim.receiver``, ``Receive
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 import sim  # noqa: F401  (sets DRJIT_LIBLLVM_PATH before mitsuba is imported)
+from millipcd.options import NO_OPTION, option
 from scenes.ply import write_ply
 from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, ReturnPaths
 
@@ -43,13 +44,13 @@ class TraceOptions:
     per cent of the power (2049 paths, 2.2 % in the small office), and synthesis costs per path.
     """
 
-    max_depth: int = 2
-    rays: int = 20_000
-    specular: bool = True
-    diffuse: bool = True
-    refraction: bool = True
-    keep: str = "all"
-    multibounce_diffuse: int | None = 300
+    max_depth: int = field(default=2, metadata=option("interactions per path", lo=1))
+    rays: int = field(default=20_000, metadata=option("rays per traced pose", lo=1))
+    specular: bool = field(default=True, metadata=NO_OPTION)
+    diffuse: bool = field(default=True, metadata=NO_OPTION)
+    refraction: bool = field(default=True, metadata=NO_OPTION)
+    keep: str = field(default="all", metadata=NO_OPTION)   # millipcd simulate --specular-only / --diffuse-only
+    multibounce_diffuse: int | None = field(default=300, metadata=NO_OPTION)
 
     def __post_init__(self):
         if self.keep not in ("all", "specular", "diffuse"):

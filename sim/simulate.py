@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from millipcd.options import NO_OPTION, nested, option
 from millipcd.radar import IWR6843ISK, RadarConfig
 from sim.fmcw import DIFFUSE, PATH_STATS_COLUMNS, THROUGH_WALL, FrontEnd, ReturnPaths, Synthesizer
 from sim.raytrace import TraceOptions
@@ -61,29 +62,41 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Everything that determines a simulated scan besides the room (stored in the provenance)."""
+    """Everything that determines a simulated scan besides the room (stored in the provenance). A field's
+    metadata (``millipcd.options``) makes its ``millipcd simulate`` option, or says it has none."""
 
-    seconds: float = 15.0
-    fps: float = 50.0
-    seed: int = 0
-    num_loops: int = 4
-    keyframe_every: int = 10
-    trace: TraceOptions = field(default_factory=TraceOptions)
-    front_end: FrontEnd = field(default_factory=FrontEnd)
-    noise: bool = True
-    hidden: bool = True                   # diffuse scatter from surfaces behind walls (sim.hidden)
-    hidden_spacing: float = 0.08          # [m] between candidate scatter points on hidden surfaces
-    through_wall: bool = True             # image returns of faces behind non-metal walls (sim.hidden)
-    diffuse: str = "fixed"                # single-bounce diffuse scatter: "fixed" (world-fixed points of
-                                          # sim.hidden, coherent as the radar moves) | "sionna" (the solver's,
-                                          # a fresh random draw at every keyframe); higher orders: Sionna's
-    paths: str = "all"                    # synthesise only one class: specular | diffuse | through_wall
-                                          # (ReturnPaths.categories; the specularity study's switch)
-    style: HandheldStyle = field(default_factory=HandheldStyle)
-    scan_wall: int | None = None          # None: a free-hand walk; N: a scan facing wall N (wall_scan_trajectory)
-    pose_error: PoseErrorModel | None = None
-    gt_fov: tuple[float, float] = (60.0, 30.0)
-    gt_max_range: float = 10.0
+    seconds: float = field(default=15.0, metadata=option("scan duration [s]", lo=0, lo_open=True))
+    fps: float = field(default=50.0, metadata=option("frames per second", lo=0, lo_open=True))
+    seed: int = field(default=0, metadata=option("seed of trajectory, tracing and noise", lo=0))
+    num_loops: int = field(default=4, metadata=option(
+        "chirp loops per frame; the board's profile has 16", flag="--loops", lo=1))
+    keyframe_every: int = field(default=10, metadata=option(
+        "trace one pose per this many frames and carry paths to the others; 1: every frame", lo=1))
+    trace: TraceOptions = field(default_factory=TraceOptions, metadata=nested())
+    front_end: FrontEnd = field(default_factory=FrontEnd, metadata=NO_OPTION)
+    noise: bool = field(default=True, metadata=option("no thermal noise (quantisation stays)", flag="--no-noise"))
+    hidden: bool = field(default=True, metadata=option(
+        "no diffuse scatter from surfaces behind walls (sim.hidden)", flag="--no-hidden"))
+    # [m] between candidate scatter points on hidden surfaces
+    hidden_spacing: float = field(default=0.08, metadata=NO_OPTION)
+    through_wall: bool = field(default=True, metadata=option(
+        "no image returns of faces behind non-metal walls (sim.hidden; Sionna needs depth 5 for them)",
+        flag="--no-through-wall"))
+    # single-bounce diffuse scatter: "fixed" (world-fixed points of sim.hidden, coherent as the radar moves) |
+    # "sionna" (the solver's, a fresh random draw at every keyframe); higher orders: Sionna's
+    diffuse: str = field(default="fixed", metadata=option(
+        "single-bounce diffuse scatter from Sionna's solver (redrawn at every keyframe) instead of world-fixed "
+        "scatter points that stay coherent as the radar moves", flag="--sionna-diffuse", const="sionna"))
+    # synthesise only one class: specular | diffuse | through_wall (ReturnPaths.categories; the specularity
+    # study's switch)
+    paths: str = field(default="all", metadata=NO_OPTION)
+    style: HandheldStyle = field(default_factory=HandheldStyle, metadata=NO_OPTION)
+    # None: a free-hand walk; N: a scan facing wall N (wall_scan_trajectory)
+    scan_wall: int | None = field(default=None, metadata=NO_OPTION)
+    pose_error: PoseErrorModel | None = field(default=None, metadata=option(
+        "record poses with phone-like drift and jitter (true poses still drive the tracer)", const=PoseErrorModel))
+    gt_fov: tuple[float, float] = field(default=(60.0, 30.0), metadata=NO_OPTION)
+    gt_max_range: float = field(default=10.0, metadata=NO_OPTION)
 
     def __post_init__(self):
         if self.keyframe_every < 1 or self.num_loops < 1:

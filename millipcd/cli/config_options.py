@@ -120,11 +120,12 @@ def add_config_options(parser, configs, title: str | None = None, *, types: dict
         show = getattr(parse, "show", _show)
         shown = {m: (g.metadata.get("default_help") or show(d)) for m, g, _, d in owners}
         flag_like = kind is bool or meta.get("const") is not None
-        bound = f", at most {parse.hi:g}" if getattr(parse, "hi", None) is not None else ""
+        hi = getattr(parse, "hi", None)
+        bound = "" if hi is None else f", at most {hi:,}" if isinstance(hi, int) else f", at most {hi:g}"
         if unset is not None:
             text += f" (default: {unset.format(default=next(iter(shown.values())))}{bound})"
         elif flag_like or set(shown.values()) == {None}:
-            text += f" (at most {parse.hi:g})" if bound else ""   # a flag, or nothing by default
+            text += f" ({bound[2:]})" if bound else ""   # a flag, or nothing by default
         elif len(set(shown.values())) == 1:
             text += f" (default {next(iter(shown.values()))}{bound})"
         else:
