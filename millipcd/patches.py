@@ -15,31 +15,39 @@ gives a uniform random subset of n without replacement; a cloud with m < n point
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
 import numpy as np
 
 from millipcd.metrics import gate_to_range
+from millipcd.options import NO_OPTION, option
 from millipcd.pointcloud import PointCloud
 
 
 @dataclass(frozen=True)
 class PatchConfig:
-    poses: int = 750                  # frames per patch
-    stride: int | None = None         # frames between patch starts (default: poses, no overlap)
-    input_points: int = 1024
-    output_points: int = 2048
-    min_input_points: int = 64
-    fov: tuple[float, float] = (60.0, 30.0)   # half-angles [deg] for the visible ground truth
+    """How a capture is cut into patches. A field's metadata (``millipcd.options``) makes its option of
+    ``millipcd dataset build``, ``derive`` and ``from-captures``, or says it has none."""
+
+    poses: int = field(default=750, metadata=option("frames per patch (paper: 250/500/750)", lo=1))
+    stride: int | None = field(default=None, metadata=option(
+        "frames between patch starts", lo=1, default_help="--poses, no overlap"))
+    input_points: int = field(default=1024, metadata=option("coarse points per patch", lo=1))
+    output_points: int = field(default=2048, metadata=option("ground-truth points per patch", lo=1))
+    min_input_points: int = field(default=64, metadata=option("skip a patch with fewer coarse points", lo=1))
+    # half-angles [deg] for the visible ground truth
+    fov: tuple[float, float] = field(default=(60.0, 30.0), metadata=NO_OPTION)
     # Ground truth within 5 m of a pose [m]: on simulated scans 75 % of the coarse points lie within 2.2 m and
     # 87 % within 6 m of the radar, so surfaces further away are ones the radar barely sees; with 10 m the
     # small network trained on 70 patches only learned a blob around the input (issue notes, MODEL_CARD.md).
-    max_range: float = 5.0
+    max_range: float = field(default=5.0, metadata=option(
+        "ground truth only within this distance of a patch pose [m]", flag="--gt-max-range", lo=0, lo_open=True))
     # Coarse points only within this distance of a pose of the patch [m] (None: all). The network then spends
     # its input on the part of the room its ground truth covers; the Traditional baseline is gated the same
     # way when it is scored.
-    input_max_range: float | None = None
+    input_max_range: float | None = field(default=None, metadata=option(
+        "coarse points only within this distance of a patch pose [m]", lo=0, lo_open=True, default_help="all"))
 
     def __post_init__(self):
         if self.poses < 1 or (self.stride is not None and self.stride < 1):

@@ -2,23 +2,8 @@
 
 from __future__ import annotations
 
-from millipcd.cli.types import nonneg_int, positive_float, positive_int, ratio
-
-
-def _patch_args(p, poses_default=750):
-    p.add_argument("--poses", type=positive_int, default=poses_default,
-                   help=f"frames per patch (paper: 250/500/750; default {poses_default})")
-    p.add_argument("--stride", type=positive_int, default=None, help="frames between patch starts (default: --poses, no overlap)")
-    p.add_argument("--input-points", type=positive_int, default=1024, help="coarse points per patch (default 1024)")
-    p.add_argument("--output-points", type=positive_int, default=2048,
-                   help="ground-truth points per patch (default 2048)")
-    p.add_argument("--min-input-points", type=positive_int, default=64,
-                   help="skip a patch with fewer coarse points (default 64)")
-    p.add_argument("--gt-max-range", type=positive_float, default=5.0,
-                   help="ground truth only within this distance of a patch pose [m] (default 5)")
-    p.add_argument("--input-max-range", type=positive_float, default=None,
-                   help="coarse points only within this distance of a patch pose [m] (default: all)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="(default 0)")
+from millipcd.cli.config_options import add_config_options, config_from_args, config_options
+from millipcd.cli.types import nonneg_int, positive_int, ratio
 
 
 def register(sub):
@@ -27,31 +12,16 @@ def register(sub):
 
     b = dsub.add_parser("build", help="rooms (scenes/) -> simulated scans (sim/) -> patches; resumable")
     b.add_argument("-o", "--output", required=True, help="dataset folder")
-    b.add_argument("--style", choices=["A", "B"], default="A", help="A: modern office, B: older concrete building (default A)")
-    b.add_argument("--rooms", type=positive_int, default=10, help="rooms to generate (default 10)")
-    b.add_argument("--patches-per-room", type=positive_int, default=2,
-                   help="scan length in patches of --poses frames (default 2)")
     b.add_argument("--workers", type=positive_int, default=1, help="local processes, one room per task (default 1)")
     b.add_argument("--ray", default=None, metavar="ADDRESS", help="run the room tasks on a Ray cluster ('local' starts one)")
-    b.add_argument("--split", type=ratio(3), default=(8, 1, 1), metavar="TRAIN:VAL:TEST",
-                   help="pattern cycled over room index (default 8:1:1; 0:0:1 = all test)")
-    b.add_argument("--fps", type=positive_float, default=50.0, help="frames per second (default 50)")
-    b.add_argument("--loops", type=positive_int, default=None, help="chirp loops per simulated frame (sim default 4)")
-    b.add_argument("--rays", type=positive_int, default=None, help="rays per traced pose (sim default)")
-    _patch_args(b)
+    b.defer(_add_build_options)   # BuildConfig's and SimConfig's modules import torch: only for this command
     b.set_defaults(func=run_build)
 
     d = dsub.add_parser("derive", help="re-cut a built dataset's captures with other patch settings (no simulation)")
     d.add_argument("source", help="a folder made by 'dataset build'")
     d.add_argument("-o", "--output", required=True, help="new dataset folder (rooms/ and captures/ link to SOURCE)")
-    d.add_argument("--poses", type=positive_int, help="frames per patch (default: SOURCE's)")
-    d.add_argument("--stride", type=positive_int, help="frames between patch starts (default: SOURCE's)")
-    d.add_argument("--input-points", type=positive_int, help="(default: SOURCE's)")
-    d.add_argument("--output-points", type=positive_int, help="ground-truth points per patch (default: SOURCE's)")
-    d.add_argument("--gt-max-range", type=positive_float, dest="max_range", help="[m] (default: SOURCE's)")
-    d.add_argument("--input-max-range", type=positive_float, help="coarse points within this distance of a "
-                   "pose [m] (default: SOURCE's)")
     d.add_argument("--workers", type=positive_int, default=1, help="local processes, one room per task (default 1)")
+    d.defer(lambda d: d.set_defaults(_patch_actions=_add_patch_options(d, unset="SOURCE's")))
     d.set_defaults(func=run_derive)
 
     m = dsub.add_parser("merge", help="one dataset of the patches of several (e.g. styles A and B), linked, not copied")
@@ -63,33 +33,51 @@ def register(sub):
     c.add_argument("captures", nargs="+")
     c.add_argument("-o", "--output", required=True)
     c.add_argument("--split", choices=["train", "val", "test"], default="train", help="(default train)")
-    _patch_args(c)
+    c.add_argument("--seed", type=nonneg_int, default=0, help="seed of the patch sampling (default 0)")
+    c.defer(lambda c: c.set_defaults(_patch_actions=_add_patch_options(c)))
     c.set_defaults(func=run_from_captures)
 
 
-def _patch_config(args):
+def _add_patch_options(p, unset=None) -> dict:
     from millipcd.patches import PatchConfig
 
-    return PatchConfig(poses=args.poses, stride=args.stride, input_points=args.input_points,
-                       output_points=args.output_points, min_input_points=args.min_input_points,
-                       max_range=args.gt_max_range, input_max_range=args.input_max_range)
+    return add_config_options(p, PatchConfig, "patch settings (millipcd.patches.PatchConfig)", unset=unset)
+
+
+def _add_build_options(b) -> None:
+    """BuildConfig's options (its PatchConfig's among them), and --loops, --rays of the simulator's config."""
+    from millipcd.workflows.dataset import BuildConfig
+    from sim.simulate import SimConfig
+
+    actions = add_config_options(b, BuildConfig, "dataset settings (millipcd.workflows.dataset.BuildConfig)",
+                                 types={"split": ratio(3)})
+    sim = add_config_options(b, SimConfig, "simulator settings (sim.simulate.SimConfig)",
+                             only=("num_loops", "trace.rays"), unset="the simulator's, {default}")
+    b.set_defaults(_config_actions=actions, _sim_actions=sim)
 
 
 def run_build(args):
     from millipcd.workflows.dataset import BuildConfig, build_dataset
+    from sim.simulate import SimConfig
 
-    split = args.split
-    _warn_empty_splits(args.rooms, split)
-    sim = {}
-    if args.loops is not None:
-        sim["num_loops"] = args.loops
-    if args.rays is not None:
-        sim["trace"] = {"rays": args.rays}
-    cfg = BuildConfig(style=args.style, rooms=args.rooms, seed=args.seed, patch=_patch_config(args),
-                      patches_per_room=args.patches_per_room, fps=args.fps, split=split, sim=sim)
+    sim = config_options(args, "SimConfig", {"SimConfig": SimConfig}, args._sim_actions)
+    cfg = config_from_args(args, BuildConfig, args._config_actions, sim=_nested_dict(sim))
+    _warn_empty_splits(cfg.rooms, cfg.split)
     m = build_dataset(args.output, cfg, workers=args.workers, ray_address=args.ray)
     _print_built(args.output, m)
     return 1 if m["_errors"] else 0
+
+
+def _nested_dict(values: dict) -> dict:
+    """{"trace.rays": 2000} -> {"trace": {"rays": 2000}}: BuildConfig.sim, the SimConfig fields given."""
+    out: dict = {}
+    for key, value in values.items():
+        *heads, last = key.split(".")
+        d = out
+        for head in heads:
+            d = d.setdefault(head, {})
+        d[last] = value
+    return out
 
 
 def _print_built(output, m) -> None:
@@ -121,11 +109,10 @@ def _warn_empty_splits(rooms: int, split) -> None:
 
 
 def run_derive(args):
+    from millipcd.patches import PatchConfig
     from millipcd.workflows.dataset import derive_dataset
 
-    patch = {k: getattr(args, k) for k in ("poses", "stride", "input_points", "output_points", "max_range",
-                                         "input_max_range")
-             if getattr(args, k) is not None}
+    patch = config_options(args, "PatchConfig", {"PatchConfig": PatchConfig}, args._patch_actions)   # given only
     m = derive_dataset(args.source, args.output, workers=args.workers, **patch)
     _print_built(args.output, m)
     return 1 if m["_errors"] else 0
@@ -142,7 +129,10 @@ def run_merge(args):
 def run_from_captures(args):
     from millipcd.workflows.dataset import dataset_from_captures
 
-    m = dataset_from_captures(args.captures, args.output, _patch_config(args), split=args.split, seed=args.seed)
+    from millipcd.patches import PatchConfig
+
+    patch = config_from_args(args, PatchConfig, args._patch_actions)
+    m = dataset_from_captures(args.captures, args.output, patch, split=args.split, seed=args.seed)
     from millipcd.errors import plural
 
     print(f"{args.output}/dataset.json: {plural(len(m['patches']), 'patch', 'patches')} from "

@@ -30,19 +30,26 @@ from pathlib import Path
 import numpy as np
 
 from millipcd.data import FORMAT_VERSION, write_patch
+from millipcd.options import NO_OPTION, nested, option
 from millipcd.patches import PatchConfig, make_patches
 
 
 @dataclass(frozen=True)
 class BuildConfig:
-    style: str = "A"
-    rooms: int = 10
-    seed: int = 0
-    patch: PatchConfig = field(default_factory=PatchConfig)
-    patches_per_room: int = 2
-    fps: float = 50.0
-    split: tuple[int, int, int] = (8, 1, 1)      # train : val : test, cycled over room index
-    sim: dict = field(default_factory=dict)      # extra sim.SimConfig fields (e.g. {"num_loops": 2})
+    """The settings of ``millipcd dataset build`` (each field's metadata, ``millipcd.options``, makes its option
+    or says it has none)."""
+
+    style: str = field(default="A", metadata=option("A: modern office, B: older concrete building",
+                                                    choices=("A", "B")))
+    rooms: int = field(default=10, metadata=option("rooms to generate", lo=1))
+    seed: int = field(default=0, metadata=option("seed of the rooms, their scans and the patch sampling", lo=0))
+    patch: PatchConfig = field(default_factory=PatchConfig, metadata=nested())
+    patches_per_room: int = field(default=2, metadata=option("scan length in patches of --poses frames", lo=1))
+    fps: float = field(default=50.0, metadata=option("frames per second", lo=0, lo_open=True))
+    split: tuple[int, int, int] = field(default=(8, 1, 1), metadata=option(
+        "train:val:test pattern cycled over room index (0:0:1: all test)", metavar="TRAIN:VAL:TEST"))
+    # extra sim.SimConfig fields (e.g. {"num_loops": 2}); the command line sets --loops and --rays
+    sim: dict = field(default_factory=dict, metadata=NO_OPTION)
 
     def to_dict(self) -> dict:
         return json.loads(json.dumps(asdict(self)))
