@@ -23,35 +23,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from millipcd.errors import RunFailed
-
-
-# Default sizes: what was run for the tables of docs/study.md (scripts/train_shipped_weights.sh builds the
-# same two datasets; the times are in docs/study.md).
-@dataclass(frozen=True)
-class StudyConfig:
-    rooms_a: int = 40
-    rooms_b: int = 3
-    split_a: tuple = (8, 1, 1)
-    poses: int = 250
-    stride: int | None = 125       # frames between patch starts: half-overlapping patches
-    patches_per_room: int = 3      # scan length in patches: 3 x 250 frames = 15 s at 50 fps (5 patches)
-    loops: int = 2                 # chirp loops per simulated frame
-    rays: int | None = None        # rays per traced pose (None: the simulator's default, 2e4)
-    input_points: int = 1024
-    output_points: int = 2048
-    epochs: int = 80               # MilliPCD (small preset)
-    epochs_deeppoint: int = 80
-    batch_size: int = 8
-    val_every: int = 5
-    workers: int = 2               # processes for dataset building and for the exact EMD
-    seed: int = 0                  # A's rooms and every training
-    seed_b: int = 100              # B's rooms
-    device: str = "cpu"
-    ablations: tuple = ()          # MilliPCD variants also trained and evaluated on A-test (ABLATIONS)
-    gallery: int = 4               # patches in each report's gallery.png
-    lr: float = 3e-4               # MilliPCD's Adam learning rate (the paper's 1e-4 is for 700 epochs)
-    data_a: str | None = None      # an existing style-A patch dataset (millipcd dataset build) instead of data_A/
-    data_b: str | None = None      # an existing unseen-building dataset instead of data_B/
+from millipcd.options import option
 
 
 @dataclass(frozen=True)
@@ -73,6 +45,46 @@ ABLATIONS = {"no_score": Ablation(train={"use_score": False}),
              "outputs_4096": Ablation(patch={"output_points": 4096}),
              "poses_500": Ablation(patch={"poses": 500}, test_on="own"),
              "poses_750": Ablation(patch={"poses": 750}, test_on="own")}
+
+
+# Default sizes: what was run for the tables of docs/study.md (scripts/train_shipped_weights.sh builds the
+# same two datasets; the times are in docs/study.md). A field's metadata (millipcd.options) makes its option of
+# millipcd study.
+@dataclass(frozen=True)
+class StudyConfig:
+    rooms_a: int = field(default=40, metadata=option("style-A rooms", lo=1))
+    rooms_b: int = field(default=3, metadata=option("style-B rooms, all test", lo=1))
+    split_a: tuple = field(default=(8, 1, 1), metadata=option("A's train:val:test pattern", metavar="TRAIN:VAL:TEST"))
+    poses: int = field(default=250, metadata=option("frames per patch", lo=1))
+    # half-overlapping patches
+    stride: int | None = field(default=125, metadata=option("frames between patch starts", lo=1))
+    # 3 x 250 frames = 15 s at 50 fps (5 patches)
+    patches_per_room: int = field(default=3, metadata=option("scan length in patches of --poses frames", lo=1))
+    loops: int = field(default=2, metadata=option("chirp loops per simulated frame", lo=1))
+    rays: int | None = field(default=None, metadata=option(
+        "rays per traced pose", lo=1, default_help="the simulator's"))
+    input_points: int = field(default=1024, metadata=option("coarse points per patch", lo=1))
+    output_points: int = field(default=2048, metadata=option("ground-truth points per patch", lo=1))
+    epochs: int = field(default=80, metadata=option("MilliPCD epochs (small preset)", lo=1))
+    epochs_deeppoint: int = field(default=80, metadata=option("DeepPoint epochs", lo=1))
+    batch_size: int = field(default=8, metadata=option("samples per training step", lo=1))
+    val_every: int = field(default=5, metadata=option("validate every N epochs", lo=1))
+    workers: int = field(default=2, metadata=option("processes for dataset building and for the exact EMD", lo=1))
+    seed: int = field(default=0, metadata=option("seed of A's rooms and of every training", lo=0))
+    seed_b: int = field(default=100, metadata=option("seed of B's rooms", lo=0))
+    device: str = field(default="cpu", metadata=option("torch device of the training and evaluation"))
+    ablations: tuple = field(default=(), metadata=option(
+        f"also train and evaluate these MilliPCD variants (Fig. 12, Tables 7-9): {', '.join(ABLATIONS)}; "
+        "outputs_* and poses_* re-cut A's captures into DIR/data_A_<variant>", choices=tuple(ABLATIONS),
+        metavar="VARIANT"))
+    gallery: int = field(default=4, metadata=option("patches in each report's gallery.png", lo=0))
+    # the paper's 1e-4 is for 700 epochs
+    lr: float = field(default=3e-4, metadata=option("MilliPCD learning rate (Adam)", lo=0, lo_open=True))
+    data_a: str | None = field(default=None, metadata=option(
+        "use this style-A patch dataset (millipcd dataset build) instead of building DIR/data_A (--rooms-a etc. "
+        "then unused)", metavar="DIR"))
+    data_b: str | None = field(default=None, metadata=option(
+        "use this unseen-building dataset instead of building DIR/data_B", metavar="DIR"))
 
 
 def _build_config(cfg: StudyConfig, style: str):
