@@ -253,7 +253,7 @@ def import_positions(folder, poses, output, config, chirp_order: str = "interlea
         if rec.num_frames != 1 or rec.dropped_bytes:
             raise ValueError(f"{f}: {f.stat().st_size} bytes are not one frame of {rec.frame_bytes} bytes; wrong config?")
     radar = setup.radar
-    provenance = {"generator": f"millipcd {__version__} hw import-grid --poses", "folder": str(folder),
+    provenance = {"generator": f"millipcd {__version__} hw import-grid --pose-file", "folder": str(folder),
                   "config": str(config), "poses": str(poses), "adc_layout": setup.adc_format.layout,
                   "chirp_order": chirp_order, "files": [str(f.relative_to(folder)) for f in files]}
 

@@ -218,12 +218,22 @@ def given_config_options(args) -> set:
 
 
 def hidden_alias(parser, old: str, new: str) -> None:
-    """``old`` (an earlier spelling of the option ``new``) still works, with the same meaning, and is not in
-    ``--help``; argparse's errors name the spelling given."""
+    """``old`` (an earlier spelling of the option ``new``) is a second name of the same option: it still works,
+    with the same meaning, and :class:`HelpFormatter` leaves it out of ``--help``."""
+    if old in parser._option_string_actions:
+        raise ValueError(f"{parser.prog}: {old} is an option already")
     action = parser._option_string_actions[new]
-    alias = copy.copy(action)
-    alias.option_strings, alias.help, alias.required = [old], argparse.SUPPRESS, False
-    if action.required:   # either spelling will do: the parser checks that one was given
-        action.required = False
-        parser.__dict__.setdefault("_required_options", []).append((action.dest, new))
-    parser._add_action(alias)
+    action.option_strings.append(old)
+    action.hidden_aliases = (*getattr(action, "hidden_aliases", ()), old)
+    parser._option_string_actions[old] = action
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's help without the hidden aliases of an option (:func:`hidden_alias`)."""
+
+    def _format_action_invocation(self, action):
+        hidden = getattr(action, "hidden_aliases", ())
+        if hidden:
+            action = copy.copy(action)
+            action.option_strings = [o for o in action.option_strings if o not in hidden]
+        return super()._format_action_invocation(action)

@@ -2,7 +2,8 @@
 over a grid or along a posed trajectory), registered under ``hw`` by ``millipcd/cli/hw.py``.
 
     hw import-grid FOLDER -o OUT.capture.h5 [--config CFG] [--chirp-order interleaved|blocked]
-                   [--step-h M] [--step-v M] [--positions HxS] [--poses TUM] [--cloud PLY]
+                   [--step-h M] [--step-v M] [--positions HxS] [--cloud PLY]
+    hw import-grid FOLDER -o OUT.capture.h5 --pose-file TUM [--config CFG] [--chirp-order ...]
     hw grid-scan CAPTURE -o OUT [--recording DIR] [--no-sim] [--no-network]
 """
 
@@ -12,6 +13,7 @@ import argparse
 import json
 import sys
 
+from millipcd.cli.config_options import hidden_alias
 from millipcd.cli.types import nonneg_float, positive_int
 
 
@@ -19,7 +21,7 @@ def register_hw(hw) -> None:
     from hardware.grid import CHIRP_ORDERS, GRID_DEFAULTS
 
     q = hw.add_parser("import-grid", help="one adc_data.bin per radar position (a grid or a TUM pose file) -> capture")
-    q.add_argument("folder", help="recording folder: FOLDER/<h>/<s>/adc_data.bin, or any layout with --poses")
+    q.add_argument("folder", help="recording folder: FOLDER/<h>/<s>/adc_data.bin, or any layout with --pose-file")
     q.add_argument("-o", "--output", required=True, help="output *.capture.h5")
     q.add_argument("--config", help=f"TI .cfg or mmWave Studio *.mmwave.json (default: {GRID_DEFAULTS['config'].name}, "
                    "the profile of iwr6843isk_sar_grid_zhuoming34)")
@@ -31,8 +33,9 @@ def register_hw(hw) -> None:
     q.add_argument("--step-v", type=nonneg_float, help=f"vertical step between positions [m] (default "
                    f"{GRID_DEFAULTS['step_v'] * 1e3:.3f} mm)")
     q.add_argument("--positions", type=_positions, metavar="HxS", help="keep only the centre H stops and S vertical positions")
-    q.add_argument("--poses", help="TUM file 't x y z qx qy qz qw', one radar pose per adc_data.bin in natural "
-                   "order (instead of a grid)")
+    q.add_argument("--pose-file", metavar="TUM", help="TUM file 't x y z qx qy qz qw', one radar pose per "
+                   f"adc_data.bin in natural order (instead of a grid; {', '.join(GRID_ONLY)} do not apply)")
+    hidden_alias(q, "--poses", "--pose-file")
     q.add_argument("--cloud", help="ground-truth points (PLY) in the capture's world frame")
     q.add_argument("--overwrite", action="store_true")
     q.set_defaults(func=run_import_grid)
@@ -47,7 +50,7 @@ def register_hw(hw) -> None:
     q.add_argument("--no-sim", action="store_true", help="skip the simulation of the scene")
     q.add_argument("--no-network", action="store_true", help="skip the network")
     q.add_argument("--rays", type=positive_int, default=20_000, help="rays per trace of the simulation (default 20000)")
-    q.add_argument("--quiet", action="store_true")
+    q.add_argument("--quiet", action="store_true", help="no progress lines")
     q.set_defaults(func=run_grid_scan)
 
 
@@ -62,12 +65,22 @@ def _positions(text: str) -> tuple[int, int]:
     return h, s
 
 
+# the options of a grid recording, which a pose file replaces: {flag: namespace attribute}
+GRID_ONLY = {"--step-h": "step_h", "--step-v": "step_v", "--positions": "positions", "--cloud": "cloud"}
+
+
 def run_import_grid(args):
     log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-    if args.poses:
+    if args.pose_file:
         from hardware.grid import GRID_DEFAULTS, import_positions
+        from millipcd.errors import InputError
 
-        report = import_positions(args.folder, args.poses, args.output, args.config or GRID_DEFAULTS["config"],
+        ignored = [flag for flag, name in GRID_ONLY.items() if getattr(args, name) is not None]
+        if ignored:
+            raise InputError(f"{' and '.join(ignored)}: not used with --pose-file {args.pose_file} (the pose file "
+                             "replaces the grid and no ground truth is read); leave "
+                             f"{'it' if len(ignored) == 1 else 'them'} out")
+        report = import_positions(args.folder, args.pose_file, args.output, args.config or GRID_DEFAULTS["config"],
                                   args.chirp_order or "interleaved", overwrite=args.overwrite, log=log)
     else:
         from hardware.grid import import_grid

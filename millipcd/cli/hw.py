@@ -1,8 +1,11 @@
 """``millipcd hw ...``: real IWR6843ISK recordings.
 
-    hw import --adc BIN --config CFG|JSON [--poses F] [--cloud PLY] -o SCAN.capture.h5
-    hw parse-uart DUMP [--json] [-o OUT.ply|.csv|.pcd|.npz] [--ti-frame]
-    hw record --cli-port P --data-port P --cfg FILE -o OUT [--seconds T]
+    hw import --adc BIN --config CFG|JSON [--pose-file F] [--cloud PLY] -o SCAN.capture.h5
+    hw parse-uart DUMP [--json] [--config CFG] [-o OUT.ply|.csv|.pcd|.npz] [--ti-frame]
+    hw record --cli-port P --data-port P --config CFG -o OUT [--seconds T]
+
+The TI configuration is ``--config`` and a pose file ``--pose-file`` in every subcommand; the earlier
+spellings ``--cfg``, ``--poses`` (a pose file) and ``--frames`` (of ``record``) are hidden aliases.
     hw import-grid FOLDER -o OUT.capture.h5 ...  ·  hw grid-scan CAPTURE -o OUT   (millipcd/cli/grid.py)
 """
 
@@ -11,6 +14,7 @@ from __future__ import annotations
 import json
 import sys
 
+from millipcd.cli.config_options import hidden_alias
 from millipcd.cli.types import finite_float, int_in, positive_float, positive_int
 
 port = int_in(0, 65535)   # 0: any free port
@@ -26,7 +30,8 @@ def register(sub):
     q.add_argument("--config", required=True, help="TI .cfg or mmWave Studio *.mmwave.json")
     q.add_argument("--layout", choices=("iiqq", "qqii", "iqiq", "real"),
                    help="ADC sample layout (default: from the config; .cfg with LVDS from the demo -> qqii)")
-    q.add_argument("--poses", help="phone poses: TUM 't x y z qx qy qz qw' or ARCore-style CSV")
+    q.add_argument("--pose-file", metavar="FILE", help="phone poses: TUM 't x y z qx qy qz qw' or ARCore-style CSV")
+    hidden_alias(q, "--poses", "--pose-file")
     q.add_argument("--pose-format", choices=("auto", "tum", "arcore"), default="auto")
     q.add_argument("--extrinsic", help="JSON {'rotation_deg': [rx, ry, rz], 'translation': [x, y, z]} or a "
                    "4x4 'phone_T_radar' matrix: the radar's pose in the phone's frame")
@@ -47,8 +52,9 @@ def register(sub):
     q = hw.add_parser("parse-uart", help="decode a UART data-port dump (out-of-box demo TLVs)")
     q.add_argument("dump", help="raw dump (hw record) or an xwr68xxisk debug container")
     q.add_argument("--json", action="store_true", help="JSON Lines: one object per frame, then a summary")
-    q.add_argument("--cfg", help="the TI .cfg the board ran: points beyond its unambiguous range or speed are "
-                   "dropped (default limits: 100 m, 100 m/s)")
+    q.add_argument("--config", metavar="CFG", help="the TI .cfg the board ran: points beyond its unambiguous range "
+                   "or speed are dropped (default limits: 100 m, 100 m/s)")
+    hidden_alias(q, "--cfg", "--config")
     q.add_argument("-o", "--output", metavar="OUT", help="write every frame's points to a .ply, .csv, .pcd or .npz "
                    "(by extension: xyz, velocity, frame, snr_db, noise_db[, t_host]) instead of listing them")
     q.add_argument("--ti-frame", action="store_true", help="keep TI's frame (x right, y forward, z up) instead of "
@@ -58,11 +64,13 @@ def register(sub):
     q = hw.add_parser("record", help="configure a board over its CLI port and record the data port")
     q.add_argument("--cli-port", required=True, help="CLI/user UART, e.g. /dev/ttyUSB0 (115200 baud)")
     q.add_argument("--data-port", required=True, help="data UART, e.g. /dev/ttyUSB1 (921600 baud)")
-    q.add_argument("--cfg", required=True, help="TI .cfg sent line by line")
+    q.add_argument("--config", metavar="CFG", required=True, help="TI .cfg sent line by line")
+    hidden_alias(q, "--cfg", "--config")
     q.add_argument("--cli-baud", type=positive_int, default=115200, help="(default 115200)")
     q.add_argument("--data-baud", type=positive_int, default=921600, help="(default 921600)")
     q.add_argument("--seconds", type=positive_float, help="stop after this long (default: until Ctrl-C)")
-    q.add_argument("--frames", type=positive_int, help="stop after this many frames")
+    q.add_argument("--max-frames", type=positive_int, metavar="N", help="stop after this many frames")
+    hidden_alias(q, "--frames", "--max-frames")
     q.add_argument("--idle-stop", type=positive_float, default=5.0, help="stop after this long without data [s] (default 5)")
     q.add_argument("--max-bytes", type=positive_int, help="stop once this many bytes are recorded")
     q.add_argument("-o", "--output", required=True, help="raw dump; timestamps go to OUT.times.csv")
@@ -96,10 +104,10 @@ def run_parse_uart(args):
         cloud_format(args.output)
 
     radar = None
-    if args.cfg:
+    if args.config:
         from hardware.ticfg import TiCfg
 
-        radar = TiCfg.read(args.cfg).setup().radar
+        radar = TiCfg.read(args.config).setup().radar
     notes = []
     data, index = load_dump(args.dump, notes)
     parser = TlvParser(radar=radar)
@@ -166,7 +174,7 @@ def run_import(args):
         except ValueError:
             raise ValueError(f"--clock-offset {offset!r}: expected seconds, 'auto' or 'start'") from None
     report = import_capture(
-        adc=args.adc, config=args.config, output=args.output, layout=args.layout, poses=args.poses,
+        adc=args.adc, config=args.config, output=args.output, layout=args.layout, poses=args.pose_file,
         pose_format=args.pose_format, extrinsic=args.extrinsic, clock_offset=offset, t0=args.t0,
         cloud=args.cloud, gt_points=args.gt_points, overwrite=args.overwrite, trim_tail=args.trim_tail,
         log=lambda m: print(m, file=sys.stderr))
@@ -186,7 +194,7 @@ def run_record(args):
     from hardware.iwr6843 import Board, record
     from hardware.ticfg import TiCfg
 
-    cfg = TiCfg.read(args.cfg)
+    cfg = TiCfg.read(args.config)
     setup = cfg.setup()  # refuse a configuration the importer could not describe, before touching the board
     log = lambda m: print(m, file=sys.stderr)  # noqa: E731
     dca = _start_dca(args) if args.adc_out else None
@@ -194,7 +202,7 @@ def run_record(args):
         with Board(args.cli_port, args.data_port, cli_baud=args.cli_baud, data_baud=args.data_baud) as board:
             board.configure(cfg)
             board.start()
-            s = record(board, args.output, seconds=args.seconds, frames=args.frames, idle_timeout=args.idle_stop,
+            s = record(board, args.output, seconds=args.seconds, frames=args.max_frames, idle_timeout=args.idle_stop,
                        log=log, max_bytes=args.max_bytes, radar=setup.radar)
     finally:
         if dca is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
+from millipcd.cli.config_options import hidden_alias
 from millipcd.cli.types import frame_slice, torch_device
 
 
@@ -17,9 +18,12 @@ def register(sub):
                    help="frame: per-frame detection merged (the paper's); world: accumulate in a world grid")
     p.add_argument("--frames", type=frame_slice, default=None, metavar="A:B",
                    help="frame range, Python slice syntax (default: all)")
-    p.add_argument("--config", default=None, help="JSON file with ImagingConfig fields to override")
+    p.add_argument("--imaging-config", metavar="JSON", default=None,
+                   help="JSON file with ImagingConfig fields to override")
+    hidden_alias(p, "--config", "--imaging-config")   # --config names the TI configuration elsewhere
     p.add_argument("--device", type=torch_device, default="cpu", help="torch device (cpu, cuda; default cpu)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    hidden_alias(p, "--no-progress", "--quiet")
     p.set_defaults(func=run)
 
 
@@ -30,9 +34,9 @@ def run(args):
 
     cloud_format(args.output)   # a wrong extension is an error before any work
 
-    cfg = ImagingConfig() if args.config is None else read_config(args.config)
+    cfg = ImagingConfig() if args.imaging_config is None else read_config(args.imaging_config)
     cloud, seconds = timed_image_capture(args.capture, mode=args.mode, frames=args.frames, config=cfg,
-                                         device=args.device, progress=not args.no_progress,
+                                         device=args.device, progress=not args.quiet,
                                          log=lambda m: print(f"millipcd image: warning: {m}", file=sys.stderr))
     cloud.save(args.output)
     from millipcd.errors import plural

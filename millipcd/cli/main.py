@@ -47,13 +47,15 @@ class Parser(argparse.ArgumentParser):
         for add in self.__dict__.pop("_deferred", []):
             add(self)
 
+    def __init__(self, *args, **kwargs):
+        from millipcd.cli.config_options import HelpFormatter
+
+        kwargs.setdefault("formatter_class", HelpFormatter)   # hides the old spellings of renamed options
+        super().__init__(*args, **kwargs)
+
     def parse_known_args(self, args=None, namespace=None):
         self._add_deferred()
-        namespace, extras = super().parse_known_args(args, namespace)
-        for dest, flag in self.__dict__.get("_required_options", ()):   # required, with a hidden alias
-            if getattr(namespace, dest, None) is None:
-                self.error(f"the following arguments are required: {flag}")
-        return namespace, extras
+        return super().parse_known_args(args, namespace)
 
     def format_help(self):
         self._add_deferred()

@@ -4,6 +4,7 @@ from the built-in rooms or the seeded generator."""
 
 from __future__ import annotations
 
+from millipcd.cli.config_options import hidden_alias
 from millipcd.cli.types import float_in, nonneg_int
 
 
@@ -14,7 +15,8 @@ def register(sub):
     ls.set_defaults(func=run_list)
     b = rs.add_parser("builtin", help="write a built-in room")
     b.add_argument("name", help="built-in room name (see `millipcd room list`)")
-    b.add_argument("-o", "--output", "--out", dest="out", required=True, help="output scene folder")
+    b.add_argument("-o", "--output", required=True, help="output scene folder")
+    hidden_alias(b, "--out", "--output")
     b.add_argument("--no-preview", action="store_true", help="skip preview.png")
     b.set_defaults(func=run_builtin)
     g = rs.add_parser("generate", help="write a random room from a seed")
@@ -23,16 +25,17 @@ def register(sub):
     g.add_argument("--clutter", type=float_in(0.0), default=None,
                    help="density of small objects on desks and floor "
                         "(0 = none; default scenes.clutter.CLUTTER_DEFAULT)")
-    g.add_argument("-o", "--output", "--out", dest="out", required=True, help="output scene folder")
+    g.add_argument("-o", "--output", required=True, help="output scene folder")
+    hidden_alias(g, "--out", "--output")
     g.add_argument("--no-preview", action="store_true", help="skip preview.png")
     g.set_defaults(func=run_generate)
 
 
 def _write(room, args):
-    room.save(args.out, preview=not args.no_preview)
+    room.save(args.output, preview=not args.no_preview)
     d = room.dimensions
     tris = sum(len(m.faces) for m in room.meshes.values())
-    print(f"{args.out}: {room.name}, {d['length_m']:.2f} x {d['width_m']:.2f} x {d['height_m']:.2f} m, "
+    print(f"{args.output}: {room.name}, {d['length_m']:.2f} x {d['width_m']:.2f} x {d['height_m']:.2f} m, "
           f"{len(room.objects)} objects, {len(room.meshes)} material groups, {tris} triangles, "
           f"{len(room.ground_truth[0])} ground-truth points")
 

@@ -4,6 +4,7 @@ backprojection cloud and its trajectory."""
 
 from __future__ import annotations
 
+from millipcd.cli.config_options import hidden_alias
 from millipcd.cli.types import frame_slice
 
 
@@ -20,7 +21,8 @@ def register(sub):
                         "(needs millipcd[rerun])")
     p.add_argument("--frames", type=frame_slice, default=None, metavar="A:B", help="captures: frames to image (Python slice)")
     p.add_argument("--no-image", action="store_true", help="captures: skip backprojection (ground truth + path)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    hidden_alias(p, "--no-progress", "--quiet")
     p.set_defaults(func=run)
 
 
@@ -31,13 +33,13 @@ def run(args):
         from millipcd.rerun_log import write_rrd
 
         logged = write_rrd(args.files, args.rrd, frames=args.frames, image=not args.no_image,
-                           progress=not args.no_progress)
+                           progress=not args.quiet)
         print(f"{args.rrd}: " + ", ".join(f"{k} ({v:,})" for k, v in logged.items())
               + f" (open it with: rerun {args.rrd})")
         if not (args.output or args.html):
             return 0
 
     png, html, clouds = view_files(args.files, png=args.output, html_path=args.html, frames=args.frames,
-                                   image=not args.no_image, progress=not args.no_progress)
+                                   image=not args.no_image, progress=not args.quiet)
     summary = ", ".join(f"{name} ({len(xyz):,} point{'s' if len(xyz) != 1 else ''})" for name, xyz in clouds.items())
     print(f"{png}" + (f" and {html}" if html else "") + f": {summary}")
