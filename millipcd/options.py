@@ -1,7 +1,7 @@
 """The metadata of a config field that the command line turns into an option (``millipcd train --lr``,
 ``millipcd simulate --rays``): :func:`option` for a field with an option, :data:`NO_OPTION` for one without,
 :func:`nested` for a field that is itself a config whose fields have options. The options are built by
-:func:`millipcd.cli.types.add_config_options`, so that a field's default, type and help live beside the field
+:func:`millipcd.cli.config_options.add_config_options`, so that a field's default, type and help live beside the field
 only. Pure Python (no imports): library configs of every package may use it."""
 
 from __future__ import annotations

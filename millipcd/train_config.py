@@ -1,6 +1,6 @@
 """Training settings, torch-free: :class:`TrainConfig` (MilliPCD) and :class:`RunConfig`, what every trainer
 shares. Each field's metadata (:func:`millipcd.options.option`) makes its ``millipcd train --field-name``
-option (:func:`millipcd.cli.types.add_config_options`), so that defaults, types and help live here only.
+option (:func:`millipcd.cli.config_options.add_config_options`), so that defaults, types and help live here only.
 
 A config is stored in every checkpoint as plain JSON (``dataclasses.asdict``); the metadata is not.
 """

@@ -1,5 +1,5 @@
 """DeepPoint's training settings, torch-free (the command line builds ``millipcd train --model deeppoint``'s
-options from them: :func:`millipcd.cli.types.add_config_options`)."""
+options from them: :func:`millipcd.cli.config_options.add_config_options`)."""
 
 from __future__ import annotations
 
