@@ -1,6 +1,8 @@
 """Entry point of ``millipcd``. Each subcommand lives in ``millipcd/cli/<module>.py`` and exposes
 ``register(subparsers)``, which adds its parser and sets ``func`` to a thin function over library code.
-Modules are imported only to build the parser; heavy imports (torch, Sionna) happen inside ``func``.
+Modules are imported only to build the parser; heavy imports (torch, Sionna) happen inside ``func``, or,
+for the options generated from a config whose module imports torch, when that subcommand is parsed
+(``Parser.defer``).
 
 Errors: bad input is one line on stderr, ``millipcd SUBCOMMAND: error: MESSAGE``, exit status 1 (2 for
 a bad option, as argparse does). Bad input is the project's own errors (``millipcd.errors``), a
