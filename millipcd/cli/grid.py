@@ -17,6 +17,10 @@ from millipcd.cli.config_options import hidden_alias
 from millipcd.cli.types import nonneg_float, positive_int
 
 
+# the options of a grid recording, which a pose file replaces: {flag: namespace attribute}
+GRID_ONLY = {"--step-h": "step_h", "--step-v": "step_v", "--positions": "positions", "--cloud": "cloud"}
+
+
 def register_hw(hw) -> None:
     from hardware.grid import CHIRP_ORDERS, GRID_DEFAULTS
 
@@ -63,10 +67,6 @@ def _positions(text: str) -> tuple[int, int]:
     if h < 1 or s < 1:
         raise argparse.ArgumentTypeError(f"expected HxS with H, S >= 1, got {text!r}")
     return h, s
-
-
-# the options of a grid recording, which a pose file replaces: {flag: namespace attribute}
-GRID_ONLY = {"--step-h": "step_h", "--step-v": "step_v", "--positions": "positions", "--cloud": "cloud"}
 
 
 def run_import_grid(args):
