@@ -1,11 +1,12 @@
 """DeepPoint's training settings, torch-free (the command line builds ``millipcd train --model deeppoint``'s
-options from them: :func:`millipcd.cli.types.add_config_options`)."""
+options from them: :func:`millipcd.cli.config_options.add_config_options`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from millipcd.train_config import SELECT_BY, RunConfig, option
+from millipcd.options import option
+from millipcd.train_config import SELECT_BY, RunConfig
 
 
 @dataclass

@@ -1,6 +1,8 @@
 """Entry point of ``millipcd``. Each subcommand lives in ``millipcd/cli/<module>.py`` and exposes
 ``register(subparsers)``, which adds its parser and sets ``func`` to a thin function over library code.
-Modules are imported only to build the parser; heavy imports (torch, Sionna) happen inside ``func``.
+Modules are imported only to build the parser; heavy imports (torch, Sionna) happen inside ``func``, or,
+for the options generated from a config whose module imports torch, when that subcommand is parsed
+(``Parser.defer``).
 
 Errors: bad input is one line on stderr, ``millipcd SUBCOMMAND: error: MESSAGE``, exit status 1 (2 for
 a bad option, as argparse does). Bad input is the project's own errors (``millipcd.errors``), a
@@ -32,10 +34,38 @@ ONE_LINE_ERRORS = (ValueError, FileNotFoundError, FileExistsError, IsADirectoryE
 
 
 class Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line: ``PROG: error: MESSAGE (see PROG --help)``."""
+    """An ArgumentParser whose errors are one line: ``PROG: error: MESSAGE (see PROG --help)``. Options whose
+    config needs heavy imports (``sim.simulate.SimConfig`` imports torch) are added by ``defer(add)`` when
+    this parser first parses or shows its help, so ``millipcd --help`` and the other commands stay light."""
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def defer(self, add) -> None:
+        """Call ``add(self)`` before this parser is first used."""
+        self.__dict__.setdefault("_deferred", []).append(add)
+
+    def _add_deferred(self) -> None:
+        for add in self.__dict__.pop("_deferred", []):
+            add(self)
+
+    def __init__(self, *args, **kwargs):
+        from millipcd.cli.config_options import HelpFormatter
+
+        kwargs.setdefault("formatter_class", HelpFormatter)   # hides the old spellings of renamed options
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._add_deferred()
+        return super().parse_known_args(args, namespace)
+
+    def format_help(self):
+        self._add_deferred()
+        return super().format_help()
+
+    def format_usage(self):
+        self._add_deferred()
+        return super().format_usage()
 
 
 def _subparsers(parser):
