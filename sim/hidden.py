@@ -186,7 +186,7 @@ class HiddenScatterers:
         blocked |= count > self.max_crossings
         return count, trans, blocked
 
-    def paths(self, world_T_radar, keep: str = "all", include_visible: bool = False) -> ReturnPaths:
+    def paths(self, world_T_radar, include_visible: bool = False) -> ReturnPaths:
         """Returns of the scatter points hidden from a radar at ``world_T_radar`` (float64 [4, 4]).
 
         ``include_visible`` also returns the points the radar sees directly (kind DIFFUSE, subsampled to about
@@ -196,8 +196,6 @@ class HiddenScatterers:
         T = np.asarray(world_T_radar, np.float64)
         o, boresight = T[:3, 3], T[:3, 0]
         empty = ReturnPaths.point_scatterers(np.zeros((0, 3)), [], o)
-        if keep == "specular":
-            return empty
         d = self.points - o
         r = np.linalg.norm(d, axis=1)
         cand = np.flatnonzero((r < self.max_range) & (r > 0.05) & (d @ boresight > 0))
@@ -277,7 +275,7 @@ class HiddenScatterers:
             self._faces = tuple(np.concatenate(cols[k]) for k in ("v0", "e1", "e2", "n", "fid", "area", "group"))
         return self._faces
 
-    def image_paths(self, world_T_radar, keep: str = "all", include_visible: bool = False,
+    def image_paths(self, world_T_radar, include_visible: bool = False,
                     min_transmission: float = 1e-4) -> ReturnPaths:
         """Specular (image-source) returns of the planar faces hidden behind non-metal surfaces.
 
@@ -298,8 +296,6 @@ class HiddenScatterers:
         T = np.asarray(world_T_radar, np.float64)
         o, boresight = T[:3, 3], T[:3, 0]
         empty = ReturnPaths.point_scatterers(np.zeros((0, 3)), [], o)
-        if keep == "diffuse":
-            return empty
         v0, e1, e2, n, fid, area, group = self._face_table()
         s = np.einsum("ij,ij->i", o - v0, n)                    # signed distance of the radar to each plane
         d = np.abs(s)

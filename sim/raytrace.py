@@ -35,10 +35,8 @@ class TraceOptions:
     """Path-solver settings.
 
     max_depth: interactions per path. rays: rays shot per pose (Sionna ``samples_per_src``).
-    specular, diffuse, refraction: which interactions the solver considers.
-    keep: "all" | "specular" (paths with only specular/refraction interactions) | "diffuse" (paths with
-    at least one diffuse interaction), applied to the solver's output (`millipcd simulate --specular-only`
-    / `--diffuse-only`; the specularity study selects with ``SimConfig.paths`` instead).
+    specular, diffuse, refraction: which interactions the solver considers (which paths a scan keeps is
+    ``sim.simulate.SimConfig.paths``, the one path selector).
     multibounce_diffuse: about how many of the paths with a diffuse interaction and more than one bounce to
     keep (``thin_multibounce_diffuse``; None: all). Rough rooms give thousands of them per pose carrying a few
     per cent of the power (2049 paths, 2.2 % in the small office), and synthesis costs per path.
@@ -49,12 +47,9 @@ class TraceOptions:
     specular: bool = field(default=True, metadata=NO_OPTION)
     diffuse: bool = field(default=True, metadata=NO_OPTION)
     refraction: bool = field(default=True, metadata=NO_OPTION)
-    keep: str = field(default="all", metadata=NO_OPTION)   # millipcd simulate --specular-only / --diffuse-only
     multibounce_diffuse: int | None = field(default=300, metadata=NO_OPTION)
 
     def __post_init__(self):
-        if self.keep not in ("all", "specular", "diffuse"):
-            raise ValueError(f"TraceOptions.keep must be 'all', 'specular' or 'diffuse', got {self.keep!r}")
         if self.multibounce_diffuse is not None and self.multibounce_diffuse < 0:
             raise ValueError(f"TraceOptions.multibounce_diffuse must be >= 0 or None (got {self.multibounce_diffuse})")
         if self.max_depth < 1 or self.rays < 1:
@@ -125,7 +120,7 @@ class RoomTracer:
                             max_num_paths_per_src=max(o.rays, 10_000), los=False,
                             specular_reflection=o.specular, diffuse_reflection=o.diffuse,
                             refraction=o.refraction, synthetic_array=True, seed=int(seed))
-        out = to_return_paths(paths, p, o.keep)
+        out = to_return_paths(paths, p)
         if o.multibounce_diffuse is not None:
             out = thin_multibounce_diffuse(out, o.multibounce_diffuse, seed)
         return out
@@ -157,7 +152,7 @@ def thin_multibounce_diffuse(paths: ReturnPaths, budget: int, seed: int = 0) -> 
                        paths.kind, paths.depth).select(keep)
 
 
-def to_return_paths(paths, origin, keep: str = "all") -> ReturnPaths:
+def to_return_paths(paths, origin) -> ReturnPaths:
     """Convert a Sionna ``Paths`` of one TX and one RX (single antennas) to ``ReturnPaths``."""
     a = (np.asarray(paths.a[0]) + 1j * np.asarray(paths.a[1])).reshape(-1)
     if a.size == 0:
@@ -170,10 +165,6 @@ def to_return_paths(paths, origin, keep: str = "all") -> ReturnPaths:
     anchor = (inter != 0) & (inter != REFRACTION)                         # refraction does not bend the ray
     ok = valid & (depth > 0) & anchor.any(0) & (tau > 0) & np.isfinite(tau)
     kind = np.bitwise_or.reduce(inter, axis=0).astype(np.uint8)
-    if keep == "specular":
-        ok &= (kind & DIFFUSE) == 0
-    elif keep == "diffuse":
-        ok &= (kind & DIFFUSE) > 0
     idx = np.flatnonzero(ok)
     a_idx = anchor[:, idx]
     i_first = np.argmax(a_idx, axis=0)

@@ -125,27 +125,27 @@ def keyframe_paths(paths: ReturnPaths, hidden: HiddenScatterers | None, world_T_
                    ) -> tuple[ReturnPaths, int]:
     """A keyframe's traced ``paths`` with what ``config`` adds and keeps: world-fixed single-bounce diffuse
     (``diffuse="fixed"``) and hidden scatter from ``hidden`` (built when any of them is on), through-wall image
-    returns, then the ``config.paths`` class. Returns (paths, number of hidden-scatter paths behind walls)."""
+    returns, then the ``config.paths`` class (the one path selector: ``ReturnPaths.categories``; what it would
+    drop whole is not computed). Returns (paths, number of hidden-scatter paths behind walls among them)."""
     fixed_diffuse = config.diffuse == "fixed" and config.trace.diffuse
-    n_hidden = 0
     if hidden is not None:
         if fixed_diffuse:
             # Sionna's single-bounce diffuse paths (a fresh random draw at each trace) give way to world-fixed
             # scatter points; its higher-order diffuse paths (~18 % of the diffuse power in the small office) stay
             paths = paths.select(~((paths.kind == DIFFUSE) & (paths.depth == 1)))
         parts = [paths]
-        if config.hidden or fixed_diffuse:
-            scatter = hidden.paths(world_T_radar, keep=config.trace.keep, include_visible=fixed_diffuse)
-            behind = (scatter.kind & THROUGH_WALL) > 0
+        # scatter points are diffuse (seen) or through-wall (hidden); image returns are through-wall
+        if (config.hidden or fixed_diffuse) and config.paths != "specular":
+            scatter = hidden.paths(world_T_radar, include_visible=fixed_diffuse)
             if not config.hidden:
-                scatter = scatter.select(~behind)
+                scatter = scatter.select((scatter.kind & THROUGH_WALL) == 0)
             parts.append(scatter)
-            n_hidden = int(behind.sum()) if config.hidden else 0
-        if config.through_wall:
-            parts.append(hidden.image_paths(world_T_radar, keep=config.trace.keep))
+        if config.through_wall and config.paths in ("all", "through_wall"):
+            parts.append(hidden.image_paths(world_T_radar))
         paths = ReturnPaths.concat(parts, paths.origin)
     if config.paths != "all":
         paths = paths.select(paths.categories()[config.paths])
+    n_hidden = int((((paths.kind & THROUGH_WALL) > 0) & ((paths.kind & DIFFUSE) > 0)).sum())
     return paths, n_hidden
 
 

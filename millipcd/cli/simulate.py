@@ -23,8 +23,8 @@ def register(sub):
     p.add_argument("room", metavar="ROOM_DIR", help="scene folder (room.json + meshes/), e.g. from `millipcd room builtin`")
     p.add_argument("-o", "--output", required=True, help="output *.capture.h5")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--specular-only", action="store_true", help="keep only paths without diffuse scattering")
-    g.add_argument("--diffuse-only", action="store_true", help="keep only paths with diffuse scattering")
+    g.add_argument("--specular-only", action="store_true", help="keep only specular paths (no diffuse interaction, no wall crossed)")
+    g.add_argument("--diffuse-only", action="store_true", help="keep only diffuse paths (a diffuse interaction, no wall crossed)")
     p.add_argument("--overwrite", action="store_true", help="start again instead of resuming an existing output")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the run's figures as JSON")
@@ -41,16 +41,17 @@ def add_sim_options(p) -> None:
 
 
 def sim_config(args):
-    """The SimConfig of the options; --specular-only and --diffuse-only set its path solver's switches."""
+    """The SimConfig of the options; --specular-only and --diffuse-only select its path class
+    (``SimConfig.paths``; --specular-only also spares the solver its diffuse interactions)."""
     from dataclasses import replace
 
     from sim.simulate import SimConfig
 
     cfg = config_from_args(args, SimConfig, args._config_actions)
-    if args.specular_only:   # the solver considers no diffuse interaction at all, and keeps what it found
-        return replace(cfg, trace=replace(cfg.trace, diffuse=False, keep="specular"))
+    if args.specular_only:
+        return replace(cfg, paths="specular", trace=replace(cfg.trace, diffuse=False))
     if args.diffuse_only:
-        return replace(cfg, trace=replace(cfg.trace, keep="diffuse"))
+        return replace(cfg, paths="diffuse")
     return cfg
 
 

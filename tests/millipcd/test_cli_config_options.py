@@ -101,7 +101,7 @@ def test_nested_defaults_are_the_defaults_of_the_outer_config():
 
     defaults = {dest: default for dest, _, _, default in config_fields(SimConfig)}
     assert defaults["trace.rays"] == SimConfig().trace.rays and defaults["num_loops"] == SimConfig().num_loops
-    assert "trace.keep" not in defaults and "front_end" not in defaults   # fields without an option
+    assert "trace.specular" not in defaults and "front_end" not in defaults   # fields without an option
 
 
 def test_given_simulate_options_reach_the_config():
@@ -114,8 +114,8 @@ def test_given_simulate_options_reach_the_config():
     assert (cfg.seconds, cfg.num_loops, cfg.keyframe_every, cfg.noise, cfg.hidden, cfg.through_wall) == \
         (2.0, 2, 1, False, False, False)
     assert (cfg.diffuse, cfg.pose_error) == ("sionna", PoseErrorModel())
-    assert (cfg.trace.rays, cfg.trace.max_depth, cfg.trace.diffuse, cfg.trace.keep) == (500, 3, False, "specular")
-    assert sim_config(_parse([*COMMANDS["simulate"][0], "--diffuse-only"])).trace.keep == "diffuse"
+    assert (cfg.trace.rays, cfg.trace.max_depth, cfg.trace.diffuse, cfg.paths) == (500, 3, False, "specular")
+    assert sim_config(_parse([*COMMANDS["simulate"][0], "--diffuse-only"])).paths == "diffuse"
 
 
 def test_given_dataset_options_reach_the_config():

@@ -127,8 +127,10 @@ def test_cli_specular_and_diffuse_only(office, tmp_path, capsys):
         with Capture.open(out) as c:
             assert c.num_frames == 5
             counts[flag] = {k: v[0] for k, v in c.path_stats("path_counts").items()}
-    assert counts["--specular-only"]["diffuse"] == 0 and counts["--specular-only"]["specular"] > 0   # no diffuse
-    assert counts["--diffuse-only"]["specular"] == 0 and counts["--diffuse-only"]["diffuse"] > 0     # only diffuse
+    # one path selector (SimConfig.paths): each flag keeps its class only, through-wall returns included
+    spec, diff = counts["--specular-only"], counts["--diffuse-only"]
+    assert spec["specular"] > 0 and spec["diffuse"] == spec["through_wall"] == 0 and spec["total"] == spec["specular"]
+    assert diff["diffuse"] > 0 and diff["specular"] == diff["through_wall"] == 0 and diff["total"] == diff["diffuse"]
     assert main(["simulate", str(tmp_path / "nowhere"), "-o", str(tmp_path / "x.capture.h5")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "room.json" in err[0]
