@@ -38,55 +38,7 @@ import trimesh
 
 from millipcd.radar import C
 from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, THROUGH_WALL, ReturnPaths
-
-EPS0 = 8.8541878128e-12  # [F/m]
-
-
-def permittivity(itu: str, frequency: float) -> complex:
-    """Complex relative permittivity eps' - j sigma / (omega eps0) of an ITU material at ``frequency`` [Hz]."""
-    from scenes.materials import permittivity as itu_permittivity
-
-    eps_r, sigma = itu_permittivity(itu, frequency)
-    return complex(eps_r, -sigma / (2 * np.pi * frequency * EPS0))
-
-
-def normal_incidence(itu: str, thickness: float, frequency: float) -> tuple[complex, complex]:
-    """(Gamma, T): reflection coefficient of the half-space and transmission coefficient of a slab of
-    ``thickness`` [m] (phase relative to free space over the same thickness), normal incidence."""
-    if itu == "metal":
-        return -1.0 + 0j, 0j
-    n = np.sqrt(permittivity(itu, frequency))
-    if n.imag > 0:
-        n = np.conj(n)
-    g = (1 - n) / (1 + n)
-    k0d = 2 * np.pi * frequency / C * thickness
-    e = np.exp(-1j * k0d * n)
-    t = (1 - g * g) * e / (1 - g * g * e * e) * np.exp(1j * k0d)
-    return complex(g), complex(t)
-
-
-def slab_coefficients(itu: str, thickness: float, frequency: float, cos_theta: float = 1.0):
-    """(r_te, r_tm, t_te, t_tm): reflection and transmission coefficients of a single-layer slab of
-    ``thickness`` [m] at incidence cos(theta), ITU-R P.2040 eqs. (43)-(44) exactly as Sionna RT evaluates
-    them (``itu_coefficients_single_layer_slab``; transmission phase not referred to free space)."""
-    eta = permittivity(itu, frequency)
-    cos = float(cos_theta)
-    sin2 = 1.0 - cos * cos
-    a = np.sqrt(eta - sin2 + 0j)
-    r_te_p = (cos - a) / (cos + a)
-    r_tm_p = (eta * cos - a) / (eta * cos + a)
-    q = 2 * np.pi * thickness * frequency / C * a
-    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        e1, e2 = np.exp(-1j * q), np.exp(-2j * q)
-    if not np.isfinite(e1):
-        e1 = e2 = 0j
-    out = []
-    for r in (r_te_p, r_tm_p):
-        den = 1 - r * r * e2
-        out.append((r * (1 - e2) / den, (1 - r * r) * e1 / den))
-    (r_te, t_te), (r_tm, t_tm) = out
-    return complex(r_te), complex(r_tm), complex(t_te), complex(t_tm)
-
+from sim.slab import slab_coefficients
 
 class HiddenScatterers:
     """Scatter points on every surface of a room, and the returns of those hidden from a radar position."""

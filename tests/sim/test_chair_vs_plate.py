@@ -17,7 +17,7 @@ from scenes import furniture as F
 from scenes.geometry import Obj, Part
 from scenes.materials import MATERIALS
 from scenes.room import Room
-from sim.hidden import slab_coefficients
+from sim.slab import slab_coefficients
 from sim.fmcw import SPECULAR
 from sim.raytrace import RoomTracer, TraceOptions
 

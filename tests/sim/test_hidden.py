@@ -7,7 +7,8 @@ import trimesh
 from millipcd.imaging import range_fft
 from millipcd.radar import C, IWR6843ISK
 from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, THROUGH_WALL, Synthesizer
-from sim.hidden import HiddenScatterers, normal_incidence, slab_coefficients
+from sim.hidden import HiddenScatterers
+from sim.slab import normal_incidence, slab_coefficients
 from sim.raytrace import RoomTracer, TraceOptions
 from millipcd.testing.rooms import METAL, PLASTER, plate_mesh, write_room_folder
 from scenes import load as load_room
