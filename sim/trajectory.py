@@ -109,6 +109,13 @@ def _waypoints(room, rng, length_needed, clearance):
                 break
         else:
             nxt = free[rng.integers(len(free))]
+            for _ in range(100):   # the same free point again would give the spline a zero-length segment
+                if np.linalg.norm(nxt - pts[-1]) > 1e-6:
+                    break
+                nxt = free[rng.integers(len(free))]
+            else:
+                raise ValueError(f"{getattr(room, 'path', 'room')}: one free floor point only with {clearance} m "
+                                 "clearance: no handheld trajectory")
             ang = np.arctan2(*(nxt - pts[-1])[::-1])
         total += float(np.linalg.norm(nxt - pts[-1]))
         heading = ang

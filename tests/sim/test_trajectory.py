@@ -71,3 +71,17 @@ def test_wall_scan_faces_its_wall():
     assert abs(pos[0, 1] - 1.75) < 1e-6                       # starts at the wall's middle
     assert np.all(traj.world_T_radar[:, 0, 0] > np.cos(np.radians(12)))   # boresight on +x within the sway
     assert np.max(np.linalg.norm(traj.velocity, axis=1)) < 0.4
+
+
+def test_a_room_whose_waypoint_fallback_drew_the_same_point_twice():
+    """Style-B room of dataset seed 0, index 0: its waypoint walk fell back to a random free point that was the
+    last one again, and the spline through a zero-length segment failed ("x must be strictly increasing")."""
+    import scenes
+    from millipcd.workflows.dataset import room_seed
+
+    seed = room_seed(0, 0)
+    room = scenes.generate(seed, style="B")
+    traj = handheld_trajectory(room, 10.0, 50.0, seed)
+    assert len(traj) == 500 and np.isfinite(traj.world_T_radar).all()
+    steps = np.linalg.norm(np.diff(traj.world_T_radar[:, :3, 3], axis=0), axis=1)
+    assert steps.max() < 2.0 / 50   # no jump: at most 2 m/s
