@@ -13,6 +13,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import RotationSpline, Rotation
 
 from hardware.poses import PoseTrack
+from millipcd.rangefft import range_spectrum
 
 
 def radar_motion(frames) -> np.ndarray:
@@ -22,7 +23,7 @@ def radar_motion(frames) -> np.ndarray:
     prev, out = None, []
     for adc in frames:
         x = np.asarray(adc)[0]  # first loop: [tx, rx, sample]
-        prof = np.fft.fft((x - x.mean(axis=-1, keepdims=True)) * np.hanning(x.shape[-1]), axis=-1)
+        prof = range_spectrum(x, "hann", remove_dc=True)
         if prev is None:
             out.append(np.nan)
         else:

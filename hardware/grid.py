@@ -33,6 +33,7 @@ import numpy as np
 
 from hardware.dca1000 import AdcFormat, AdcRecording
 from hardware.ticfg import load_setup
+from millipcd.rangefft import range_spectrum
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 ZHUOMING34_CONFIG = CONFIG_DIR / "iwr6843isk_sar_grid_zhuoming34.cfg"
@@ -128,7 +129,7 @@ def interleave_evidence(adc_frame: np.ndarray) -> dict:
     2, 6, 10...). In a static scene chirps of the same TX are identical up to noise, chirps of different TX
     are not: interleaved TX give a large ``even_odd`` and small ``halves``; blocked TX the opposite."""
     x = np.asarray(adc_frame)
-    prof = np.fft.fft(x * np.hanning(x.shape[-1]), axis=-1).reshape(x.shape[0], -1)
+    prof = range_spectrum(x, "hann").reshape(x.shape[0], -1)
     ref = np.linalg.norm(prof.mean(0))
     half = x.shape[0] // 2
 

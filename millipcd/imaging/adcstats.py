@@ -3,8 +3,8 @@
 Every function takes one frame, complex [loop, tx, rx, sample] in ADC counts (a Capture's ``adc[i]``), and
 returns one figure. Conventions, shared by all of them:
 
-- range profile: Hann-windowed FFT over the samples, normalised by the window sum and by full scale
-  ``full_scale`` (2^15 for the 16-bit ADC), so that a complex tone ``A exp(j 2 pi k n / N)`` of amplitude
+- range profile: the project's range FFT (``millipcd.rangefft``: Hann window, normalised by the window sum)
+  in units of full scale ``full_scale`` (2^15 for the 16-bit ADC), so that a complex tone ``A exp(j 2 pi k n / N)`` of amplitude
   ``A`` counts at an integer bin ``k`` reads ``20 log10(A / full_scale)`` dBFS at bin ``k``;
 - "per chirp": the profile of each chirp and channel on its own; "coherent": the loops summed first
   (mean over loops, so that a static tone keeps its dBFS and zero-mean noise drops by 10 log10(L));
@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from millipcd import rangefft
+
 FULL_SCALE = 2.0 ** 15
 
 
@@ -30,11 +32,10 @@ def _frame(x, samples=None) -> np.ndarray:
 
 
 def range_spectrum(x, full_scale: float = FULL_SCALE, pad: int = 1) -> np.ndarray:
-    """Complex range spectrum [..., bin] of chirps ``x`` [..., sample], in units of full scale (see module);
-    ``pad``: zero-padded to ``pad`` times the samples (``pad`` bins per range bin)."""
-    x = np.asarray(x, dtype=np.complex128)
-    w = np.hanning(x.shape[-1])
-    return np.fft.fft(x * w, n=pad * x.shape[-1], axis=-1) / (w.sum() * full_scale)
+    """complex128 [..., bin]: the range FFT (:func:`millipcd.rangefft.range_spectrum`, Hann) of chirps ``x``
+    [..., sample] in units of ``full_scale`` (see module); ``pad``: zero-padded to ``pad`` times the samples
+    (``pad`` bins per range bin)."""
+    return rangefft.range_spectrum(x, "hann", pad, full_scale=full_scale)
 
 
 def _db(p):

@@ -23,9 +23,10 @@ import numpy as np
 import torch
 
 from millipcd.imaging.grid import ImagingConfig, PolarGrid
-from millipcd.imaging.range import make_window, range_axis
+from millipcd.imaging.range import torch_range_spectrum
 from millipcd.pointcloud import PointCloud
 from millipcd.radar import RadarConfig
+from millipcd.rangefft import make_window, range_axis
 
 
 @dataclass
@@ -116,10 +117,7 @@ def image_aperture(adc, world_T_radar, radar: RadarConfig, config: ImagingConfig
     f_, t_, r_, n = x.shape
     m = n * cfg.pad
     w = make_window(cfg.window, n)
-    win = torch.as_tensor(w / w.sum(), dtype=torch.float32, device=dev)
-    prof = torch.fft.fft(x * win, n=m, dim=-1)
-    prof = prof * torch.as_tensor(np.exp(1j * 2 * np.pi * np.arange(m) * (n - 1) / (2 * m)), dtype=torch.complex64,
-                                  device=dev)
+    prof = torch_range_spectrum(x, cfg.window, cfg.pad, centre=True)
     prof = prof.reshape(-1, m)                                                 # [V, M], V = F*T*R
     sigma = float(prof.abs().median()) / math.sqrt(math.log(2))
     flat = torch.cat([prof.reshape(-1), torch.zeros(1, dtype=prof.dtype, device=dev)])

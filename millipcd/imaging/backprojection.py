@@ -28,8 +28,9 @@ import numpy as np
 import torch
 
 from millipcd.imaging.grid import ImagingConfig, PolarGrid
-from millipcd.imaging.range import make_window, range_axis
+from millipcd.imaging.range import torch_range_spectrum
 from millipcd.radar import RadarConfig
+from millipcd.rangefft import make_window, range_axis
 
 
 def array_taper(radar: RadarConfig, kind: str) -> np.ndarray:
@@ -109,10 +110,6 @@ class Backprojector:
         gain = (1 - frac) ** 2 + frac ** 2 + 2 * frac * (1 - frac) * rho                     # [P, V]
         self._row_norm = torch.as_tensor(np.sqrt((np.abs(corr) ** 2 * gain).sum(1)), dtype=torch.float32,
                                          device=self.device)
-        self._window = torch.as_tensor(w / w.sum(), dtype=torch.float64, device=self.device)
-        k = np.arange(m)
-        self._center_phase = torch.as_tensor(np.exp(1j * 2 * np.pi * k * (n - 1) / (2 * m)),
-                                             dtype=torch.complex128, device=self.device)
         self.nnz = int(len(vals))
 
     # ---- per-chunk processing ------------------------------------------------------------------
@@ -120,8 +117,8 @@ class Backprojector:
         """complex64 [F, loop, tx, rx, sample] -> phase-centred range profiles complex128 [F, V, M]."""
         x = torch.as_tensor(adc).to(self.device, torch.complex128)
         x = x.mean(dim=1) if self.config.loops == "mean" else x[:, 0]          # [F, T, R, N]
-        prof = torch.fft.fft(x * self._window, n=x.shape[-1] * self.config.pad, dim=-1)
-        return (prof * self._center_phase).reshape(x.shape[0], -1, prof.shape[-1])
+        prof = torch_range_spectrum(x, self.config.window, self.config.pad, centre=True)
+        return prof.reshape(x.shape[0], -1, prof.shape[-1])
 
     def image(self, adc) -> tuple[torch.Tensor, torch.Tensor]:
         """(magnitude, snr), each float32 [F, Nr, Na, Ne], for ADC frames complex64 [F, loop, tx, rx, sample]."""

@@ -11,19 +11,16 @@ import numpy as np
 
 from millipcd.imaging.backprojection import array_taper
 from millipcd.imaging.grid import ImagingConfig, PolarGrid
-from millipcd.imaging.range import make_window, range_axis
 from millipcd.radar import RadarConfig
+from millipcd.rangefft import range_axis, range_spectrum
 
 
 def backproject_reference(adc_frame, radar: RadarConfig, config: ImagingConfig | None = None) -> np.ndarray:
     """Complex image [Nr, Na, Ne] of one frame, adc_frame complex [loop, tx, rx, sample]."""
     cfg = config or ImagingConfig()
     grid = PolarGrid.from_config(radar, cfg)
-    n, m = radar.num_samples, radar.num_samples * cfg.pad
     x = adc_frame.mean(axis=0) if cfg.loops == "mean" else adc_frame[0]          # [T, R, N]
-    w = make_window(cfg.window, n)
-    prof = np.fft.fft(x * (w / w.sum()), n=m, axis=-1)
-    prof = prof * np.exp(1j * 2 * np.pi * np.arange(m) * (n - 1) / (2 * m))
+    prof = range_spectrum(x, cfg.window, cfg.pad, centre=True)
     ranges = range_axis(radar, cfg.pad)
     voxels = grid.points().reshape(-1, 3)
     image = np.zeros(len(voxels), dtype=np.complex128)

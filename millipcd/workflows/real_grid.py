@@ -204,13 +204,12 @@ def simulate_grid(room_dir, out_path, radar, world_T_radar, room_T_world, seed: 
 
 # ---- range profiles and the targets' places -------------------------------------------------------
 def range_profile(adc_frame, radar) -> tuple[np.ndarray, np.ndarray]:
-    """(ranges float64 [N] [m], magnitude float64 [N]): Hann-windowed range FFT of one frame complex
-    [loop, tx, rx, sample], magnitude averaged over loops, TX and RX (the README's profile)."""
-    from millipcd.imaging.range import range_axis
+    """(ranges float64 [N] [m], magnitude float64 [N]): the Hann range FFT (``millipcd.rangefft``, a unit
+    tone reads 1) of one frame complex [loop, tx, rx, sample], magnitude averaged over loops, TX and RX."""
+    from millipcd.rangefft import range_axis, range_spectrum
 
     x = np.asarray(adc_frame).reshape(-1, radar.num_samples)
-    mag = np.abs(np.fft.fft(x * np.hanning(radar.num_samples), axis=-1)).mean(0)
-    return range_axis(radar), mag
+    return range_axis(radar), np.abs(range_spectrum(x, "hann")).mean(0)
 
 
 def profile_peaks(ranges, mag, n: int = 6, min_separation: int = 2) -> list[dict]:
