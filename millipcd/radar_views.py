@@ -1,8 +1,8 @@
 """The views of one radar frame that TI's mmWave demo visualizer shows: range profile, range-Doppler and
 range-azimuth heatmaps (``millipcd plot``), for simulated and real captures alike.
 
-Every view starts from the project's range FFT (:func:`millipcd.imaging.range.range_fft`: Hann window
-normalised by its sum) divided by the ADC's full scale, so a complex tone of amplitude A counts reads
+Every view starts from the project's range FFT (:func:`millipcd.rangefft.range_spectrum`: Hann window
+normalised by its sum) in units of the ADC's full scale, so a complex tone of amplitude A counts reads
 ``20 log10(A / 2^15)`` dBFS, as in :mod:`millipcd.imaging.adcstats`, whose leakage and noise-floor estimators
 are marked on the range profile. Powers are averaged over the frame's loops (and, for range-Doppler, over the
 virtual channels), so that the noise floor reads the level of one chirp's bin, as ``noise_floor_dbfs`` does.
@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from millipcd.imaging import adcstats
-from millipcd.imaging.range import range_fft
 from millipcd.radar import RadarConfig
+from millipcd.rangefft import range_axis, range_spectrum
 
 KINDS = ("range", "doppler", "azimuth", "all")
 
@@ -98,8 +98,8 @@ def _spectrum(x: np.ndarray, radar: RadarConfig) -> tuple[np.ndarray, np.ndarray
     """(complex128 [L, V, B] range spectrum in units of full scale, ranges [B] [m]) of one frame [L, T, R, N]."""
     if x.ndim != 4 or x.shape != radar.frame_shape:
         raise ValueError(f"expected one frame {radar.frame_shape} [loop, tx, rx, sample], got shape {x.shape}")
-    prof, ranges = range_fft(x, radar, window="hann")                   # [L, T, R, B], window-sum normalised
-    return prof.astype(np.complex128).reshape(x.shape[0], -1, x.shape[-1]) / adcstats.FULL_SCALE, ranges
+    prof = range_spectrum(x, "hann", full_scale=adcstats.FULL_SCALE)    # [L, T, R, B]
+    return prof.reshape(x.shape[0], -1, x.shape[-1]), range_axis(radar)
 
 
 def range_profile_dbfs(adc, radar: RadarConfig, channel_mean: bool = False) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,7 @@ from scipy.signal import argrelmax
 from hardware.dca1000 import LAYOUTS, AdcFormat, AdcRecording, decode_frames, encode_frames, read_adc
 from hardware.ticfg import read_mmwave_json
 from millipcd.radar import IWR6843ISK
+from millipcd.rangefft import range_spectrum
 
 
 @pytest.fixture(scope="module")
@@ -21,10 +22,7 @@ def real(dca_dir):
 
 def range_profile(adc, remove_dc=False):
     """Mean power over all chirps and channels of a Hann-windowed range FFT: float [sample]."""
-    x = adc.reshape(-1, adc.shape[-1])
-    if remove_dc:
-        x = x - x.mean(axis=-1, keepdims=True)
-    spec = np.fft.fft(x * np.hanning(x.shape[-1]), axis=-1)
+    spec = range_spectrum(adc.reshape(-1, adc.shape[-1]), "hann", remove_dc=remove_dc)
     return (np.abs(spec) ** 2).mean(axis=0)
 
 
