@@ -70,17 +70,23 @@ def downsample(points: np.ndarray, n: int, voxel: float = 0.01, seed: int = 0) -
 
 
 def read_cloud(path) -> np.ndarray:
-    """float64 [M, 3] vertices of a PLY (or any point cloud / mesh file trimesh reads) [m]."""
+    """float64 [M, 3] vertices of a PLY (``millipcd.ply.read_ply``) or of any other point cloud / mesh file
+    trimesh reads [m]."""
     import trimesh
+
+    from millipcd.ply import read_ply
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such point cloud")
     try:
-        geom = trimesh.load(path, process=False)
+        if path.suffix.lower() == ".ply":
+            v = read_ply(path)[0]
+        else:
+            v = getattr(trimesh.load(path, process=False), "vertices", np.zeros((0, 3)))
     except Exception as e:  # trimesh raises many kinds for a bad file
         raise ValueError(f"{path}: not a readable point cloud ({e})") from None
-    v = np.asarray(getattr(geom, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0 or not np.all(np.isfinite(v)):
         raise ValueError(f"{path}: no finite [M, 3] points")
     return v

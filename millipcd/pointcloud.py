@@ -3,7 +3,7 @@
 A ``PointCloud`` is what imaging produces and what the CLI writes: ``xyz float32 [N, 3]`` [m] plus named
 per-point attributes (``intensity float32 [N]``, ``frame int32 [N]``, ...). Every format keeps xyz and every
 attribute with its dtype (PLY, which has no 64-bit integers or bools, stores those as float32): PLY
-(binary little-endian, vertex-only, written here), PCD (Open3D's binary
+(binary little-endian, vertex-only, by :mod:`millipcd.ply`), PCD (Open3D's binary
 compressed writer), NPZ (one array per name: ``xyz`` and each attribute) and CSV (a header row of names
 and a ``# dtypes:`` comment, so that every column comes back with its dtype).
 :meth:`PointCloud.to_open3d` and :meth:`PointCloud.from_open3d` convert to and from Open3D's tensor
@@ -17,11 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-_PLY_TYPES = {"float32": "float", "float64": "double", "int32": "int", "uint32": "uint", "int16": "short",
-              "uint16": "ushort", "int8": "char", "uint8": "uchar"}
-_NP_TYPES = {"float": "f4", "float32": "f4", "double": "f8", "float64": "f8", "int": "i4", "int32": "i4",
-             "uint": "u4", "uint32": "u4", "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-             "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1"}
+from millipcd.ply import read_ply, write_ply
 
 
 @dataclass
@@ -191,74 +187,3 @@ def _read_csv(path: Path) -> PointCloud:
             if len(rows) > 1 else np.zeros((0, len(names)), str)).reshape(-1, len(names))
     cols = {n: data[:, i].astype(t) for i, (n, t) in enumerate(zip(names, types))}
     return PointCloud(np.stack([cols.pop("x"), cols.pop("y"), cols.pop("z")], axis=1), cols)
-
-
-def write_ply(path, xyz, comment: str | None = None, **attributes) -> Path:
-    """Write a binary little-endian PLY with vertices ``xyz [N, 3]`` and per-vertex ``attributes``
-    (``comment``: one more comment line of the header)."""
-    path = Path(path)
-    xyz = np.asarray(xyz, dtype=np.float32).reshape(-1, 3)
-    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
-    cols = {}
-    for name, v in attributes.items():
-        v = np.asarray(v)
-        if v.dtype.name not in _PLY_TYPES:
-            v = v.astype(np.float32)
-        fields.append((name, v.dtype.newbyteorder("<").str))
-        cols[name] = v
-    data = np.empty(len(xyz), dtype=fields)
-    data["x"], data["y"], data["z"] = xyz.T
-    for name, v in cols.items():
-        data[name] = v
-    header = ["ply", "format binary_little_endian 1.0", "comment written by millipcd"]
-    header += [f"comment {' '.join(comment.split())}"] if comment else []
-    header.append(f"element vertex {len(xyz)}")
-    header += [f"property {_PLY_TYPES[np.dtype(t).name]} {n}" for n, t in fields]
-    header.append("end_header")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(("\n".join(header) + "\n").encode("ascii"))
-        f.write(data.tobytes())
-    tmp.replace(path)  # never leave a half-written file under the final name
-    return path
-
-
-def read_ply(path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Read vertices of a PLY file: (xyz float32 [N, 3], {attribute: [N]}).
-
-    Binary little-endian files whose first element is ``vertex`` are read directly; anything else (ASCII,
-    big-endian, meshes with faces before vertices) is read through trimesh.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    with open(path, "rb") as f:
-        head = f.read(4096)
-    end = head.find(b"end_header\n")
-    if not head.startswith(b"ply") or end < 0:
-        raise ValueError(f"{path}: not a PLY file")
-    lines = head[:end].decode("ascii", "replace").splitlines()
-    if "format binary_little_endian 1.0" in lines:
-        elements = [line for line in lines if line.startswith("element ")]
-        if elements and elements[0].split()[1] == "vertex":
-            n = int(elements[0].split()[2])
-            props, started = [], False
-            for line in lines:
-                if line.startswith("element "):
-                    if started:
-                        break
-                    started = line.split()[1] == "vertex"
-                elif started and line.startswith("property ") and "list" not in line:
-                    _, t, name = line.split()
-                    props.append((name, "<" + _NP_TYPES[t]))
-            data = np.fromfile(path, dtype=props, count=n, offset=end + len(b"end_header\n"))
-            if len(data) != n:
-                raise ValueError(f"{path}: truncated ({len(data)} of {n} vertices)")
-            xyz = np.stack([data["x"], data["y"], data["z"]], axis=1).astype(np.float32)
-            return xyz, {k: data[k] for k, _ in props if k not in ("x", "y", "z")}
-    import trimesh
-
-    geom = trimesh.load(path, process=False)
-    xyz = np.asarray(geom.vertices, dtype=np.float32)
-    return xyz, {}

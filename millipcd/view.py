@@ -35,7 +35,8 @@ def clouds_of_file(path, frames=None, image: bool = True, progress: bool = True,
     with open(path, "rb") as f:
         magic = f.read(8)
     if magic.startswith(b"ply"):
-        from millipcd.pointcloud import PointCloud, read_ply
+        from millipcd.ply import read_ply
+        from millipcd.pointcloud import PointCloud
 
         try:
             xyz, attrs = read_ply(path)

@@ -1,6 +1,6 @@
 """Scene folders (docs/CONTRACTS.md): write and read ``room.json``, ``meshes/GROUP.ply``,
-``ground_truth.ply`` and ``preview.png``. PLYs are plain binary little-endian, written byte-for-byte
-deterministically (no timestamps or comments), which Mitsuba's ``ply`` shape and trimesh both read.
+``ground_truth.ply`` and ``preview.png``. PLYs are :mod:`millipcd.ply`'s: plain binary little-endian, written
+byte-for-byte deterministically (no timestamps or comments), which Mitsuba's ``ply`` shape and trimesh read.
 
 Loading a folder in Sionna RT 2.2 (checked with the built-in rooms): one ``<shape type="ply">`` per mesh
 with ``face_normals`` true (boxes share corner vertices), and one ``itu-radio-material`` bsdf per group
@@ -14,12 +14,22 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import trimesh
 
+from millipcd.ply import read_ply
 from scenes.geometry import Obj, Part, check_rectilinear
 from scenes.materials import Material
-from scenes.ply import read_point_ply, write_ply  # noqa: F401  (re-exported: scenes.io.write_ply)
 from scenes.room import FORMAT_VERSION, Room
+
+
+def read_point_ply(path) -> tuple[np.ndarray, np.ndarray]:
+    """(points float32 [M, 3], normals float32 [M, 3]) of a ``ground_truth.ply`` (vertices with nx, ny, nz)."""
+    xyz, attrs = read_ply(path)
+    if not {"nx", "ny", "nz"} <= set(attrs):
+        raise ValueError(f"{path}: expected vertex normals nx, ny, nz, got {sorted(attrs)}")
+    return xyz, np.stack([attrs["nx"], attrs["ny"], attrs["nz"]], axis=1).astype(np.float32)
+
 
 REQUIRED_KEYS = ("format_version", "name", "materials", "meshes", "objects", "floor_polygon", "dimensions")
 

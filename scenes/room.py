@@ -23,7 +23,7 @@ import trimesh
 
 from scenes.geometry import Obj, Part, distance_to_rect, distance_to_segments, points_in_polygon
 from scenes.materials import MATERIALS, Material
-from scenes.ply import write_ply
+from millipcd.ply import write_ply
 
 GT_SPACING = 0.02  # [m] default ground-truth sample spacing (1 point per 4 cm²)
 FORMAT_VERSION = 1
@@ -142,9 +142,10 @@ class Room:
         out = Path(out_dir)
         (out / "meshes").mkdir(parents=True, exist_ok=True)
         for group, mesh in self.meshes.items():
-            write_ply(out / "meshes" / f"{group}.ply", mesh.vertices, mesh.faces)
+            write_ply(out / "meshes" / f"{group}.ply", mesh.vertices, faces=mesh.faces)
         pts, nrm = self.ground_truth
-        write_ply(out / "ground_truth.ply", pts, normals=nrm)
+        nrm = np.asarray(nrm, np.float32)
+        write_ply(out / "ground_truth.ply", pts, nx=nrm[:, 0], ny=nrm[:, 1], nz=nrm[:, 2])
         (out / "room.json").write_text(json.dumps(self.to_json(), indent=1) + "\n")
         if preview:
             from scenes.preview import render_preview

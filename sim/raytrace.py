@@ -26,7 +26,7 @@ import numpy as np
 
 import sim  # noqa: F401  (sets DRJIT_LIBLLVM_PATH before mitsuba is imported)
 from millipcd.options import NO_OPTION, option
-from scenes.ply import write_ply
+from millipcd.ply import write_ply
 from sim.fmcw import DIFFUSE, REFRACTION, SPECULAR, ReturnPaths
 
 
@@ -92,7 +92,7 @@ class RoomTracer:
             mesh_files = {}
             for group, mesh in room.meshes.items():
                 mesh_files[group] = Path(self._mesh_dir.name) / f"{group}.ply"
-                write_ply(mesh_files[group], mesh.vertices, mesh.faces)
+                write_ply(mesh_files[group], mesh.vertices, faces=mesh.faces)
         objects = []
         for group, path in mesh_files.items():
             m = room.materials[group]

@@ -35,7 +35,7 @@ print(json.dumps(sorted(m for m in heavy if m in sys.modules)))
 
 
 @pytest.mark.parametrize("modules, allowed", [
-    (["millipcd.radar", "millipcd.capture", "millipcd.rangefft"], []),
+    (["millipcd.radar", "millipcd.capture", "millipcd.rangefft", "millipcd.ply"], []),
     (["hardware", "hardware.ticfg", "hardware.dca1000", "hardware.dca1000_udp", "hardware.tlv", "hardware.iwr6843",
       "hardware.poses", "hardware.clocksync", "hardware.importer", "hardware.grid", "hardware.depthcam"], []),
     (["millipcd.cli.main"], []),                 # building the parser is light too: commands import lazily

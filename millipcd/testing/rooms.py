@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from scenes.ply import write_ply
+from millipcd.ply import write_ply
 from scenes.room import FORMAT_VERSION
 
 
@@ -25,7 +25,7 @@ def write_room_folder(room_dir, groups: dict, name: str = "test-room", ground_tr
     meshes, materials = [], {}
     for group, (mesh, mat) in groups.items():
         f = f"meshes/{group}.ply"
-        write_ply(room_dir / f, mesh.vertices, mesh.faces)
+        write_ply(room_dir / f, mesh.vertices, faces=mesh.faces)
         meshes.append({"file": f, "material": group})
         materials[group] = dict(mat)
     lo = np.min([m.bounds[0] for m, _ in groups.values()], axis=0)
@@ -37,7 +37,8 @@ def write_room_folder(room_dir, groups: dict, name: str = "test-room", ground_tr
             "floor_polygon": [[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]]}
     (room_dir / "room.json").write_text(json.dumps(spec, indent=1))
     pts = np.zeros((0, 3), np.float32) if ground_truth is None else np.asarray(ground_truth, np.float32)
-    write_ply(room_dir / "ground_truth.ply", pts, normals=np.zeros_like(pts))
+    zero = np.zeros(len(pts), np.float32)
+    write_ply(room_dir / "ground_truth.ply", pts, nx=zero, ny=zero, nz=zero)
     return room_dir
 
 

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from millipcd.metrics import cloud_metrics, gate_to_range
-from millipcd.pointcloud import write_ply
+from millipcd.ply import write_ply
 
 
 class _Stages:

@@ -272,7 +272,7 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
     and metrics.json into ``out`` for a grid ``capture``; returns the metrics dict."""
     from millipcd.capture import Capture
     from millipcd.imaging.aperture import image_aperture
-    from millipcd.pointcloud import write_ply
+    from millipcd.ply import write_ply
 
     out = Path(out)
     recording = Path(recording) if recording is not None else default_recording()

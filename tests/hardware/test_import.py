@@ -72,7 +72,7 @@ def test_real_dca1000_frame_through_import_and_image(dca_dir, tmp_path, capsys):
     """`hw import` -> `image` on the real frame: the cloud's strongest detection sits at the recording's
     known range-FFT peak, bin 40 = 1.57 m (its README: one static scene, peaks at bins 40, 27 and 3),
     within one range bin (0.039 m)."""
-    from millipcd.pointcloud import read_ply
+    from millipcd.ply import read_ply
 
     cap = tmp_path / "real.capture.h5"
     assert main(["hw", "import", "--adc", str(dca_dir / "adc_data.bin"),

@@ -8,7 +8,7 @@ import pytest
 from millipcd.capture import Capture
 from millipcd.cli.main import main
 from millipcd.metrics import gate_to_range, l1_chamfer, precision_recall_f
-from millipcd.pointcloud import read_ply
+from millipcd.ply import read_ply
 from millipcd.workflows.demo import summary_text
 
 pytestmark = pytest.mark.slow

@@ -111,7 +111,7 @@ def test_example_script_on_a_reduced_grid(example_out):
     assert seen["azimuth_deg"][0] <= chair["azimuth_deg"] <= seen["azimuth_deg"][1]
     assert seen["elevation_deg"][0] <= chair["elevation_deg"] <= seen["elevation_deg"][1]
     assert all(abs(v) <= 0.05 for v in m["camera_offset_m"])
-    from millipcd.pointcloud import read_ply
+    from millipcd.ply import read_ply
 
     depth, _ = read_ply(example_out / "depth.ply")
     assert crop_to_view(depth, (40.0, 25.0), 0.5, 4.0).all() and len(depth) > 1000

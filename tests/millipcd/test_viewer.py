@@ -18,7 +18,7 @@ import pytest
 from matplotlib.image import imread
 
 from millipcd.cli.main import main
-from millipcd.pointcloud import write_ply
+from millipcd.ply import write_ply
 from millipcd.testing.browser import browser_check
 from millipcd.view import clouds_of_file
 from millipcd.viewer import viewer_payload, write_viewer_html
