@@ -8,7 +8,7 @@
   standard of 3-D reconstruction benchmarks, e.g. Tanks and Temples). Chamfer and EMD reward a cloud
   spread through the volume when the input says little; these tell a drawn wall from a fog around it.
 - ``score_cloud(pred, gt)``: the one protocol that scores a (prediction, ground truth) pair with all of
-  these (patch evaluation and scan-level ``cloud_metrics`` alike).
+  these (patch evaluation, scan-level ``cloud_metrics`` and the real grid scan alike).
 - ``gate_to_range(points, positions, max_range)``: the points within ``max_range`` of any radar position,
   as the ground truth is cropped (how the coarse cloud is scored fairly against it).
 """
@@ -104,15 +104,15 @@ def emd(a, b, seed: int = 0) -> float:
     return float(cost[rows, cols].mean())
 
 
-def score_cloud(pred, gt, n: int | None = None, seed: int = 0) -> dict:
-    """The one metric protocol of a (prediction, ground truth) pair, for patches (:mod:`millipcd.evaluate`)
-    and whole scans (:func:`cloud_metrics`: demo, held-out scans, real captures):
+def score_cloud(pred, gt, n: int | None = None, seed: int = 0, with_emd: bool = True) -> dict:
+    """The one metric protocol of a (prediction ``[N, 3]``, ground truth ``[M, 3]``) pair [m], for patches
+    (:mod:`millipcd.evaluate`) and whole scans (:func:`cloud_metrics`: demo, held-out scans, the real grid scan):
 
     - ``points``: the prediction's size;
     - ``l1_chamfer`` [m]: L1 Chamfer of both clouds as they are (all points);
-    - ``emd`` [m]: exact EMD of both clouds brought to ``n`` points (default: the ground truth's size) by
-      :func:`resample_to`, the ground truth seeded by ``seed``, the prediction by ``seed + 1`` (a cloud of
-      ``n`` points is taken as it is);
+    - ``emd`` [m] (only ``with_emd``: it is cubic in ``n``): exact EMD of both clouds brought to ``n`` points
+      (default: the ground truth's size) by :func:`resample_to`, the ground truth seeded by ``seed``, the
+      prediction by ``seed + 1`` (a cloud of ``n`` points is taken as it is);
     - ``precision_t``, ``recall_t``, ``f_t`` at each of THRESHOLDS [m] of both clouds as they are.
 
     An empty prediction scores NaN distances (undefined; :func:`summarize` leaves them out) and zero P/R/F.
@@ -120,17 +120,18 @@ def score_cloud(pred, gt, n: int | None = None, seed: int = 0) -> dict:
     pred = np.asarray(pred, dtype=np.float64).reshape(-1, 3)
     gt = np.asarray(gt, dtype=np.float64).reshape(-1, 3)
     n = len(gt) if n is None else n
-    out = {"points": int(len(pred)), "l1_chamfer": float("nan"), "emd": float("nan")}
+    out = {"points": int(len(pred)), "l1_chamfer": float("nan")} | ({"emd": float("nan")} if with_emd else {})
     if len(pred):
         out["l1_chamfer"] = l1_chamfer(pred, gt)
-        out["emd"] = emd(resample_to(gt, n, seed), resample_to(pred, n, seed + 1))
+        if with_emd:
+            out["emd"] = emd(resample_to(gt, n, seed), resample_to(pred, n, seed + 1))
     return {**out, **prf_dict(pred, gt)}
 
 
-def cloud_metrics(xyz, gt, n: int = 2048, seed: int = 0) -> dict:
+def cloud_metrics(xyz, gt, n: int = 2048, seed: int = 0, with_emd: bool = True) -> dict:
     """:func:`score_cloud` of a scan's cloud at ``n`` points for the EMD, as reported (JSON): values
     rounded to 4 decimals, None for the distances of an empty cloud."""
-    s = score_cloud(xyz, gt, n, seed)
+    s = score_cloud(xyz, gt, n, seed, with_emd)
     return {k: v if k == "points" else (None if np.isnan(v) else round(v, 4)) for k, v in s.items()}
 
 

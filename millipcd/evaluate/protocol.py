@@ -20,14 +20,6 @@ from millipcd.evaluate.report import METRICS, PRF, median_ratios, report_markdow
 from millipcd.metrics import gate_to_range, score_cloud, summarize
 
 
-def score_patch(pred, gt, seed: int, emd_points: int | None = None) -> dict:
-    """:func:`millipcd.metrics.score_cloud` of ``pred float [N, 3]`` against a patch's ``gt float [M, 3]``
-    (the EMD at ``emd_points`` points, default M): ``l1_chamfer``, ``emd`` [m] (NaN for an empty ``pred``),
-    ``precision_t``, ``recall_t``, ``f_t`` at each of THRESHOLDS, ``points`` (the protocol of the scan-level
-    metrics too)."""
-    return score_cloud(pred, gt, n=emd_points, seed=seed)
-
-
 def gate_patch_input(path, x: np.ndarray, max_range: float | None) -> tuple[np.ndarray, bool]:
     """The Traditional cloud of a patch and whether it was gated: its distinct input points within
     ``max_range`` [m] of a radar position stored in the patch file (all distinct points, not gated, when
@@ -41,11 +33,11 @@ def gate_patch_input(path, x: np.ndarray, max_range: float | None) -> tuple[np.n
 
 def _score_task(task: tuple) -> dict:
     pred, gt, seed, emd_points = task
-    return score_patch(pred, gt, seed, emd_points)
+    return score_cloud(pred, gt, n=emd_points, seed=seed)
 
 
 def _score_all(tasks: list[tuple], workers: int, progress: bool) -> list[dict]:
-    """score_patch over ``(pred, gt, seed, emd_points)`` tasks, in ``workers`` processes (exact EMD at 2048 points
+    """score_cloud over ``(pred, gt, seed, emd_points)`` tasks, in ``workers`` processes (exact EMD at 2048 points
     takes seconds per pair, so this is where evaluation spends its time)."""
     from tqdm import tqdm
 

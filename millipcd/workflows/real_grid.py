@@ -13,7 +13,7 @@ capture's world frame:
 3. the shipped network on the capture (``millipcd.reconstruct.reconstruct_capture``, the demo's path);
 4. the same scene built from boxes (``scenes.builtin("grid_scan_office")``) simulated along the same grid
    with the same radar profile and imaged the same way;
-5. metrics (P/R/F at 0.1/0.2/0.3 m, L1-ChD) and ``compare.png``.
+5. metrics (``millipcd.metrics.cloud_metrics`` without EMD: P/R/F at 0.1/0.2/0.3 m, L1-ChD) and ``compare.png``.
 """
 
 from __future__ import annotations
@@ -26,14 +26,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from millipcd.imaging.grid import ImagingConfig
-from millipcd.metrics import precision_recall_f
+from millipcd.metrics import cloud_metrics
 
 RECORDING_NAME = "iwr6843isk_sar_grid_zhuoming34"
 # The field of view shared by the radar image and the ZED Mini's 720p image (f = 700 px: +-42.4 deg
 # horizontally, +-27.2 deg vertically), and the range that holds the scene (the wall at ~3.2 m).
 FOV_DEG = (40.0, 25.0)
 R_MIN, R_MAX = 0.5, 4.0
-THRESHOLDS = (0.1, 0.2, 0.3)
 # bounds of the camera-to-radar offset search [m]: a plausible few centimetres ("the camera sat next to the
 # radar"). Wider bounds do not help: the radar's strongest returns (the chair's seat mechanism, the wall
 # under the TV, the TV, which has no valid depth) are not the surfaces the camera sees, and the cost over
@@ -52,21 +51,6 @@ def aperture_config(dr: float | None = None) -> ImagingConfig:
     at lambda/2: 1.8 deg); detection as the per-frame default (12 dB SNR, 20 dB dynamic range, local maxima)."""
     return ImagingConfig(r_min=R_MIN, r_max=R_MAX, dr=dr, az_limits=(-FOV_DEG[0], FOV_DEG[0]), az_step=2.0,
                          el_limits=(-FOV_DEG[1], FOV_DEG[1]), el_step=1.0)
-
-
-# ---- metrics -------------------------------------------------------------------------------------
-def cloud_scores(pred, gt, thresholds=THRESHOLDS) -> dict:
-    """``l1_chamfer`` [m], and ``precision``/``recall``/``f`` at 0.2 m (plus ``at`` every threshold)."""
-    from millipcd.metrics import l1_chamfer
-
-    pred = np.asarray(pred, dtype=np.float64).reshape(-1, 3)
-    out = {"points": int(len(pred)), "l1_chamfer": round(l1_chamfer(pred, gt), 4) if len(pred) else None, "at": {}}
-    for t in thresholds:
-        p, r, f = precision_recall_f(pred, gt, t)
-        out["at"][f"{t:g}"] = {"precision": round(p, 4), "recall": round(r, 4), "f": round(f, 4)}
-    main = out["at"].get("0.2") or dict(zip(("precision", "recall", "f"), precision_recall_f(pred, gt, 0.2)))
-    out.update(precision=main["precision"], recall=main["recall"], f=main["f"])
-    return out
 
 
 # ---- depth camera ground truth -------------------------------------------------------------------
@@ -313,7 +297,7 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
                    "depth_points": int(len(depth)), "range_profile_peaks": profile_peaks(r_axis, prof),
                    "targets": target_places(image), "depth_targets": depth_angles(recording),
                    "range_bin_m": round(float(radar.range_resolution), 4)}
-        metrics["coarse"] = cloud_scores(crop(coarse.xyz), depth)
+        metrics["coarse"] = cloud_metrics(crop(coarse.xyz), depth, with_emd=False)
         clouds = {"coarse": coarse.xyz}
         if network:
             t0 = time.time()
@@ -329,7 +313,7 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
                                               input_max_range=settings["input_max_range"])
             dense.save(out / "dense.ply")
             clouds["dense"] = dense.xyz
-            metrics["dense"] = cloud_scores(crop(dense.xyz), depth)
+            metrics["dense"] = cloud_metrics(crop(dense.xyz), depth, with_emd=False)
             metrics["network"] = {"checkpoint": str(ckpt), **info}
             stage("network", t0)
     sim_image = None
@@ -352,9 +336,10 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
         sim_r, sim_prof = range_profile(sim_adc[centre], radar)
         metrics["sim"] = {"report": sim_report, "points": int(len(sim_coarse)), "targets": target_places(sim_image),
                           "range_profile_peaks": profile_peaks(sim_r, sim_prof),
-                          "coarse_vs_depth": cloud_scores(crop(sim_coarse.xyz), depth)}
+                          "coarse_vs_depth": cloud_metrics(crop(sim_coarse.xyz), depth, with_emd=False)}
         if sim_gt is not None:
-            metrics["sim"]["coarse_vs_sim_ground_truth"] = cloud_scores(crop(sim_coarse.xyz), voxel_downsample(crop(sim_gt)))
+            metrics["sim"]["coarse_vs_sim_ground_truth"] = cloud_metrics(crop(sim_coarse.xyz),
+                                                                         voxel_downsample(crop(sim_gt)), with_emd=False)
         clouds["sim"] = sim_coarse.xyz
         stage("simulated image", t0)
     t0 = time.time()
@@ -483,7 +468,7 @@ def compare_figure(path, recording, real, sim, clouds, depth, profile, sim_profi
             c = crop(clouds[key])
             sc = a.scatter(c[:, 1], c[:, 0], s=3 if key == "dense" else 8, c=c[:, 2], cmap="viridis", vmin=-0.8, vmax=1.2)
             m = metrics.get(key, {})
-            a.set_title(f"{name}: {len(c)} pts\nF@0.2 m {m.get('f', 0):.2f}, L1-ChD {m.get('l1_chamfer') or 0:.2f} m",
+            a.set_title(f"{name}: {len(c)} pts\nF@0.2 m {m.get('f_0.2', 0):.2f}, L1-ChD {m.get('l1_chamfer') or 0:.2f} m",
                         fontsize=9)
             if key == "dense":
                 fig.colorbar(sc, ax=a, fraction=0.04, label="z [m]")

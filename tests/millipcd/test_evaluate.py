@@ -12,7 +12,8 @@ import torch
 
 from millipcd.cli.main import main
 from millipcd.data import toy_patch, write_manifest, write_patch
-from millipcd.evaluate import METHODS, evaluate, score_patch
+from millipcd.evaluate import METHODS, evaluate
+from millipcd.metrics import score_cloud
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -79,13 +80,13 @@ def test_clouds_are_resampled_to_the_ground_truth_size_for_the_emd():
 
     gt = np.random.default_rng(1).random((50, 3)) * 40
     # Chamfer of the 25 points as they are; the EMD tops them up to 50 by repeating some (seed + 1)
-    s = score_patch(gt[:25], gt, seed=0)
+    s = score_cloud(gt[:25], gt, seed=0)
     assert s["l1_chamfer"] == pytest.approx(l1_chamfer(gt[:25], gt)) and s["l1_chamfer"] > 0
     assert s["emd"] == pytest.approx(emd(gt, resample_to(gt[:25], 50, 1)))
-    same = score_patch(gt[::-1], gt, seed=0)
+    same = score_cloud(gt[::-1], gt, seed=0)
     assert (same["l1_chamfer"], same["emd"]) == (0.0, pytest.approx(0.0, abs=1e-12)) and same["f_0.1"] == 1.0
     assert (s["precision_0.1"], s["recall_0.1"], s["points"]) == (1.0, 0.5, 25)   # half the gt is missing
-    empty = score_patch(np.zeros((0, 3)), gt, seed=0)
+    empty = score_cloud(np.zeros((0, 3)), gt, seed=0)
     assert np.isnan(empty["l1_chamfer"]) and empty["f_0.2"] == 0.0 and empty["points"] == 0
 
 

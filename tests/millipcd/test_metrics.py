@@ -54,6 +54,20 @@ def test_precision_recall_f_of_two_parallel_planes():
     assert precision_recall_f(a, b, 0.1) == (0.0, 0.0, 0.0)
 
 
+def test_cloud_metrics_of_two_parallel_planes_with_and_without_the_emd():
+    """The real grid scan's scores (no EMD) are the protocol's: planes 0.15 m apart, every point 0.15 m from
+    the other plane (Chamfer and the matched distance 0.15 m), all within 0.2 m, none within 0.1 m."""
+    from millipcd.metrics import cloud_metrics
+
+    a, b = _plane(0.0, 11), _plane(0.15, 11)
+    full = cloud_metrics(a, b, n=len(b))            # both at their own size: the matching is a bijection
+    assert full["emd"] == pytest.approx(0.15) and full["l1_chamfer"] == pytest.approx(0.15)
+    assert (full["f_0.1"], full["f_0.2"], full["precision_0.3"], full["points"]) == (0.0, 1.0, 1.0, 121)
+    fast = cloud_metrics(a, b, n=len(b), with_emd=False)
+    assert "emd" not in fast and fast == {k: v for k, v in full.items() if k != "emd"}
+    assert cloud_metrics(np.zeros((0, 3)), b, with_emd=False)["l1_chamfer"] is None
+
+
 def test_precision_halves_with_as_many_far_points():
     from millipcd.metrics import precision_recall_f
 

@@ -100,9 +100,9 @@ def test_example_script_on_a_reduced_grid(example_out):
     m = json.loads((example_out / "metrics.json").read_text())
     assert m["frames"] == 24
     for key in ("coarse", "dense"):
-        for field in ("l1_chamfer", "precision", "recall", "f"):
+        for field in ("l1_chamfer", "precision_0.2", "recall_0.2", "f_0.2"):
             assert np.isfinite(m[key][field]), (key, field)
-        assert 0 <= m[key]["f"] <= 1 and m[key]["points"] > 0
+        assert 0 <= m[key]["f_0.2"] <= 1 and m[key]["points"] > 0
     bin_m = m["range_bin_m"]
     assert abs(m["range_profile_peaks"][0]["range_m"] - 1.80) <= bin_m      # the chair, docs/real_grid_scan.md's 1.80 m
     assert abs(m["targets"]["chair"]["range_m"] - 1.80) <= bin_m
