@@ -2,7 +2,22 @@
 seconds per sample, training seconds per step (batch 16, including the EMD approximation) and the EMD
 approximation's own cost, for the surface, paper and small presets, on CPU and on CUDA when present.
 
-Targets on the 2-core CPU (issue 5): inference <= 0.1 s per sample, a training step at batch 16 <= 3 s.
+Targets on the 2-core CPU: inference <= 0.1 s per sample, a training step at batch 16 <= 3 s.
+
+The choices in ``millipcd/model/ops.py`` rest on figures measured by hand on the 2-core machine (not by this
+script; machine load as it was then):
+
+- dense ranking's block (``_RANK_BLOCK_ELEMENTS``, 4 MB of float32): both nearest-neighbour directions at
+  16 x 2048 x 2048, one thread, process CPU time: the matrix in one piece 510 ms, 4 MB blocks 285 ms, 16 MB
+  blocks 345 ms;
+- k-d tree against dense ranking: both Chamfer directions at 16 x 2048 x 2048, one thread, 78 against
+  364 ms of process CPU time; where it starts (``_KDTREE_MIN_PAIRS``), 2 threads, batch 16, nearest + 16 nearest:
+  2048 x 2048 points 153 against 254 ms, 1024 x 1024 77 against 76 ms, 512 x 512 41 against 35 ms;
+- farthest point sampling on one [B, N] tensor per coordinate: 0.1 s for 512 of 16 x 1024 points, 12 s on
+  [B, N, 3] on the loaded machine;
+- gather in blocks only on one thread: a paper-preset step at 2 threads and load 3 took 26 s in blocks,
+  12 s in one piece, 5 s on one thread in blocks.
+
 Prints figures and the machine; the last line is one JSON object of all figures. Freed memory is kept
 for reuse as ``millipcd train`` does (:mod:`millipcd.heap`); ``--system-malloc`` measures without.
 

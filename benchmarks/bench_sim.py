@@ -1,13 +1,13 @@
-"""Simulator speed and convergence on a built-in room (``small_office``), and before/after issue 16.
+"""Simulator speed and convergence on a built-in room (``small_office``), and the default physics against a baseline.
 
 Prints, for this machine: seconds per ray-traced pose and paths per pose at 2e4 / 1e5 / 2e5 rays (depth 2)
 and at depth 3; the returned power against rays (convergence of the diffuse part) and the share of power a
 third bounce adds; synthesis time per frame; end-to-end frames/s of ``simulate`` with default settings
 (one trace per 10 frames) and with 10x more rays, in wall time and in CPU time (the machine may be
 shared); keyframe carry against tracing every frame; the cost of the through-wall image returns and of the
-world-fixed diffuse scatter; and end to end "before" (Sionna's per-trace diffuse, no image returns, no
-receiver model: main before issue 16) against the default, on the small office and on ``cabinet_behind_drywall`` scanned facing
-its east wall. Ends with one JSON line of the figures.
+world-fixed diffuse scatter; and end to end "before" (the baseline physics: Sionna's per-trace diffuse, no
+through-wall image returns, no receiver model) against the default, on the small office and on
+``cabinet_behind_drywall`` scanned facing its east wall. Ends with one JSON line of the figures.
 
     .venv/bin/python benchmarks/bench_sim.py [--seconds 3] [--quick]
 """
@@ -155,9 +155,9 @@ def main():
     print("carried vs re-traced (specular paths), coherence |<a,b>|/|a||b| by frames from the keyframe: "
           + ", ".join(f"{k}: {coh[k]:.3f} ({100 * moved[k]:.1f} cm)" for k in coh))
 
-    # before/after in one run on this machine: "before" = the settings of main before issue 16 (Sionna's
-    # per-trace diffuse, no through-wall image returns, no receiver model, 4.0 counts of thermal noise);
-    # "default" = everything on. The cabinet room is scanned facing its east wall (the hidden cabinet).
+    # Baseline against default in one run on this machine, so that load affects both alike: "before" =
+    # Sionna's per-trace diffuse, no through-wall image returns, no receiver model, 4.0 counts of thermal
+    # noise (what each default adds is measured by switching it off); "default" = everything on. The cabinet room is scanned facing its east wall (the hidden cabinet).
     from sim.fmcw import FrontEnd
     from sim.receiver import Receiver
 

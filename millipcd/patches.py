@@ -40,7 +40,7 @@ class PatchConfig:
     fov: tuple[float, float] = field(default=(60.0, 30.0), metadata=NO_OPTION)
     # Ground truth within 5 m of a pose [m]: on simulated scans 75 % of the coarse points lie within 2.2 m and
     # 87 % within 6 m of the radar, so surfaces further away are ones the radar barely sees; with 10 m the
-    # small network trained on 70 patches only learned a blob around the input (issue notes, MODEL_CARD.md).
+    # small network trained on 70 patches only learned a blob around the input.
     max_range: float = field(default=5.0, metadata=option(
         "ground truth only within this distance of a patch pose [m]", flag="--gt-max-range", lo=0, lo_open=True))
     # Coarse points only within this distance of a pose of the patch [m] (None: all). The network then spends

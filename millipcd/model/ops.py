@@ -27,9 +27,9 @@ def square_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return d.baddbmm_(a, b.transpose(1, 2), alpha=-2.0).clamp_min_(0.0)
 
 
-# Distance-matrix entries per block on CPU (4 MB of float32). Measured on both nearest-neighbour directions
-# at 16 x 2048 x 2048 on one thread, process CPU time, before those sizes went to the k-d tree: one piece
-# 510 ms, 4 MB blocks 285 ms, 16 MB 345 ms. The blocks now serve kNN in feature space and smaller clouds.
+# Distance-matrix entries per block on CPU (4 MB of float32): a block stays in cache and is reused from the
+# heap, which beats both the whole matrix in one piece and 16 MB blocks (figures: benchmarks/bench_model.py).
+# 3-D clouds of Chamfer size go to the k-d tree instead; the blocks serve kNN in feature space and small clouds.
 _RANK_BLOCK_ELEMENTS = 1 << 20
 
 
@@ -57,8 +57,7 @@ def neighbour_rank_blocks(q: torch.Tensor, x: torch.Tensor, reduce) -> torch.Ten
 
 def _kdtree_knn(q: torch.Tensor, x: torch.Tensor, k: int) -> torch.Tensor:
     """``long [B, N, k]`` nearest first, by a k-d tree per cloud (scipy): for 3-D points on CPU, exact in
-    float64 and ~5x cheaper than the dense ranking (both Chamfer directions at 16 x 2048 x 2048: 78 ms
-    against 364 ms of process CPU time on one thread)."""
+    float64 and cheaper than the dense ranking at Chamfer sizes (figures: benchmarks/bench_model.py)."""
     from scipy.spatial import cKDTree
 
     qn, xn = q.detach().numpy(), x.detach().numpy()   # CPU only (_use_kdtree)
@@ -71,10 +70,9 @@ _KDTREE_MIN_PAIRS = 1 << 21   # query x point pairs per cloud from which the k-d
 
 
 def _use_kdtree(q: torch.Tensor, x: torch.Tensor) -> bool:
-    # Measured at 2 threads, batch 16, nearest + 16 nearest: 2048 x 2048 points k-d tree 153 ms against
-    # dense 254 ms; 1024 x 1024 77 against 76; 512 x 512 41 against 35 (the per-cloud trees' overhead).
-    # Not for non-finite points (a diverged network): the tree refuses them, the dense ranking lets the
-    # NaN reach the loss as it always did.
+    # The tree wins from about 1024 x 1024 pairs per cloud; below, building a tree per cloud costs more than
+    # the dense ranking (figures: benchmarks/bench_model.py). Not for non-finite points (a diverged
+    # network): the tree refuses them, the dense ranking lets the NaN reach the loss, where training sees it.
     return (q.device.type == "cpu" and q.shape[-1] <= 3 and q.shape[1] * x.shape[1] >= _KDTREE_MIN_PAIRS
             and bool(torch.isfinite(q).all()) and bool(torch.isfinite(x).all()))
 
@@ -158,8 +156,8 @@ def _fps_torch(xyz: torch.Tensor, npoint: int, farthest: torch.Tensor) -> torch.
     B, N, _ = xyz.shape
     # One [B, N] tensor per coordinate: every op in the loop touches B·N elements, below torch's parallel
     # grain at training sizes, so it runs on one thread. On [B, N, 3] each op went parallel, and on a
-    # loaded 2-core machine every one of the ~6·npoint OpenMP barriers waited for a descheduled thread
-    # (12 s instead of 0.1 s for 512 of 16 x 1024).
+    # loaded 2-core machine every one of the ~6·npoint OpenMP barriers waits for a descheduled thread
+    # (figures: benchmarks/bench_model.py).
     coords = [xyz[..., c].contiguous() for c in range(3)]
     dist = torch.full((B, N), float("inf"), dtype=xyz.dtype, device=xyz.device)
     chosen = []
@@ -218,8 +216,7 @@ def _gather_max_blocks(a: torch.Tensor, idx: torch.Tensor, with_src: bool):
     flat = flat_rows(idx, M).reshape(B * N, k)
     rows = a.reshape(B * M, C)
     # Blocks only on one CPU thread: with more, each block's ops are OpenMP regions, and on a loaded
-    # machine every region waits for a descheduled thread (a paper-preset step at 2 threads and load 3:
-    # 26 s in blocks, 12 s in one piece, against 5 s on one thread in blocks).
+    # machine every region waits for a descheduled thread (figures: benchmarks/bench_model.py).
     one_piece = a.device.type != "cpu" or torch.get_num_threads() > 1
     step = B * N if one_piece else max(1, _GATHER_BLOCK_ELEMENTS // (k * C))
     vals = a.new_empty(B * N, C)

@@ -1,5 +1,5 @@
 """Seeded, bounded fuzzing of the UART dump loader/parser and the DCA1000 reader: damaged input gives
-either a result or a one-line ValueError naming the file, never another exception (issue 19)."""
+either a result or a one-line ValueError naming the file, never another exception."""
 
 import warnings
 from types import SimpleNamespace

@@ -1,5 +1,5 @@
 """Every bad input is one line on stderr naming the file or the option, with a known exit status and no
-traceback (issue 19); other exceptions keep their traceback, and --debug shows it on every subcommand."""
+traceback (a user's mistake is not a crash); other exceptions keep their traceback, and --debug shows it on every subcommand."""
 
 
 import numpy as np

@@ -106,7 +106,7 @@ def test_total_loss_is_the_weighted_sum():
     assert total_loss(out, x, gt, w)["score"].item() == 0
 
 
-# --- the fast paths (issue 5) against the plain formulations they replace ------------------------------
+# --- the fast paths against the plain formulations they replace, kept here as the references -----------
 
 def test_nearest_both_ways_equal_brute_force():
     from millipcd.losses import nearest_sq_dist_both

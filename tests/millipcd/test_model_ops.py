@@ -117,10 +117,10 @@ def test_gather_max_gradient_matches_autograd_of_amax():
         assert torch.equal(gather_max(a, idx), index_points(a, idx).amax(dim=2))
 
 
-# --- the fast paths (issue 5) against the plain formulations they replace ------------------------------
+# --- the fast paths against the plain formulations they replace, kept here as the references -----------
 
 def _fps_loop_on_xyz(xyz, npoint):
-    """The previous implementation: one [B, N, 3] op chain per step."""
+    """The plain formulation: one [B, N, 3] op chain per step."""
     B, N, _ = xyz.shape
     batch = torch.arange(B)
     chosen = torch.empty(B, npoint, dtype=torch.long)

@@ -69,7 +69,7 @@ def test_crop_to_view():
 
 def test_crop_to_view_agrees_with_the_radar_field_of_view():
     """crop_to_view (radar frame, near bound r_min) is millipcd.radar.in_field_of_view of a radar at the
-    origin: the same points, the old trigonometric test's answer included (off the boundaries)."""
+    origin: the same points, and the same as azimuth and elevation from atan2 and arcsin (off the boundaries)."""
     from millipcd.radar import in_field_of_view
 
     rng = np.random.default_rng(5)

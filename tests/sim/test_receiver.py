@@ -129,7 +129,7 @@ def test_antenna_pattern_half_power_in_both_planes():
     assert gain(60, 0) == pytest.approx(0.5, rel=1e-3) and gain(-60, 0) == pytest.approx(0.5, rel=1e-3)
     assert gain(0, 30) == pytest.approx(0.5, rel=1e-3) and gain(0, -30) == pytest.approx(0.5, rel=1e-3)
     assert gain(0, 60) < 0.05                                       # floors and ceilings: much weaker
-    off = FrontEnd(receiver=only())                                 # the old symmetric cos pattern
+    off = FrontEnd(receiver=only())                                 # pattern off: the plain symmetric cos
     assert gain(0, 60, off) == pytest.approx(0.5, rel=0.02) and gain(60, 0, off) == pytest.approx(0.5, rel=0.02)
     assert gain(180, 0) == pytest.approx(10 ** (fe.back_lobe_db / 10))
 

@@ -198,8 +198,8 @@ def test_fixed_diffuse_scatter_stays_coherent_across_keyframes(office, tmp_path)
 def test_default_scan_facing_the_drywall_images_the_hidden_cabinet(tmp_path):
     """At default settings a scan facing the east wall of cabinet_behind_drywall puts coarse points on the
     steel cabinet behind the stud wall (front face x = 4.15 m; the wall's back board is at 4.10 m), about
-    twice as many as without the through-wall image returns (a 4 s scan: 69 at default, 20 with the
-    settings before issue 16)."""
+    twice as many as without the through-wall image returns (a 4 s scan: 69 at default, 20 with Sionna's
+    per-trace diffuse, no image returns and no receiver model)."""
     import scenes
     from millipcd.imaging import image_capture
 
