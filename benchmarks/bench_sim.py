@@ -1,4 +1,5 @@
-"""Simulator speed and convergence on a built-in room (``small_office``), and the default physics against a baseline.
+"""Simulator speed and convergence on a built-in room (``small_office``); the default physics against a
+baseline.
 
 Prints, for this machine: seconds per ray-traced pose and paths per pose at 2e4 / 1e5 / 2e5 rays (depth 2)
 and at depth 3; the returned power against rays (convergence of the diffuse part) and the share of power a
@@ -157,7 +158,8 @@ def main():
 
     # Baseline against default in one run on this machine, so that load affects both alike: "before" =
     # Sionna's per-trace diffuse, no through-wall image returns, no receiver model, 4.0 counts of thermal
-    # noise (what each default adds is measured by switching it off); "default" = everything on. The cabinet room is scanned facing its east wall (the hidden cabinet).
+    # noise (what each default adds is measured by switching it off); "default" = everything on. The cabinet
+    # room is scanned facing its east wall (the hidden cabinet).
     from sim.fmcw import FrontEnd
     from sim.receiver import Receiver
 
