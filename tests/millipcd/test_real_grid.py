@@ -69,7 +69,7 @@ def test_crop_to_view():
 
 def test_crop_to_view_agrees_with_the_radar_field_of_view():
     """crop_to_view (radar frame, near bound r_min) is millipcd.radar.in_field_of_view of a radar at the
-    origin: the same points, the old trigonometric test's answer included (off the boundaries)."""
+    origin: the same points, and the same as azimuth and elevation from atan2 and arcsin (off the boundaries)."""
     from millipcd.radar import in_field_of_view
 
     rng = np.random.default_rng(5)
@@ -100,9 +100,9 @@ def test_example_script_on_a_reduced_grid(example_out):
     m = json.loads((example_out / "metrics.json").read_text())
     assert m["frames"] == 24
     for key in ("coarse", "dense"):
-        for field in ("l1_chamfer", "precision", "recall", "f"):
+        for field in ("l1_chamfer", "precision_0.2", "recall_0.2", "f_0.2"):
             assert np.isfinite(m[key][field]), (key, field)
-        assert 0 <= m[key]["f"] <= 1 and m[key]["points"] > 0
+        assert 0 <= m[key]["f_0.2"] <= 1 and m[key]["points"] > 0
     bin_m = m["range_bin_m"]
     assert abs(m["range_profile_peaks"][0]["range_m"] - 1.80) <= bin_m      # the chair, docs/real_grid_scan.md's 1.80 m
     assert abs(m["targets"]["chair"]["range_m"] - 1.80) <= bin_m
@@ -111,7 +111,7 @@ def test_example_script_on_a_reduced_grid(example_out):
     assert seen["azimuth_deg"][0] <= chair["azimuth_deg"] <= seen["azimuth_deg"][1]
     assert seen["elevation_deg"][0] <= chair["elevation_deg"] <= seen["elevation_deg"][1]
     assert all(abs(v) <= 0.05 for v in m["camera_offset_m"])
-    from millipcd.pointcloud import read_ply
+    from millipcd.ply import read_ply
 
     depth, _ = read_ply(example_out / "depth.ply")
     assert crop_to_view(depth, (40.0, 25.0), 0.5, 4.0).all() and len(depth) > 1000
