@@ -16,8 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PchipInterpolator
 from scipy.ndimage import gaussian_filter1d
+
+from scenes.geometry import points_in_polygon
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,15 @@ def _waypoints(room, rng, length_needed, clearance):
     return np.array(pts)
 
 
+def _rate_limited(angle: np.ndarray, max_step: float) -> np.ndarray:
+    """float [F]: ``angle`` [F] [rad] followed with steps of at most ``max_step`` [rad] per sample."""
+    out = np.empty_like(angle)
+    out[0] = angle[0]
+    for k in range(1, len(angle)):
+        out[k] = out[k - 1] + np.clip(angle[k] - out[k - 1], -max_step, max_step)
+    return out
+
+
 def _assemble(t, pos, yaw, pitch, roll, dt, pose_error, seed) -> "Trajectory":
     """A Trajectory from times ``t`` [F] [s], positions ``pos`` [F, 3] [m] and Z-Y-X angles [F] [rad]: poses,
     finite-difference velocity, and the recorded poses (with ``pose_error`` applied when given)."""
@@ -133,6 +144,29 @@ def _assemble(t, pos, yaw, pitch, roll, dt, pose_error, seed) -> "Trajectory":
     velocity = np.gradient(pos, dt, axis=0) if n > 1 else np.zeros((n, 3))
     recorded = T if pose_error is None else pose_error.apply(T, t, seed)
     return Trajectory(t=t, world_T_radar=T, recorded_T_radar=recorded, velocity=velocity)
+
+
+def _walk(spline, chord, speed, style, n, dt):
+    """(body [F, 2] [m], heading [F] [rad]) along path ``spline`` of (approximate) arc length parameter ``chord``:
+    walking ``speed`` [F] [m/s], slowed in turns, the heading rate-limited."""
+    fine = np.linspace(0, chord[-1], 20 * len(chord) + 200)
+    arclen = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(spline(fine), axis=0), axis=1))])
+    d1, d2 = spline(fine, 1), spline(fine, 2)
+    curvature = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.maximum(np.linalg.norm(d1, axis=1), 1e-9) ** 3
+    # people slow down in turns: lateral acceleration and turn rate stay bounded
+    v_turn = np.minimum(np.sqrt(style.max_lateral_acc / np.maximum(curvature, 1e-9)),
+                        style.max_turn_rate / np.maximum(curvature, 1e-9))
+    s = np.zeros(n)
+    for k in range(1, n):
+        v = min(speed[k - 1], np.interp(s[k - 1], arclen, v_turn))
+        s[k] = min(s[k - 1] + v * dt, arclen[-1])
+    s = gaussian_filter1d(s, sigma=2.0, mode="nearest")      # smooth the speed changes the limit causes
+    u = np.interp(s, arclen, fine)
+    tangent = spline(u, 1)
+    # the body turns at most max_turn_rate: where the path reverses (a cusp, walking speed ~0) the tangent's
+    # direction flips within a frame, and the hand held ``reach`` ahead would jump by twice that
+    heading = _rate_limited(np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0])), style.max_turn_rate * dt)
+    return spline(u), heading
 
 
 def handheld_trajectory(room, seconds: float, fps: float, seed: int, style: HandheldStyle = HandheldStyle(),
@@ -159,23 +193,12 @@ def handheld_trajectory(room, seconds: float, fps: float, seed: int, style: Hand
     # walking path: waypoints joined by a spline parametrised by (approximate) arc length
     wp = _waypoints(room, rng, hi_v * seconds + 1.0, style.clearance)
     chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(wp, axis=0), axis=1))])
-    spline = CubicSpline(chord, wp, bc_type="natural")
-    fine = np.linspace(0, chord[-1], 20 * len(wp) + 200)
-    arclen = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(spline(fine), axis=0), axis=1))])
-    d1, d2 = spline(fine, 1), spline(fine, 2)
-    curvature = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.maximum(np.linalg.norm(d1, axis=1), 1e-9) ** 3
-    # people slow down in turns: lateral acceleration and turn rate stay bounded
-    v_turn = np.minimum(np.sqrt(style.max_lateral_acc / np.maximum(curvature, 1e-9)),
-                        style.max_turn_rate / np.maximum(curvature, 1e-9))
-    s = np.zeros(n)
-    for k in range(1, n):
-        v = min(speed[k - 1], np.interp(s[k - 1], arclen, v_turn))
-        s[k] = min(s[k - 1] + v * dt, arclen[-1])
-    s = gaussian_filter1d(s, sigma=2.0, mode="nearest")      # smooth the speed changes the limit causes
-    u = np.interp(s, arclen, fine)
-    body = spline(u)
-    tangent = spline(u, 1)
-    heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
+    body, heading = _walk(CubicSpline(chord, wp, bc_type="natural"), chord, speed, style, n, dt)
+    hand = body + style.reach * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    if not points_in_polygon(hand, room.floor_polygon).all():
+        # the natural spline overshoots between waypoints where the walk doubles back in a narrow room; the
+        # shape-preserving interpolant stays within each segment's box of waypoints
+        body, heading = _walk(PchipInterpolator(chord, wp), chord, speed, style, n, dt)
 
     height = rng.uniform(style.height_range[0] + 0.1, style.height_range[1] - 0.1) + 0.08 * _sweep(
         rng, t, 1.0, (4.0, 10.0))

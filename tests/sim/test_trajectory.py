@@ -73,9 +73,11 @@ def test_wall_scan_faces_its_wall():
     assert np.max(np.linalg.norm(traj.velocity, axis=1)) < 0.4
 
 
-def test_a_room_whose_waypoint_fallback_drew_the_same_point_twice():
-    """Style-B room of dataset seed 0, index 0: its waypoint walk fell back to a random free point that was the
-    last one again, and the spline through a zero-length segment failed ("x must be strictly increasing")."""
+def test_a_narrow_room_whose_walk_doubles_back():
+    """Style-B room of dataset seed 0, index 0 (10.4 x 1.9 m): its waypoint walk fell back to a random free
+    point that was the last one again (the spline through a zero-length segment failed: "x must be strictly
+    increasing"); the natural spline then left the room where the walk doubled back (a third of the frames),
+    and the hand jumped 0.4 m in a frame where the heading reversed."""
     import scenes
     from millipcd.workflows.dataset import room_seed
 
@@ -83,3 +85,8 @@ def test_a_room_whose_waypoint_fallback_drew_the_same_point_twice():
     room = scenes.generate(seed, style="B")
     traj = handheld_trajectory(room, 10.0, 50.0, seed)
     assert len(traj) == 500 and np.isfinite(traj.world_T_radar).all()
+    from scenes.geometry import points_in_polygon
+
+    assert points_in_polygon(traj.world_T_radar[:, :2, 3], room.floor_polygon).all()
+    steps = np.linalg.norm(np.diff(traj.world_T_radar[:, :3, 3], axis=0), axis=1)
+    assert steps.max() < 2.0 / 50   # at most 2 m/s
