@@ -1,0 +1,220 @@
+"""Fine-tuning on half the real grid's aperture, scored on the other half.
+
+The grid recording (``iwr6843isk_sar_grid_zhuoming34``: 3 stops x 64 vertical positions at lambda/2) is split
+into its lower and upper vertical halves (positions 0..S/2-1 and S/2..S-1 of every stop): each half keeps all
+three stops, so both halves have the same horizontal aperture and the same number of positions, and their
+centres lie S/2 * 2.42 mm apart (77 mm for the full grid), the largest separation two equal halves can have.
+Each half becomes a capture with the depth camera's cloud as its ground truth (the one depth image of the
+recording, cropped to the radar's view as ``millipcd hw grid-scan`` does: both halves see the same office and
+are scored against the same points), and is cut into patches (``dataset_from_captures``). For each direction
+(lower -> upper, upper -> lower) the checkpoint (default: the shipped weights) is fine-tuned on the training
+half's patches (``train --init``) and ``reconstruct`` runs on the other half; its dense cloud, the shipped
+weights' and the half's coarse cloud (per-position detections, the network's input) are scored against the
+depth cloud inside the camera's view (P/R/F at 0.2 m, L1-Chamfer: ``millipcd.workflows.real_grid``'s
+``cloud_scores`` and ``crop``, as in metrics.json). Every network runs at its own patch settings, as
+``millipcd reconstruct`` would: the shipped weights on one patch of the whole half, a fine-tuned checkpoint on
+patches of ``--patch-poses`` frames (what it was trained on), fused.
+
+    nice -n 10 .venv/bin/python benchmarks/finetune_real_grid.py --out runs/ft_real
+    nice -n 10 .venv/bin/python benchmarks/finetune_real_grid.py --out runs/ft_real --capture scan.capture.h5
+    ... --checkpoint PATH        # other weights; --positions 3x16 --patch-poses 12 for a quick run
+
+Prints a table and the machine and ends with one JSON line. Deterministic given ``--seed`` (single-threaded
+torch reductions aside: the JSON records the thread count).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _machine import machine  # noqa: E402
+
+HALVES = ("lower", "upper")
+
+
+def import_grid(recording: Path, out: Path, positions: str | None) -> Path:
+    """``millipcd hw import-grid`` of the recording's sardata (``positions``: HxS, the centre of the grid)."""
+    from millipcd.cli.main import main as cli
+
+    cap = out / "scan.capture.h5"
+    if not cap.is_file():
+        rc = cli(["hw", "import-grid", str(recording / "sardata"), "-o", str(cap)]
+                 + (["--positions", positions] if positions else []))
+        if rc != 0:
+            raise SystemExit(f"hw import-grid {recording / 'sardata'}: exit {rc}")
+    return cap
+
+
+def depth_cloud(recording: Path) -> np.ndarray:
+    """float64 [M, 3] the depth image as points (radar frame of the array centre, stated zero camera offset),
+    cropped to the radar's view and one point per 2 cm: ``hw grid-scan``'s depth.ply."""
+    from millipcd.workflows.real_grid import crop, depth_points, voxel_downsample
+
+    raw, _ = depth_points(recording)
+    return voxel_downsample(crop(raw))
+
+
+def split_halves(capture: Path, depth: np.ndarray, out: Path) -> dict[str, Path]:
+    """Write ``out/{lower,upper}.capture.h5``: the capture's frames at vertical positions below / above the
+    middle of every stop (frames stop by stop, bottom to top), each with ``depth`` [M, 3] as ground truth."""
+    from millipcd.capture import Capture, CaptureWriter
+
+    paths = {h: out / f"{h}.capture.h5" for h in HALVES}
+    with Capture(capture) as cap:
+        grid = cap.provenance["grid"]
+        n_h, n_s = int(grid["stops"]), int(grid["positions_per_stop"])
+        if n_h * n_s != cap.num_frames or n_s < 4:
+            raise SystemExit(f"{capture}: {cap.num_frames} frames, not a {n_h} x {n_s} grid with >= 4 positions")
+        v = np.tile(np.arange(n_s), n_h)
+        for h, sel in zip(HALVES, (v < n_s // 2, v >= n_s // 2)):
+            if paths[h].is_file():
+                continue
+            idx = np.flatnonzero(sel)
+            # a half is itself a grid (n_h stops x n_s/2 positions): the sweep splits it again into quarters
+            prov = {**cap.provenance, "grid": {**grid, "positions_per_stop": n_s // 2},
+                    "half": {"name": h, "of": str(capture), "frames": idx.tolist(),
+                             "vertical_positions": [int(v[idx].min()), int(v[idx].max())]}}
+            with CaptureWriter(paths[h], radar=cap.radar, source=cap.source, provenance=prov, overwrite=True) as w:
+                w.append_frames(cap.adc[idx], cap.t[idx], cap.world_T_radar[idx])
+                w.set_ground_truth(depth.astype(np.float32))
+    return paths
+
+
+def patches(half: Path, out: Path, poses: int, stride: int, n_in: int, n_out: int, seed: int) -> Path:
+    """A patch dataset of one half capture (every patch in the train split)."""
+    from millipcd.patches import PatchConfig
+    from millipcd.workflows.dataset import dataset_from_captures
+
+    if not (out / "dataset.json").is_file():
+        cfg = PatchConfig(poses=poses, stride=stride, input_points=n_in, output_points=n_out, min_input_points=16,
+                          input_max_range=5.0, max_range=5.0)
+        dataset_from_captures([half], out, cfg, seed=seed, progress=False)
+    return out
+
+
+def fine_tune(data: Path, run: Path, init: Path, epochs: int, lr: float, batch_size: int, seed: int,
+              progress: bool) -> dict:
+    """``train --init``: the run's last.pt and its training-patch fit before and after (metrics.jsonl)."""
+    from millipcd.train import train
+
+    if not (run / "last.pt").is_file():
+        train(data.resolve(), run, preset="surface", epochs=epochs, batch_size=batch_size, lr=lr, init=init,
+              val_every=epochs, seed=seed, progress=progress)
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    fit = [r for r in rows if "train_l1_chamfer" in r]
+    return {"last": run / "last.pt", "train_loss": [round(r["train"]["total"], 5) for r in rows if "train" in r],
+            "fit_before": {k: round(fit[0][f"train_{k}"], 4) for k in ("l1_chamfer", "f")},
+            "fit_after": {k: round(fit[-1][f"train_{k}"], 4) for k in ("l1_chamfer", "f")}}
+
+
+def dense(checkpoint: Path, half: Path, coarse, seed: int) -> np.ndarray:
+    """float32 [N, 3] ``reconstruct`` of a half capture with a checkpoint at its own patch settings."""
+    from millipcd.capture import Capture
+    from millipcd.model import load_checkpoint
+    from millipcd.reconstruct import reconstruct_capture
+    from millipcd.weights import patch_settings
+
+    model, _ = load_checkpoint(checkpoint)
+    s = patch_settings(checkpoint)
+    with Capture(half) as cap:
+        cloud, _ = reconstruct_capture(cap, model, poses=s["poses"], seed=seed, progress=False, coarse=coarse,
+                                       input_max_range=s["input_max_range"])
+    return cloud.xyz
+
+
+def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, positions: str | None, epochs: int,
+        lr: float, patch_poses: int, batch_size: int, seed: int, progress: bool) -> dict:
+    import torch
+
+    from millipcd.capture import Capture
+    from millipcd.imaging import image_capture
+    from millipcd.model.checkpoint import read_checkpoint
+    from millipcd.workflows.real_grid import cloud_scores, crop
+
+    torch.manual_seed(seed)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    capture = capture or import_grid(recording, out, positions)
+    depth = depth_cloud(recording)
+    halves = split_halves(capture, depth, out)
+    state = read_checkpoint(checkpoint)
+    n_in, n_out = state["model_config"]["input_points"], (state.get("dataset") or {}).get("output_points") or 4096
+    coarse, data = {}, {}
+    for h, path in halves.items():
+        with Capture(path) as cap:
+            coarse[h] = image_capture(cap, mode="frame", progress=False)
+            poses = min(patch_poses, cap.num_frames)
+        data[h] = patches(path, out / f"data_{h}", poses, max(1, poses // 2), n_in, n_out, seed)
+    # one folder per checkpoint and setting, so that a sweep in one --out reuses the halves and patches
+    tag = f"{checkpoint.stem}_e{epochs}_lr{lr:g}_b{batch_size}_s{seed}"
+    folds = []
+    for train_half, test_half in (HALVES, HALVES[::-1]):
+        ft = fine_tune(data[train_half], out / f"finetune_{train_half}_{tag}", checkpoint, epochs, lr, batch_size, seed,
+                       progress)
+        scores = {"coarse": cloud_scores(crop(coarse[test_half].xyz), depth),
+                  "shipped": cloud_scores(crop(dense(checkpoint, halves[test_half], coarse[test_half], seed)), depth),
+                  "finetuned": cloud_scores(crop(dense(ft["last"], halves[test_half], coarse[test_half], seed)),
+                                            depth)}
+        manifest = json.loads((data[train_half] / "dataset.json").read_text())
+        folds.append({"train": train_half, "test": test_half, "train_patches": len(manifest["patches"]),
+                      "scores": {k: {f: v[f] for f in ("points", "precision", "recall", "f", "l1_chamfer")}
+                                 for k, v in scores.items()},
+                      **{k: v for k, v in ft.items() if k != "last"}})
+    with Capture(halves["lower"]) as cap:
+        frames_per_half = cap.num_frames
+    return {"checkpoint": str(checkpoint), "capture": str(capture), "depth_points": int(len(depth)),
+            "frames_per_half": frames_per_half, "settings": {"epochs": epochs, "lr": lr, "patch_poses": patch_poses,
+                                                             "batch_size": batch_size, "seed": seed},
+            "folds": folds, "wall_s": round(time.time() - t0, 1)}
+
+
+def table(result: dict) -> str:
+    lines = ["| train half -> scored half | cloud | points | P@0.2 | R@0.2 | F@0.2 | L1-ChD [m] |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for fold in result["folds"]:
+        for name, label in (("coarse", "coarse (per-position detections)"), ("shipped", "shipped weights"),
+                            ("finetuned", "fine-tuned on the other half")):
+            s = fold["scores"][name]
+            chd = "-" if s["l1_chamfer"] is None else f"{s['l1_chamfer']:.3f}"
+            lines.append(f"| {fold['train']} -> {fold['test']} | {label} | {s['points']} | {s['precision']:.2f} | "
+                         f"{s['recall']:.2f} | {s['f']:.3f} | {chd} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    from millipcd.weights import default_checkpoint
+    from millipcd.workflows.real_grid import default_recording
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, type=Path, help="work folder (steps whose output exists are reused)")
+    ap.add_argument("--recording", type=Path, default=default_recording(), help="the grid recording folder")
+    ap.add_argument("--capture", type=Path, help="an existing `hw import-grid` capture of it (default: import)")
+    ap.add_argument("--positions", help="HxS: import only the centre H stops and S vertical positions")
+    ap.add_argument("--checkpoint", type=Path, help="weights to fine-tune and compare (default: the shipped ones)")
+    ap.add_argument("--epochs", type=int, default=4)
+    ap.add_argument("--lr", type=float, default=3e-4)
+    ap.add_argument("--patch-poses", type=int, default=32, help="frames per fine-tuning patch (stride: half)")
+    ap.add_argument("--batch-size", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    if not (args.recording / "depth" / "depth000001.mat").is_file():
+        ap.error(f"{args.recording}: no depth/depth000001.mat (pass --recording)")
+    result = run(args.out, args.capture, args.recording, args.checkpoint or default_checkpoint(), args.positions,
+                 args.epochs, args.lr, args.patch_poses, args.batch_size, args.seed, not args.quiet)
+    print(table(result))
+    m = machine()
+    print("machine:", json.dumps(m))
+    print(json.dumps({"benchmark": "finetune_real_grid", "machine": m, **result}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
