@@ -100,18 +100,23 @@ def patches(half: Path, out: Path, poses: int, stride: int, n_in: int, n_out: in
 
 
 def fine_tune(data: Path, run: Path, init: Path, epochs: int, lr: float, batch_size: int, seed: int,
-              progress: bool) -> dict:
+              freeze: tuple, progress: bool) -> dict:
     """``train --init``: the run's last.pt and its training-patch fit before and after (metrics.jsonl)."""
     from millipcd.train import train
 
     if not (run / "last.pt").is_file():
         train(data.resolve(), run, preset="surface", epochs=epochs, batch_size=batch_size, lr=lr, init=init,
-              val_every=epochs, seed=seed, progress=progress)
+              freeze=freeze, val_every=epochs, seed=seed, progress=progress)
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     fit = [r for r in rows if "train_l1_chamfer" in r]
     return {"last": run / "last.pt", "train_loss": [round(r["train"]["total"], 5) for r in rows if "train" in r],
             "fit_before": {k: round(fit[0][f"train_{k}"], 4) for k in ("l1_chamfer", "f")},
             "fit_after": {k: round(fit[-1][f"train_{k}"], 4) for k in ("l1_chamfer", "f")}}
+
+
+def run_tag(checkpoint: Path, epochs: int, lr: float, batch_size: int, seed: int, freeze: tuple) -> str:
+    """The run folder's name: one per checkpoint and setting, so a sweep in one --out reuses the patches."""
+    return f"{checkpoint.stem}_e{epochs}_lr{lr:g}_b{batch_size}_s{seed}" + "".join(f"_freeze-{f}" for f in freeze)
 
 
 def dense(checkpoint: Path, half: Path, coarse, seed: int) -> np.ndarray:
@@ -130,7 +135,7 @@ def dense(checkpoint: Path, half: Path, coarse, seed: int) -> np.ndarray:
 
 
 def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, positions: str | None, epochs: int,
-        lr: float, patch_poses: int, batch_size: int, seed: int, progress: bool) -> dict:
+        lr: float, patch_poses: int, batch_size: int, seed: int, freeze: tuple, progress: bool) -> dict:
     import torch
 
     from millipcd.capture import Capture
@@ -152,12 +157,11 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, posi
             coarse[h] = image_capture(cap, mode="frame", progress=False)
             poses = min(patch_poses, cap.num_frames)
         data[h] = patches(path, out / f"data_{h}", poses, max(1, poses // 2), n_in, n_out, seed)
-    # one folder per checkpoint and setting, so that a sweep in one --out reuses the halves and patches
-    tag = f"{checkpoint.stem}_e{epochs}_lr{lr:g}_b{batch_size}_s{seed}"
+    tag = run_tag(checkpoint, epochs, lr, batch_size, seed, freeze)
     folds = []
     for train_half, test_half in (HALVES, HALVES[::-1]):
         ft = fine_tune(data[train_half], out / f"finetune_{train_half}_{tag}", checkpoint, epochs, lr, batch_size, seed,
-                       progress)
+                       freeze, progress)
         scores = {"coarse": cloud_scores(crop(coarse[test_half].xyz), depth),
                   "shipped": cloud_scores(crop(dense(checkpoint, halves[test_half], coarse[test_half], seed)), depth),
                   "finetuned": cloud_scores(crop(dense(ft["last"], halves[test_half], coarse[test_half], seed)),
@@ -171,8 +175,60 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, posi
         frames_per_half = cap.num_frames
     return {"checkpoint": str(checkpoint), "capture": str(capture), "depth_points": int(len(depth)),
             "frames_per_half": frames_per_half, "settings": {"epochs": epochs, "lr": lr, "patch_poses": patch_poses,
-                                                             "batch_size": batch_size, "seed": seed},
+                                                             "batch_size": batch_size, "seed": seed,
+                                                             "freeze": list(freeze)},
             "folds": folds, "wall_s": round(time.time() - t0, 1)}
+
+
+def sweep(out: Path, capture: Path | None, recording: Path, checkpoint: Path, positions: str | None, epochs: int,
+          lrs, patch_poses: int, batch_size: int, seed: int, freeze: tuple, progress: bool) -> dict:
+    """Pick the fine-tune's learning rate and epochs inside the lower half only: its lower quarter's patches
+    train, its upper quarter's validate (patch F@0.2 m against the depth cloud, every epoch, as ``train``
+    selects its best.pt); the best (lr, epoch) by that F, and every curve."""
+    from millipcd.capture import Capture
+    from millipcd.model.checkpoint import read_checkpoint
+    from millipcd.patches import PatchConfig
+    from millipcd.train import train
+    from millipcd.workflows.dataset import dataset_from_captures
+
+    out.mkdir(parents=True, exist_ok=True)
+    capture = capture or import_grid(recording, out, positions)
+    depth = depth_cloud(recording)
+    lower = split_halves(capture, depth, out)["lower"]
+    quarters = split_halves(lower, depth, out / "quarters")
+    state = read_checkpoint(checkpoint)
+    n_in, n_out = state["model_config"]["input_points"], (state.get("dataset") or {}).get("output_points") or 4096
+    data = out / "data_sweep"
+    with Capture(quarters["lower"]) as cap:
+        poses = min(patch_poses, cap.num_frames)
+    cfg = PatchConfig(poses=poses, stride=max(1, poses // 2), input_points=n_in, output_points=n_out,
+                      min_input_points=16, input_max_range=5.0, max_range=5.0)
+    if not (data / "dataset.json").is_file():
+        dataset_from_captures([quarters["lower"]], data, cfg, split="train", seed=seed, progress=False)
+        dataset_from_captures([quarters["upper"]], data, cfg, split="val", seed=seed, progress=False)
+    curves = {}
+    for lr in lrs:
+        run = out / f"sweep_{run_tag(checkpoint, epochs, lr, batch_size, seed, freeze)}"
+        if not (run / "last.pt").is_file():
+            train(data.resolve(), run, preset="surface", epochs=epochs, batch_size=batch_size, lr=lr, init=checkpoint,
+                  freeze=freeze, val_every=1, seed=seed, progress=progress)
+        rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+        curves[f"{lr:g}"] = [{"epoch": r["epoch"], "val_f": round(r["val_f"], 4),
+                              "val_l1_chamfer": round(r["val_l1_chamfer"], 4)} for r in rows if "val_f" in r]
+    best = max(((lr, c) for lr, cs in curves.items() for c in cs if c["epoch"] > 0), key=lambda t: t[1]["val_f"])
+    manifest = json.loads((data / "dataset.json").read_text())
+    return {"checkpoint": str(checkpoint), "capture": str(capture), "counts": manifest["counts"], "curves": curves,
+            "best": {"lr": float(best[0]), **best[1]}, "settings": {"epochs": epochs, "patch_poses": patch_poses,
+                                                                     "batch_size": batch_size, "seed": seed,
+                                                                     "freeze": list(freeze)}}
+
+
+def sweep_table(result: dict) -> str:
+    epochs = [c["epoch"] for c in next(iter(result["curves"].values()))]
+    lines = ["| lr | " + " | ".join(f"epoch {e}" for e in epochs) + " |", "|---|" + "---:|" * len(epochs)]
+    for lr, cs in result["curves"].items():
+        lines.append(f"| {lr} | " + " | ".join(f"{c['val_f']:.3f}" for c in cs) + " |")
+    return "\n".join(lines) + "\n(validation F@0.2 m of the lower half's upper-quarter patches)"
 
 
 def table(result: dict) -> str:
@@ -203,12 +259,25 @@ def main(argv=None) -> int:
     ap.add_argument("--patch-poses", type=int, default=32, help="frames per fine-tuning patch (stride: half)")
     ap.add_argument("--batch-size", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--freeze", default="", help="comma-separated blocks of the checkpoint kept fixed "
+                    "(score, extractor, seed; default none)")
+    ap.add_argument("--sweep", help="comma-separated learning rates: pick lr and epochs inside the lower half "
+                    "(train on its lower quarter, validate on its upper quarter, --epochs at most) instead")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     if not (args.recording / "depth" / "depth000001.mat").is_file():
         ap.error(f"{args.recording}: no depth/depth000001.mat (pass --recording)")
+    freeze = tuple(f for f in args.freeze.split(",") if f)
+    if args.sweep:
+        result = sweep(args.out, args.capture, args.recording, args.checkpoint or default_checkpoint(),
+                       args.positions, args.epochs, [float(v) for v in args.sweep.split(",")], args.patch_poses,
+                       args.batch_size, args.seed, freeze, not args.quiet)
+        print(sweep_table(result))
+        print("machine:", json.dumps(machine()))
+        print(json.dumps({"benchmark": "finetune_real_grid_sweep", "machine": machine(), **result}))
+        return 0
     result = run(args.out, args.capture, args.recording, args.checkpoint or default_checkpoint(), args.positions,
-                 args.epochs, args.lr, args.patch_poses, args.batch_size, args.seed, not args.quiet)
+                 args.epochs, args.lr, args.patch_poses, args.batch_size, args.seed, freeze, not args.quiet)
     print(table(result))
     m = machine()
     print("machine:", json.dumps(m))
