@@ -254,13 +254,14 @@ def main(argv=None) -> int:
     ap.add_argument("--capture", type=Path, help="an existing `hw import-grid` capture of it (default: import)")
     ap.add_argument("--positions", help="HxS: import only the centre H stops and S vertical positions")
     ap.add_argument("--checkpoint", type=Path, help="weights to fine-tune and compare (default: the shipped ones)")
-    ap.add_argument("--epochs", type=int, default=4)
-    ap.add_argument("--lr", type=float, default=3e-4)
+    # the defaults are the sweep's pick (docs/real_grid_scan.md): lr 1e-3, 6 epochs, the score head frozen
+    ap.add_argument("--epochs", type=int, default=6)
+    ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--patch-poses", type=int, default=32, help="frames per fine-tuning patch (stride: half)")
     ap.add_argument("--batch-size", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--freeze", default="", help="comma-separated blocks of the checkpoint kept fixed "
-                    "(score, extractor, seed; default none)")
+    ap.add_argument("--freeze", default="score", help="comma-separated blocks of the checkpoint kept fixed "
+                    "(score, extractor, seed; '' for none; default score)")
     ap.add_argument("--sweep", help="comma-separated learning rates: pick lr and epochs inside the lower half "
                     "(train on its lower quarter, validate on its upper quarter, --epochs at most) instead")
     ap.add_argument("--quiet", action="store_true")
