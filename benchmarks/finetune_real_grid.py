@@ -101,7 +101,8 @@ def patches(half: Path, out: Path, poses: int, stride: int, n_in: int, n_out: in
 
 def fine_tune(data: Path, run: Path, init: Path, epochs: int, lr: float, batch_size: int, seed: int,
               freeze: tuple, progress: bool) -> dict:
-    """``train --init``: the run's last.pt and its training-patch fit before and after (metrics.jsonl)."""
+    """``train --init``: the run's last.pt, its per-epoch training losses and its fit of the (unaugmented)
+    training patches before and after (metrics.jsonl)."""
     from millipcd.train import train
 
     if not (run / "last.pt").is_file():
@@ -109,7 +110,10 @@ def fine_tune(data: Path, run: Path, init: Path, epochs: int, lr: float, batch_s
               freeze=freeze, val_every=epochs, seed=seed, progress=progress)
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     fit = [r for r in rows if "train_l1_chamfer" in r]
-    return {"last": run / "last.pt", "train_loss": [round(r["train"]["total"], 5) for r in rows if "train" in r],
+    epochs = [r["train"] for r in rows if "train" in r]
+    # train_chamfer: the loss's Chamfer terms, which a fine-tune with the score head frozen trains
+    return {"last": run / "last.pt", "train_loss": [round(t["total"], 5) for t in epochs],
+            "train_chamfer": [round(t["precision"] + t["coverage"], 5) for t in epochs],
             "fit_before": {k: round(fit[0][f"train_{k}"], 4) for k in ("l1_chamfer", "f")},
             "fit_after": {k: round(fit[-1][f"train_{k}"], 4) for k in ("l1_chamfer", "f")}}
 

@@ -37,8 +37,9 @@ def test_half_aperture_fine_tune_on_a_reduced_grid(grid_dir, tmp_path):
             for k in ("precision", "recall", "f"):
                 assert 0 <= s[k] <= 1, (name, k)
             assert np.isfinite(s["l1_chamfer"]) and s["l1_chamfer"] > 0, name
-        # the fine-tune learns its half: the loss falls, and so does the fit's L1-Chamfer on its patches
-        assert fold["train_loss"][-1] < fold["train_loss"][0], fold["train_loss"]
+        # the fine-tune learns its half: the Chamfer loss it trains (the score head is frozen) falls, and so
+        # does the L1-Chamfer of its fit to the unaugmented patches
+        assert fold["train_chamfer"][-1] < fold["train_chamfer"][0], fold["train_chamfer"]
         assert fold["fit_after"]["l1_chamfer"] < fold["fit_before"]["l1_chamfer"], fold
     # the halves are the lower and upper vertical positions of every stop, disjoint, with the depth cloud
     with Capture(out / "lower.capture.h5") as lo, Capture(out / "upper.capture.h5") as up:
@@ -47,9 +48,10 @@ def test_half_aperture_fine_tune_on_a_reduced_grid(grid_dir, tmp_path):
         assert lo.world_T_radar[:, 2, 3].max() < up.world_T_radar[:, 2, 3].min()
         assert len({round(y, 4) for y in lo.world_T_radar[:, 1, 3]}) == 3     # all three stops in each half
         np.testing.assert_array_equal(lo.ground_truth, up.ground_truth)
-    # the fine-tuned weights started from the shipped ones and moved
+    # the fine-tuned weights started from the shipped ones and moved, all but the frozen score head
     shipped = torch.load(default_checkpoint(), map_location="cpu", weights_only=False)["model"]
     (run,) = out.glob("finetune_lower_*")
     tuned = torch.load(run / "last.pt", map_location="cpu", weights_only=False)
-    assert Path(tuned["train_config"]["init"]) == default_checkpoint()
-    assert any(not torch.equal(shipped[k], tuned["model"][k]) for k in shipped)
+    assert Path(tuned["train_config"]["init"]) == default_checkpoint() and result["settings"]["freeze"] == ["score"]
+    moved = {k for k in shipped if not torch.equal(shipped[k], tuned["model"][k])}
+    assert moved and not any(k.startswith("score.") for k in moved), sorted(moved)[:5]
