@@ -111,7 +111,8 @@ def fine_tune(data: Path, run: Path, init: Path, epochs: int, lr: float, batch_s
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     fit = [r for r in rows if "train_l1_chamfer" in r]
     epochs = [r["train"] for r in rows if "train" in r]
-    # train_chamfer: the loss's Chamfer terms, which a fine-tune with the score head frozen trains
+    # train_chamfer: the loss's two one-sided Chamfer terms (precision + coverage), which a fine-tune with
+    # the score head frozen trains
     return {"last": run / "last.pt", "train_loss": [round(t["total"], 5) for t in epochs],
             "train_chamfer": [round(t["precision"] + t["coverage"], 5) for t in epochs],
             "fit_before": {k: round(fit[0][f"train_{k}"], 4) for k in ("l1_chamfer", "f")},
