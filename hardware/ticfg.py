@@ -5,6 +5,9 @@ A ``.cfg`` is what the out-of-box demo's CLI port reads, one command per line (`
 interpret (cfarCfg, aoaFovCfg, ...) are kept verbatim, and those it knows have their argument count
 checked. Only the RF commands (channelCfg, adcCfg, adcbufCfg, profileCfg, chirpCfg, frameCfg,
 dfeDataOutputMode) become the RadarConfig. Units in the files: GHz, us, MHz/us, ksps, ms.
+profileCfg's hpfCornerFreq1 and hpfCornerFreq2 are codes 0-3 of the IF high-pass corners
+(``HPF1_CORNERS_HZ``, ``HPF2_CORNERS_HZ``; mmWave SDK mmwavelink ``rl_sensor.h``, ``rlProfileCfg_t``):
+they become ``RadarConfig.hpf1_corner`` and ``hpf2_corner`` [Hz].
 
 Antennas: the board is an IWR6843ISK, so antenna positions come from ``millipcd.radar.IWR6843ISK``.
 ``tx_positions`` always holds the three physical TX (TX1..TX3), and ``tx_order`` the physical TX each
@@ -33,6 +36,9 @@ ARG_COUNTS: dict[str, set[int]] = {
     "bpmCfg": {4}, "calibData": {3}, "triggerMode": {1},
 }
 ISK_BAND_HZ = (60e9, 64e9)
+# IF high-pass corners [Hz] by profileCfg code 0..3 (mmwavelink rl_sensor.h, rlProfileCfg_t.hpfCornerFreq1/2)
+HPF1_CORNERS_HZ = (175e3, 235e3, 350e3, 700e3)
+HPF2_CORNERS_HZ = (350e3, 700e3, 1.4e6, 2.8e6)
 
 
 @dataclass(frozen=True)
@@ -189,13 +195,15 @@ class TiCfg:
         slope = self._num(p, 7, "freqSlopeConst", float, 1e-3, 300)
         samples = self._num(p, 9, "numAdcSamples", int, 2, 1024)
         ksps = self._num(p, 10, "digOutSampleRate", float, 100, 25000)
+        hpf = (HPF1_CORNERS_HZ[self._num(p, 11, "hpfCornerFreq1", int, 0, 3)],
+               HPF2_CORNERS_HZ[self._num(p, 12, "hpfCornerFreq2", int, 0, 3)])
         end_hz = start_ghz * 1e9 + slope * 1e12 * ramp_us / 1e6
         if end_hz > ISK_BAND_HZ[1] + 1e6:
             raise ValueError(f"{self.source}:{p.line}: the ramp ends at {end_hz / 1e9:.3f} GHz, beyond the "
                              f"IWR6843's {ISK_BAND_HZ[1] / 1e9:.0f} GHz")
         try:
             radar = make_radar(start_ghz, slope, ksps, samples, loops, idle_us, adc_start_us, ramp_us, period_ms,
-                               [chirps[i][0] for i in range(first, last + 1)], rx_mask)
+                               [chirps[i][0] for i in range(first, last + 1)], rx_mask, hpf)
         except ValueError as e:
             raise ValueError(f"{self.source}:{p.line}: {e}") from None
         return RadarSetup(radar, fmt, int(frames), self.source)
@@ -213,8 +221,9 @@ class TiCfg:
 
 
 def make_radar(start_ghz, slope_mhz_us, ksps, samples, loops, idle_us, adc_start_us, ramp_us, period_ms,
-               tx_order, rx_mask) -> RadarConfig:
-    """RadarConfig in SI units from TI's units (GHz, MHz/us, ksps, us, ms); IWR6843ISK antennas.
+               tx_order, rx_mask, hpf=(HPF1_CORNERS_HZ[0], HPF2_CORNERS_HZ[0])) -> RadarConfig:
+    """RadarConfig in SI units from TI's units (GHz, MHz/us, ksps, us, ms); IWR6843ISK antennas; ``hpf`` the
+    two IF high-pass corners [Hz].
 
     Unit conversions divide by powers of ten where TI's unit is smaller than SI, so that a value written
     with ``_fmt`` reads back to the identical float.
@@ -224,7 +233,21 @@ def make_radar(start_ghz, slope_mhz_us, ksps, samples, loops, idle_us, adc_start
         start_frequency=start_ghz * 1e9, slope=slope_mhz_us * 1e12, sample_rate=ksps * 1e3,
         num_samples=samples, num_loops=loops, idle_time=idle_us / 1e6, adc_start_time=adc_start_us / 1e6,
         ramp_end_time=ramp_us / 1e6, frame_period=period_ms / 1e3, tx_order=tuple(tx_order),
-        tx_positions=IWR6843ISK.tx_positions, rx_positions=rx, name="IWR6843ISK")
+        tx_positions=IWR6843ISK.tx_positions, rx_positions=rx, name="IWR6843ISK",
+        hpf1_corner=float(hpf[0]), hpf2_corner=float(hpf[1]))
+
+
+def hpf_codes(radar: RadarConfig) -> tuple[int, int]:
+    """profileCfg's (hpfCornerFreq1, hpfCornerFreq2) codes of ``radar``'s corners (ValueError if TI has none)."""
+    codes = []
+    for name, table in (("hpf1_corner", HPF1_CORNERS_HZ), ("hpf2_corner", HPF2_CORNERS_HZ)):
+        v = getattr(radar, name)
+        hits = [k for k, c in enumerate(table) if abs(c - v) <= 1e-6 * c]
+        if not hits:
+            raise ValueError(f"{name} = {v / 1e3:g} kHz is not one of TI's corners "
+                             f"({', '.join(f'{c / 1e3:g}' for c in table)} kHz)")
+        codes.append(hits[0])
+    return codes[0], codes[1]
 
 
 def _rx_mask(radar: RadarConfig) -> int:
@@ -248,6 +271,10 @@ def radar_to_cfg(radar: RadarConfig, num_frames: int = 0, lvds: bool = False) ->
     for t in radar.tx_order:
         tx_mask |= 1 << t
     us = lambda s: _fmt(round(s * 1e6, 9))  # noqa: E731  (seconds -> us, exact for values given in us)
+    try:
+        hpf1, hpf2 = hpf_codes(radar)
+    except ValueError as e:
+        raise ValueError(f"radar_to_cfg: {e}") from None
     lines = [
         "% written by millipcd (hardware.ticfg.radar_to_cfg)",
         "sensorStop", "flushCfg", "dfeDataOutputMode 1",
@@ -255,7 +282,7 @@ def radar_to_cfg(radar: RadarConfig, num_frames: int = 0, lvds: bool = False) ->
         "lowPower 0 0",
         f"profileCfg 0 {_fmt(radar.start_frequency / 1e9)} {us(radar.idle_time)} {us(radar.adc_start_time)} "
         f"{us(radar.ramp_end_time)} 0 0 {_fmt(radar.slope / 1e12)} 1 {radar.num_samples} "
-        f"{_fmt(radar.sample_rate / 1e3)} 0 0 30",
+        f"{_fmt(radar.sample_rate / 1e3)} {hpf1} {hpf2} 30",
         *(f"chirpCfg {i} {i} 0 0 0 0 0 {1 << t}" for i, t in enumerate(radar.tx_order)),
         f"frameCfg 0 {radar.num_tx - 1} {radar.num_loops} {num_frames} {_fmt(round(radar.frame_period * 1e3, 9))} 1 0",
         "guiMonitor -1 1 1 1 0 0 1", "cfarCfg -1 0 2 8 4 3 0 15 1", "cfarCfg -1 1 0 4 2 3 1 15 1",
@@ -324,11 +351,14 @@ def read_mmwave_json(path) -> RadarSetup:
     if fmt_cfg.get("chInterleave", 1) != 1:
         raise ValueError(f"{path}: interleaved channels (chInterleave 0) are not supported by xWR68xx")
     layout = "real" if real else ("qqii" if fmt_cfg.get("iqSwapSel", 0) else "iiqq")
+    codes = (p.get("hpfCornerFreq1", 0), p.get("hpfCornerFreq2", 0))
+    if not all(isinstance(c, int) and 0 <= c <= 3 for c in codes):
+        raise ValueError(f"{path}: hpfCornerFreq1/2 must be codes 0-3 (got {codes[0]!r}, {codes[1]!r})")
     try:
         radar = make_radar(p["startFreqConst_GHz"], p["freqSlopeConst_MHz_usec"], p["digOutSampleRate"],
                            p["numAdcSamples"], frame["numLoops"], p["idleTimeConst_usec"],
                            p["adcStartTimeConst_usec"], p["rampEndTime_usec"], frame["framePeriodicity_msec"],
-                           [chirp_tx[i] for i in idx], rx_mask)
+                           [chirp_tx[i] for i in idx], rx_mask, (HPF1_CORNERS_HZ[codes[0]], HPF2_CORNERS_HZ[codes[1]]))
     except (KeyError, TypeError) as e:
         raise ValueError(f"{path}: missing profile field {e}") from None
     except ValueError as e:

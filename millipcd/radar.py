@@ -35,6 +35,9 @@ class RadarConfig:
         tx_positions: float64 [n_tx, 3] TX phase centres in the radar frame [m].
         rx_positions: float64 [n_rx, 3] RX phase centres in the radar frame [m].
         name: free-text label.
+        hpf1_corner, hpf2_corner: corners of the receiver's two IF high-pass filters [Hz] (TI's profileCfg
+            hpfCornerFreq1 and hpfCornerFreq2; defaults 175 kHz and 350 kHz, codes 0 0, as the ISK's
+            configurations set them). ``sim.receiver.hpf_response`` is their response.
     """
 
     start_frequency: float
@@ -50,6 +53,8 @@ class RadarConfig:
     tx_positions: np.ndarray = field(repr=False)
     rx_positions: np.ndarray = field(repr=False)
     name: str = ""
+    hpf1_corner: float = 175e3
+    hpf2_corner: float = 350e3
 
     def __post_init__(self):
         tx = np.asarray(self.tx_positions, dtype=np.float64).reshape(-1, 3)
@@ -60,7 +65,8 @@ class RadarConfig:
         object.__setattr__(self, "num_samples", int(self.num_samples))
         object.__setattr__(self, "num_loops", int(self.num_loops))
         problems = []
-        for name in ("start_frequency", "slope", "sample_rate", "frame_period", "ramp_end_time"):
+        for name in ("start_frequency", "slope", "sample_rate", "frame_period", "ramp_end_time", "hpf1_corner",
+                     "hpf2_corner"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 problems.append(f"{name} must be > 0 (got {v})")

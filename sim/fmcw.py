@@ -17,8 +17,9 @@ and antenna. ``exact=True`` drops that approximation (slower, used to check it).
 
 Scale: the IF is in sqrt(W) at the mixer, thermal noise is k T0 F fs per complex sample (complex sampling
 at fs), and ``FrontEnd.adc_noise_rms`` counts of noise set the gain into the signed 16-bit ADC, which
-rounds and clips I and Q. What a real receiver adds (TX-to-RX leakage, a static floor, DC offset, I/Q
-imbalance, the antenna pattern in both planes) is ``sim.receiver.Receiver``, carried in ``FrontEnd``.
+rounds and clips I and Q. What a real receiver adds (the IF high-pass filter, TX-to-RX leakage, a
+static floor, DC offset, I/Q imbalance, the antenna pattern in both planes) is ``sim.receiver.Receiver``,
+carried in ``FrontEnd``.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 import torch
 
 from millipcd.radar import C, RadarConfig
-from sim.receiver import Receiver, ReceiverModel, pattern_power
+from sim.receiver import Receiver, ReceiverModel, hpf_response, pattern_power
 
 K_BOLTZMANN = 1.380649e-23  # [J/K]
 T0 = 290.0  # reference temperature of the noise figure [K]
@@ -133,8 +134,8 @@ class FrontEnd:
     adc_noise_rms: thermal noise per I or Q in ADC counts at the radar's sample rate (sets the gain); the
     default 6.7 is the real boards' 4.97 counts at 4 Msps scaled to the preset's 7.2 Msps
     (``sim.receiver.noise_rms_for``). adc_bits: ADC word (signed).
-    receiver: the real receiver's impairments (``sim.receiver.Receiver``: leakage, static floor, DC, I/Q
-    imbalance, antenna pattern; all on by default; ``Receiver.off()`` for the ideal receiver).
+    receiver: the real receiver's impairments (``sim.receiver.Receiver``: IF high-pass filter, leakage, static
+    floor, DC, I/Q imbalance, antenna pattern; all on by default; ``Receiver.off()`` for the ideal receiver).
     """
 
     tx_power_dbm: float = 12.0
@@ -338,7 +339,8 @@ class Synthesizer:
             cycles = torch.remainder(f0 * tau - 0.5 * S * tau * tau, 1.0)
             beat = torch.remainder(S * tau[..., None] * self.n_over_fs, 1.0)            # [L, T, R, P, N]
             phase = 2 * np.pi * (cycles[..., None] + beat)
-            x = (amp[:, None] * torch.polar(torch.ones_like(phase), phase)).sum(-2)
+            a = amp * hpf_response(S * tau, r) if self.fe.receiver.hpf else amp                 # [L, T, R, P]
+            x = (a[..., None] * torch.polar(torch.ones_like(phase), phase)).sum(-2)
             return x.to(torch.complex64)
         # Beat tone per virtual channel at the frame centre, exp(j theta n) with n = N1 n2 + n1 factorised
         # as exp(j theta n1) exp(j theta N1 n2): two short tables (powers of one phasor each) and a batched
@@ -354,6 +356,8 @@ class Synthesizer:
         cycles = torch.remainder(r.center_frequency * tau - 0.5 * S * tau * tau - S * tau_ref[:, :, None] * t_mid, 1.0)
         phase = (2 * np.pi * cycles).to(torch.float32)
         a_lp = amp.to(torch.complex64) * torch.polar(torch.ones_like(phase), phase)    # [T, R, L, P]
+        if self.fe.receiver.hpf:    # each return is a tone at its beat S tau_ref: the IF filter is H(S tau_ref)
+            a_lp = a_lp * hpf_response(S * tau_ref, r).to(torch.complex64)[:, :, None, :]
         n1_len = self._n1
         cyc_per_sample = S * tau_ref / r.sample_rate                                    # [T, R, P]
         buf = self._buffers(P)

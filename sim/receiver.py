@@ -2,8 +2,9 @@
 ``sim.fmcw.FrontEnd.receiver`` (so in ``SimConfig.front_end`` and in a simulated capture's provenance).
 
 Every part can be switched off on its own; all are on by default. In ``Synthesizer.to_adc`` the order is
-the hardware's: ideal IF (+ antenna pattern, applied in ``clean_frame``) + TX-to-RX leakage + static floor +
-thermal noise -> I/Q imbalance of the mixer -> DC offset -> rounding and clipping of the 16-bit ADC.
+the hardware's: ideal IF (+ antenna pattern and IF high-pass filter, applied per path in ``clean_frame``)
++ static floor (shaped by the same filter) + TX-to-RX leakage + thermal noise -> I/Q imbalance of the mixer
+-> DC offset -> rounding and clipping of the 16-bit ADC.
 
 Calibration (``benchmarks/real_vs_sim.py`` prints every figure, real against simulated; the statistics are
 ``millipcd.imaging.adcstats``). Two real recordings:
@@ -11,6 +12,23 @@ Calibration (``benchmarks/real_vs_sim.py`` prints every figure, real against sim
 last 3 samples of each chirp are corrupt and left out) and ``iwr6843isk_sar_grid_zhuoming34`` ("grid": 192
 positions, 32 loops x 2 TX x 4 RX x 256 samples at 2.047 Msps).
 
+- ``hpf``: the IF chain's two high-pass filters (``hpf_response``), corners from the radar configuration
+  (``RadarConfig.hpf1_corner`` / ``hpf2_corner``: profileCfg's hpfCornerFreq1 codes 0-3 = 175, 235, 350,
+  700 kHz, hpfCornerFreq2 codes 0-3 = 350, 700, 1400, 2800 kHz, mmWave SDK mmwavelink ``rl_sensor.h``,
+  ``rlProfileCfg_t``; the IWR6843 datasheet SWRS219, "Receive subsystem": a band-pass IF chain with
+  configurable lower cutoff frequencies above 175 kHz). Each is modelled as a first-order (one-pole) high
+  pass, H(f) = prod_i (j f / fc_i) / (1 + j f / fc_i): TI documents the corners, not the orders, and one
+  pole per stage is the AC-coupling the corner names (docs/simulator_realism.md, "IF high-pass filter", for
+  what the real profiles say). A return is a tone at its beat frequency S tau, so the filter is exact per
+  path as the complex factor H(S tau) on its amplitude (at the frame centre's delay of each channel); the
+  filter's settling at the start of each chirp is ignored (its time constants, 1/(2 pi fc) <= 0.9 us, are
+  under the adcStartTime of the ISK's configurations, 3-7 us). The ``floor`` is shaped by |H| over the range
+  bins (it stands for the scene's phase-noise skirts and unresolved clutter, which enter at the antenna);
+  the leakage, the thermal noise, DC and the I/Q image are not: the leakage level was measured on filtered
+  real data (``leakage_dbfs`` is the post-filter level, i.e. the pre-filter tone times |H| at its beat),
+  and the noise is white on the real boards down to the first bins (the IF amplifier and the ADC, after
+  the filter). Targets copied from real (filtered) profiles must be divided by |H(f_beat)| to be put in
+  before the filter (``benchmarks/real_vs_sim.py`` does so).
 - ``leakage``: a tone at the delay of ``leakage_range`` (the beat of a reflector that far; the board's
   TX-to-RX coupling path). Zero-padded (x16) Hann spectrum of the loops' mean (``adcstats.leakage``):
   eyes, peak at bin 2.56 of 0.0392 m = 0.101 m, -59.3 dBFS (power mean over the 12 channels; channels
@@ -95,9 +113,11 @@ class Receiver:
     dc, dc_counts [counts, modulus per channel];
     iq, iq_gain [Q/I gain - 1], iq_phase_deg [deg off quadrature];
     pattern, az_half_power_deg, el_half_power_deg [deg, one-way -3 dB];
+    hpf: the IF high-pass filters (``hpf_response``; corners from the radar configuration);
     seed: the board-fixed random parts (channel phases, leakage levels, the floor's fixed pattern).
     """
 
+    hpf: bool = True
     leakage: bool = True
     leakage_range: float = 0.097
     leakage_dbfs: float = -59.6
@@ -148,7 +168,22 @@ class Receiver:
     @staticmethod
     def off() -> "Receiver":
         """Every impairment off: the ideal receiver of the analytic checks (symmetric cos^q pattern)."""
-        return Receiver(leakage=False, floor=False, dc=False, iq=False, pattern=False)
+        return Receiver(hpf=False, leakage=False, floor=False, dc=False, iq=False, pattern=False)
+
+
+def hpf_response(freq, radar):
+    """Complex response of the IF high-pass chain at beat frequencies ``freq`` [Hz] (float [...], numpy or
+    torch): prod over ``radar.hpf1_corner`` and ``hpf2_corner`` of the first-order (j f / fc) / (1 + j f / fc);
+    complex128 [...], same library as ``freq``."""
+    if isinstance(freq, torch.Tensor):
+        f = freq.to(torch.float64)
+        h = torch.ones_like(f, dtype=torch.complex128)
+        for fc in (radar.hpf1_corner, radar.hpf2_corner):
+            s = torch.complex(torch.zeros_like(f), f / fc)
+            h = h * s / (1 + s)
+        return h
+    s = [1j * np.asarray(freq, dtype=np.float64) / fc for fc in (radar.hpf1_corner, radar.hpf2_corner)]
+    return (s[0] / (1 + s[0])) * (s[1] / (1 + s[1]))
 
 
 def _exponent(half_power_deg: float) -> float:
@@ -189,6 +224,14 @@ class ReceiverModel:
     def __init__(self, receiver: Receiver, radar, full_scale: float):
         self.rx, self.radar, self.full_scale = receiver, radar, full_scale
         self._cache: dict = {}
+        self._shape: dict = {}
+
+    def _floor_shape(self, n: int) -> torch.Tensor:
+        """complex64 [n]: H at the n range bins' beat frequencies k fs / n (the complex band holds 0..fs)."""
+        if n not in self._shape:
+            f = torch.arange(n, dtype=torch.float64) * self.radar.sample_rate / n
+            self._shape[n] = hpf_response(f, self.radar).to(torch.complex64)
+        return self._shape[n]
 
     def _board(self, ch_shape, n):
         key = (tuple(ch_shape), n)
@@ -233,6 +276,8 @@ class ReceiverModel:
                 if r.floor_variation > 0:
                     fresh = _unit_complex_normal(base.shape, generator)
                     f = math.sqrt(1 - r.floor_variation) * base + math.sqrt(r.floor_variation) * fresh
+                if r.hpf:   # the floor enters at the antenna: through the filter, bin by bin
+                    f = torch.fft.ifft(torch.fft.fft(f, norm="ortho") * self._floor_shape(n), norm="ortho")
                 x = x + math.sqrt(power * 10 ** (r.floor_dbc / 10)) * f
         return x
 

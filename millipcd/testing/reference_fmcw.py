@@ -12,6 +12,7 @@ import torch
 
 from millipcd.radar import C
 from sim.fmcw import ReturnPaths, Synthesizer, antenna_amplitude
+from sim.receiver import hpf_response
 
 
 def segment_lengths(anchor, traced_len, slides, origin, antenna):
@@ -83,6 +84,8 @@ def reference_clean_frame(syn: Synthesizer, paths: ReturnPaths, world_T_radar, v
     amp32 = amp.to(torch.complex64)
     phase = (2 * np.pi * cycles).to(torch.float32)
     a_lp = amp32 * torch.polar(torch.ones_like(phase), phase)                       # [L, T, R, P]
+    if syn.fe.receiver.hpf:    # the IF high-pass filter (added to the first version): H at each beat S tau_ref
+        a_lp = a_lp * hpf_response(S * tau_ref, r).to(torch.complex64)[None]
     n1_len = syn._n1
     cyc_per_sample = S * tau_ref / r.sample_rate                                    # [T, R, P]
     e1 = _powers(torch.remainder(cyc_per_sample, 1.0), n1_len)                      # [T, R, P, N1]

@@ -1,5 +1,7 @@
 """FMCW synthesis against analytic answers (point scatterers: no ray tracing needed)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -106,22 +108,28 @@ def test_snr_of_a_mirror_at_two_metres_is_the_radar_equation_figure():
     element, 12 dB noise figure, fs = 7.2 MHz) for a flat metal mirror 2 m ahead on boresight:
     Pr = Pt G^2 lambda^2 sigma / ((4 pi)^3 R^4) with lambda = c / 62.07 GHz = 4.830 mm and the mirror's
     sigma = pi R^2 (what Sionna traces for a plate, tests/sim/test_raytrace.py): Pr = 2.319e-9 W;
-    noise k T0 F fs = 1.381e-23 * 290 * 15.85 * 7.2e6 = 4.569e-13 W; SNR per IF sample 5076 (37.06 dB).
+    noise k T0 F fs = 1.381e-23 * 290 * 15.85 * 7.2e6 = 4.569e-13 W; SNR per IF sample 5076 (37.06 dB) at
+    the mixer. The IF high-pass filters (first order at 175 and 350 kHz) pass |H|^2 = 1 / ((1 + (175 / 1334)^2)
+    (1 + (350 / 1334)^2)) = 0.9198 of it at the beat 2 R S / c = 1.334 MHz: 4669 (36.69 dB) at the ADC.
     The path amplitude is the mirror image's, lambda / (4 pi 2R). Tolerance: float32 samples."""
     R, lam = 2.0, C / RADAR.center_frequency
     assert lam == pytest.approx(4.830e-3, rel=1e-3)
     syn = Synthesizer(RADAR, FrontEnd(adc_noise_rms=4.0))
     clean = syn.clean_frame(one_target((R, 0, 0), amp=lam / (4 * np.pi * 2 * R)), IDENTITY).numpy()
     snr = np.mean(np.abs(clean * syn.counts_per_unit) ** 2) / (2 * 4.0 ** 2)   # noise: 4 counts rms per I, Q
-    assert snr == pytest.approx(5076, rel=1e-3)
+    assert snr == pytest.approx(5076 * 0.9198, rel=1e-3)
+    off = Synthesizer(RADAR, FrontEnd(adc_noise_rms=4.0, receiver=replace(Receiver(), hpf=False)))
+    clean = off.clean_frame(one_target((R, 0, 0), amp=lam / (4 * np.pi * 2 * R)), IDENTITY).numpy()
+    assert np.mean(np.abs(clean * off.counts_per_unit) ** 2) / (2 * 4.0 ** 2) == pytest.approx(5076, rel=1e-3)
 
 
 @pytest.mark.parametrize("exact, tolerance", [(True, 2e-7), (False, 1e-5)])
 def test_synthesiser_agrees_with_the_analytic_point_targets(exact, tolerance):
     """sim.fmcw and millipcd.testing.synthetic (two implementations of the de-chirped IF) give the same
     frame for the same point paths, once the synthesiser's antenna pattern and TX power are divided out of
-    the path amplitudes. Tolerances (max error / max sample): float32 rounding, measured 5.5e-8 for the
-    exact sum, 2.4e-6 for the fast one (256 float32 phasor products in its beat-tone tables)."""
+    the path amplitudes (and the IF high-pass filter switched off: both are the IF at the mixer). Tolerances
+    (max error / max sample): float32 rounding, measured 5.5e-8 for the exact sum, 2.4e-6 for the fast one
+    (256 float32 phasor products in its beat-tone tables)."""
     from millipcd.testing.synthetic import look_at, point_target_adc
     from sim.fmcw import antenna_amplitude
 
@@ -130,7 +138,7 @@ def test_synthesiser_agrees_with_the_analytic_point_targets(exact, tolerance):
     T = look_at([0.3, -0.2, 1.1], [3, 0.5, 0.8])
     pts = T[:3, 3] + rng.uniform([1, -2, -1], [6, 2, 1], size=(20, 3))
     amps = rng.normal(size=20) + 1j * rng.normal(size=20)
-    syn = Synthesizer(radar)
+    syn = Synthesizer(radar, FrontEnd(receiver=replace(Receiver(), hpf=False)))
     gain = antenna_amplitude(torch.as_tensor((pts - T[:3, 3]) @ T[:3, :3]), syn.fe).numpy() ** 2   # TX and RX
     paths = ReturnPaths.point_scatterers(pts, np.conj(amps) / (gain * syn.amp_scale), origin=T[:3, 3])
     ref = point_target_adc(radar, pts, T, amplitudes=amps, spreading=False)[0]

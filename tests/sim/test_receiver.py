@@ -18,7 +18,7 @@ OFF = Receiver.off()
 
 def only(**on):
     """A receiver with every part off but the ones named (with their settings)."""
-    flags = {k: False for k in ("leakage", "floor", "dc", "iq", "pattern")}
+    flags = {k: False for k in ("hpf", "leakage", "floor", "dc", "iq", "pattern")}
     flags.update(on)
     return Receiver(**flags)
 
