@@ -19,6 +19,7 @@ def test_real_user_profile_cfg(uart_dir):
     assert (r.num_samples, r.num_loops, r.frame_period) == (256, 32, 0.125)
     assert (r.idle_time, r.adc_start_time, r.ramp_end_time) == (7e-6, 3e-6, 24e-6)
     assert r.tx_order == (0, 2) and r.num_rx == 4 and r.frame_shape == (32, 2, 4, 256)
+    assert (r.hpf1_corner, r.hpf2_corner) == (175e3, 350e3)     # hpfCornerFreq1, hpfCornerFreq2 = 0 0
     np.testing.assert_allclose(r.virtual_positions[4:], (IWR6843ISK.tx_positions[2] + IWR6843ISK.rx_positions) / 2)
     assert s.adc_format.layout == "qqii"  # adcbufCfg -1 0 1 1 1: SampleSwap = 1
     assert s.num_frames == 0
@@ -65,11 +66,36 @@ def _edit(old, new):
     ("frameCfg 0 2 ", "frameCfg 0 3 ", r":\d+: frameCfg uses chirp 3, which no chirpCfg defines"),
     ("frameCfg 0 2 16 0 20 ", "frameCfg 0 2 16 0 0.5 ", r"do not fit in the frame period"),
     ("dfeDataOutputMode 1", "dfeDataOutputMode 3", r":4: only dfeDataOutputMode 1"),
+    (" 7200 0 0 30", " 7200 4 0 30", r":\d+: profileCfg hpfCornerFreq1 = 4 is out of range \[0, 3\]"),
+    (" 7200 0 0 30", " 7200 0 x 30", r":\d+: profileCfg hpfCornerFreq2 must be a number, got 'x'"),
 ])
 def test_bad_cfg_is_one_line_error_with_line_number(old, new, message):
     with pytest.raises(ValueError, match=message) as e:
         TiCfg.parse(_edit(old, new)).setup()
     assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("codes, corners", [((0, 0), (175e3, 350e3)), ((1, 1), (235e3, 700e3)),
+                                            ((2, 2), (350e3, 1.4e6)), ((3, 3), (700e3, 2.8e6)),
+                                            ((2, 3), (350e3, 2.8e6))])
+def test_hpf_corners_from_profile_cfg(codes, corners, tmp_path):
+    # profileCfg's hpfCornerFreq1 / hpfCornerFreq2 codes (mmwavelink rlProfileCfg_t): the corners in Hz, and
+    # written back as the same codes
+    r = TiCfg.parse(_edit(" 7200 0 0 30", f" 7200 {codes[0]} {codes[1]} 30")).setup().radar
+    assert (r.hpf1_corner, r.hpf2_corner) == corners
+    assert f" 7200 {codes[0]} {codes[1]} 30" in radar_to_cfg(r).text()
+    assert TiCfg.parse(radar_to_cfg(r).text()).setup().radar == r
+
+
+def test_hpf_corners_of_the_grid_recording_and_errors():
+    from hardware.grid import GRID_DEFAULTS
+
+    r = load_setup(GRID_DEFAULTS["config"]).radar       # profileCfg 0 60 7 6 133 0 0 29.982 1 256 2047 0 0 30
+    assert (r.hpf1_corner, r.hpf2_corner) == (175e3, 350e3) and r.slope == 29.982e12
+    with pytest.raises(ValueError, match=r"radar_to_cfg: hpf1_corner = 200 kHz is not one of TI's corners"):
+        radar_to_cfg(IWR6843ISK.replace(hpf1_corner=200e3))
+    with pytest.raises(ValueError, match=r"hpf2_corner must be > 0"):
+        IWR6843ISK.replace(hpf2_corner=0.0)
 
 
 def test_line_number_is_right(tmp_path):
@@ -92,6 +118,7 @@ def test_mmwave_studio_json(dca_dir):
     assert (r.idle_time, r.adc_start_time, r.ramp_end_time, r.frame_period) == (280e-6, 6e-6, 134e-6, 0.15)
     assert r.num_rx == 4 and s.num_frames == 100 and s.adc_format.layout == "iiqq"
     assert r.range_bin == pytest.approx(0.03925, abs=1e-5)
+    assert (r.hpf1_corner, r.hpf2_corner) == (175e3, 350e3)     # "hpfCornerFreq1": 0, "hpfCornerFreq2": 0
     assert load_setup(dca_dir / "mmwaveDevice.mmwave.json").radar == r
 
 

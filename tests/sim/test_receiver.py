@@ -9,7 +9,7 @@ import torch
 from millipcd.imaging import adcstats
 from millipcd.radar import C, IWR6843ISK
 from sim.fmcw import FrontEnd, ReturnPaths, Synthesizer, antenna_amplitude
-from sim.receiver import Receiver
+from sim.receiver import Receiver, ReceiverModel
 
 RADAR = IWR6843ISK.replace(num_loops=16)
 NONE = ReturnPaths.point_scatterers(np.zeros((0, 3)), [], (0, 0, 0))
@@ -36,8 +36,10 @@ def test_everything_off_and_no_noise_is_exactly_zero():
     assert not np.any(frame(OFF))
 
 
-def test_leakage_tone_at_the_coupling_range_and_level():
-    rx = only(leakage=True)
+@pytest.mark.parametrize("hpf", [False, True])
+def test_leakage_tone_at_the_coupling_range_and_level(hpf):
+    # leakage_dbfs is the level measured on (filtered) real data: the same with the IF filter on
+    rx = only(leakage=True, hpf=hpf)
     x = frame(rx)
     # the loops' mean, zero-padded x16 Hann spectrum: the tone's frequency and amplitude
     m = x.astype(np.complex128).mean(0)
@@ -164,3 +166,46 @@ def test_receiver_travels_in_the_sim_config_provenance():
     d = SimConfig().to_dict()
     assert d["front_end"]["receiver"]["leakage"] is True and d["front_end"]["receiver"]["floor_dbc"] == -17.3
     assert SimConfig(front_end=FrontEnd(receiver=OFF)).to_dict() != d
+
+
+# the grid recording's chirp (profileCfg 0 60 7 6 133 0 0 29.982 1 256 2047 0 0 30): ~200 kHz of beat per metre
+GRID = IWR6843ISK.replace(slope=29.982e12, sample_rate=2.047e6, adc_start_time=6e-6, ramp_end_time=133e-6,
+                          num_loops=4, frame_period=0.1)
+
+
+def _first_order_db(f, corners):
+    """Known answer: |H| [dB] of first-order high-passes, |j f / fc / (1 + j f / fc)| = f / sqrt(f^2 + fc^2)."""
+    return sum(20 * math.log10(f / math.hypot(f, fc)) for fc in corners)
+
+
+@pytest.mark.parametrize("radar", [GRID, GRID.replace(hpf1_corner=700e3, hpf2_corner=2.8e6), RADAR])
+@pytest.mark.parametrize("R", [0.25, 0.6, 1.5, 4.0])
+def test_hpf_scales_a_point_target_by_the_filter_at_its_beat(radar, R):
+    """A point target at range R: its range-FFT peak with the filter on over off is |H(2 R S / c)| of the
+    radar's two corners (first order each), within 0.1 dB; the off frame is the ideal IF (unchanged)."""
+    def peak(rx):
+        syn = Synthesizer(radar, FrontEnd(receiver=rx))
+        x = syn.clean_frame(target(R, 1e-3), np.eye(4)).numpy().astype(np.complex128)
+        return np.abs(np.fft.fft(x, axis=-1)).max(-1).mean()
+
+    f = 2 * R * radar.slope / C
+    got = 20 * np.log10(peak(only(hpf=True)) / peak(only()))
+    assert got == pytest.approx(_first_order_db(f, (radar.hpf1_corner, radar.hpf2_corner)), abs=0.1)
+
+
+def test_hpf_shapes_the_static_floor_but_not_the_thermal_noise():
+    """The floor (it enters at the antenna) has the power spectrum |H(k fs / N)|^2 over the range bins; the
+    thermal noise (IF amplifier and ADC, after the filter) stays white, as on the real boards."""
+    n, ch = GRID.num_samples, 4096
+    model = ReceiverModel(only(floor=True, hpf=True, floor_variation=0.0), GRID, full_scale=2.0 ** 15)
+    x = torch.ones((1, ch, n), dtype=torch.complex64)                 # some scene power for the floor to follow
+    floor = (model.add_analog(x, None) - x).numpy().astype(np.complex128)
+    p = (np.abs(np.fft.fft(floor, axis=-1)) ** 2).mean(axis=(0, 1))
+    h_db = np.array([-np.inf] + [_first_order_db(k * GRID.sample_rate / n, (GRID.hpf1_corner, GRID.hpf2_corner))
+                                 for k in range(1, n)])
+    white = np.median(10 * np.log10(p[n // 2:]) - h_db[n // 2:])    # the unshaped level
+    for k in (1, 2, 4, 8, 16, 32, 64):
+        assert 10 * np.log10(p[k]) - white == pytest.approx(h_db[k], abs=0.5)
+    noise = frame(only(hpf=True), noise=True, radar=GRID.replace(num_loops=64), adc_noise_rms=50.0)
+    q = (np.abs(np.fft.fft(noise.astype(np.complex128), axis=-1)) ** 2).reshape(-1, n).mean(0)
+    assert 10 * np.log10(q[1:5].mean() / np.median(q[n // 2:])) == pytest.approx(0.0, abs=0.5)
