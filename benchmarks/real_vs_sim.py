@@ -13,8 +13,8 @@ leakage's bins), each with the real peak's level. A ray-traced room would give o
 so its peak/median figures would test the room, not the receiver; with the targets copied, the figures
 that remain free are what the receiver adds (leakage, floor, DC, image) and what it does to the peaks.
 The real levels are after the receiver's IF high-pass filter: each target's amplitude is divided by
-|H(f_beat)| (``sim.receiver.hpf_response``) when the simulated receiver has the filter on, so that it comes
-out of the filter at the real level.
+H(f_beat) (``sim.receiver.hpf_response``) when the simulated receiver has the filter on, so that it comes
+out of the filter at the real level (and with the phase drawn for it).
 The thermal noise is ``sim.receiver.noise_rms_for`` of the recording's sample rate.
 The I/Q image is a property of each board (the two boards differ by 6.8 dB), so it is printed twice: with the
 default receiver (one board's calibration), and as ``image_db_board`` with the receiver calibrated on the
@@ -108,7 +108,7 @@ def simulate_frames(radar, ranges, amps_counts, n_frames, receiver=None):
     g0 = 10 ** (fe.antenna_gain_dbi / 10)
     a = amps_counts / (g0 * syn.amp_scale * syn.counts_per_unit)      # boresight: TX and RX gain g0 each
     if fe.receiver.hpf:     # the real peaks are post-filter: put in what the filter turns into them
-        a = a / np.abs(hpf_response(radar.beat_frequency(ranges), radar))
+        a = a / np.conj(hpf_response(radar.beat_frequency(ranges), radar))     # the IF carries conj(a)
     rng = np.random.default_rng(0)
     a = a * np.exp(2j * np.pi * rng.random(len(a)))                  # random target phases
     pts = np.stack([ranges, np.zeros_like(ranges), np.zeros_like(ranges)], axis=1)

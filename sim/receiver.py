@@ -42,7 +42,9 @@ positions, 32 loops x 2 TX x 4 RX x 256 samples at 2.047 Msps).
   floor that scales with what the radar sees, as phase-noise skirts and unresolved clutter do).
   Eyes: the coherent profile's median bin is -95.1 dBFS, 5.3 dB above thermal (-100.4 dBFS per bin), its
   per-chirp peak/median 37.8 dB and after 85 loops 39.6 dB: with the scene of the benchmark (the real
-  profile's peaks as point targets) -17.3 dBc reproduces the median within 0.1 dB (docs/simulator.md). Slow variation:
+  profile's peaks as point targets) -17.3 dBc reproduced the median within 0.1 dB without the IF filter
+  (docs/simulator.md); the filter's shaping lowers the median bin by 0.6 dB (its second corner still takes
+  0.5 dB at 1 MHz), so with it the default is -16.7 dBc (median within 0.1 dB again). Slow variation:
   ``floor_variation`` of its power is drawn afresh for every frame (from the per-frame generator), the
   rest is a board-fixed pattern (from ``seed``). Grid: the coherent spectra (bins beyond the wall, 4-10 m)
   of neighbouring positions, 2.4 mm apart, correlate 0.79-0.93 (median 0.87): 1 - 0.87^2 = 0.25 of the
@@ -123,7 +125,7 @@ class Receiver:
     leakage_dbfs: float = -59.6
     leakage_spread_db: float = 5.8
     floor: bool = True
-    floor_dbc: float = -17.3
+    floor_dbc: float = -16.7
     floor_variation: float = 0.25
     dc: bool = True
     dc_counts: float = 5.0

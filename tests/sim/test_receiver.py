@@ -164,7 +164,7 @@ def test_receiver_travels_in_the_sim_config_provenance():
     from sim.simulate import SimConfig
 
     d = SimConfig().to_dict()
-    assert d["front_end"]["receiver"]["leakage"] is True and d["front_end"]["receiver"]["floor_dbc"] == -17.3
+    assert d["front_end"]["receiver"]["leakage"] is True and d["front_end"]["receiver"]["floor_dbc"] == -16.7
     assert SimConfig(front_end=FrontEnd(receiver=OFF)).to_dict() != d
 
 
