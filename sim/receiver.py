@@ -22,7 +22,7 @@ positions, 32 loops x 2 TX x 4 RX x 256 samples at 2.047 Msps).
   what the real profiles say). A return is a tone at its beat frequency S tau, so the filter is exact per
   path as the complex factor H(S tau) on its amplitude (at the frame centre's delay of each channel); the
   filter's settling at the start of each chirp is ignored (its time constants, 1/(2 pi fc) <= 0.9 us, are
-  under the adcStartTime of the ISK's configurations, 3-7 us). The ``floor`` is shaped by |H| over the range
+  under the adcStartTime of the ISK's configurations, 3-6 us). The ``floor`` is shaped by |H| over the range
   bins (it stands for the scene's phase-noise skirts and unresolved clutter, which enter at the antenna);
   the leakage, the thermal noise, DC and the I/Q image are not: the leakage level was measured on filtered
   real data (``leakage_dbfs`` is the post-filter level, i.e. the pre-filter tone times |H| at its beat),
