@@ -7,10 +7,13 @@ radar frame and the antennas do not move in it, so d, the interpolation weights 
 the same for every frame: they form a sparse matrix A [voxel, channel*bin] with 2 non-zeros per voxel and
 channel (linear interpolation), and imaging a chunk of frames is one sparse-dense product A @ P.
 
-Repeatable output: the range FFT and the product run in float64 and the image is rounded to float32
-before detection. Threaded float32 sums (MKL's sparse product, its FFT) may add in an order that depends
-on the thread count and memory alignment, and a voxel at the detection threshold then flips between
-runs; in float64 such differences are ~1e-16 relative and vanish in the rounding to float32.
+Precision and repeatable output: ``image`` runs the product in float32 (half the time of float64; the
+magnitude of a voxel near a detection threshold is within ~1e-5 relative of float64's), ``image(exact=True)``
+in float64. Threaded float32 sums (MKL's sparse product) may add in an order that depends on the thread count
+and memory alignment, so a voxel at a threshold could flip between runs; ``image_detect``, which the pipeline
+uses, therefore recomputes in float64 every voxel whose decision float32 could change (within 1e-4 relative
+of a threshold, of the frame's peak, or of a neighbour in the local-maximum test) and every detected voxel:
+its points and their values are those of ``detect(*image(adc, exact=True))``. The range FFT stays float64.
 
 Phase reference: the range FFT is taken over sample indices n = 0..N-1, which gives a tone at fractional
 bin f the phase ramp exp(-j 2 pi f (N-1)/2) across bins. Multiplying bin k by exp(+j 2 pi k (N-1) / (2M))
@@ -88,18 +91,12 @@ class Backprojector:
         corr = amp * np.exp(-1j * 4 * np.pi * d / radar.wavelength) * array_taper(radar, cfg.array_taper)[None]
         cols = np.stack([i0, i0 + 1], axis=-1) + (np.arange(v) * m)[None, :, None]   # [P, V, 2]
         vals = np.stack([corr * (1 - frac), corr * frac], axis=-1)                    # [P, V, 2]
-        nnz_row = 2 * v
-        crow = torch.arange(0, len(p) * nnz_row + 1, nnz_row, dtype=torch.int64)
-        col = torch.as_tensor(cols.reshape(-1))
-        vals = vals.reshape(-1)
-        size = (len(p), v * m)
-        def csr(x):
-            with warnings.catch_warnings():   # "sparse CSR support is in beta": it is what we want, say it once here
-                warnings.simplefilter("ignore", UserWarning)
-                return torch.sparse_csr_tensor(crow, col, torch.as_tensor(x, dtype=torch.float64), size=size,
-                                               device=self.device)
-
-        self._a_re, self._a_im = csr(vals.real), csr(vals.imag)
+        # int32 indices: the sparse product then passes them to MKL as they are (int64 costs a conversion)
+        self._cols = torch.as_tensor(cols.reshape(len(p), 2 * v), dtype=torch.int32, device=self.device)
+        self._vals = torch.as_tensor(vals.reshape(len(p), 2 * v), dtype=torch.complex128, device=self.device)
+        self._crow = torch.arange(0, len(p) * 2 * v + 1, 2 * v, dtype=torch.int32, device=self.device)
+        self._size = (len(p), v * m)
+        self._matrices = {}
         # Noise std of each voxel per unit noise std of a profile bin. Channels have independent noise, but
         # neighbouring bins of a zero-padded FFT are correlated (rho): interpolating between them keeps
         # (1-f)^2 + f^2 + 2 f (1-f) rho of the variance, not (1-f)^2 + f^2.
@@ -113,7 +110,7 @@ class Backprojector:
         k = np.arange(m)
         self._center_phase = torch.as_tensor(np.exp(1j * 2 * np.pi * k * (n - 1) / (2 * m)),
                                              dtype=torch.complex128, device=self.device)
-        self.nnz = int(len(vals))
+        self.nnz = int(self._vals.numel())
 
     # ---- per-chunk processing ------------------------------------------------------------------
     def profiles(self, adc) -> torch.Tensor:
@@ -123,44 +120,152 @@ class Backprojector:
         prof = torch.fft.fft(x * self._window, n=x.shape[-1] * self.config.pad, dim=-1)
         return (prof * self._center_phase).reshape(x.shape[0], -1, prof.shape[-1])
 
-    def image(self, adc) -> tuple[torch.Tensor, torch.Tensor]:
-        """(magnitude, snr), each float32 [F, Nr, Na, Ne], for ADC frames complex64 [F, loop, tx, rx, sample]."""
+    def _matrix(self, dtype) -> tuple[torch.Tensor, torch.Tensor]:
+        """The operator A as two real CSR matrices (real and imaginary part) [P, V*M] of ``dtype``."""
+        if dtype not in self._matrices:
+            def csr(x):
+                with warnings.catch_warnings():   # "sparse CSR support is in beta": it is what we want
+                    warnings.simplefilter("ignore", UserWarning)
+                    return torch.sparse_csr_tensor(self._crow, self._cols.reshape(-1), x.reshape(-1).to(dtype),
+                                                   size=self._size, device=self.device)
+            self._matrices[dtype] = (csr(self._vals.real), csr(self._vals.imag))
+        return self._matrices[dtype]
+
+    def image(self, adc, exact: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """(magnitude, snr), each float32 [F, Nr, Na, Ne], for ADC frames complex64 [F, loop, tx, rx, sample].
+
+        The product runs in float32 (``exact``: float64, then rounded to float32); see the module docstring."""
         prof = self.profiles(adc)                                              # [F, V, M]
-        f = prof.shape[0]
+        mag, snr, _ = self._image(prof.reshape(prof.shape[0], -1), exact)
+        shape = (prof.shape[0],) + self.grid.shape
+        return mag.reshape(shape), snr.reshape(shape)
+
+    def _image(self, flat: torch.Tensor, exact: bool):
+        """flat: profiles complex128 [F, V*M] -> (mag float32 [F, P], snr float32 [F, P], sigma float64 [F])."""
+        f = flat.shape[0]
         # Robust noise floor of each frame: median bin magnitude; for complex Gaussian noise of std s the
         # magnitude's median is s*sqrt(ln 2). Reflections bias it upwards, which only makes rule 1 stricter.
-        sigma = prof.abs().reshape(f, -1).median(dim=1).values / math.sqrt(math.log(2))
-        pr = prof.real.reshape(f, -1).T.contiguous()
-        pi = prof.imag.reshape(f, -1).T.contiguous()
-        im_re = self._a_re @ pr - self._a_im @ pi                             # [P, F]
-        im_im = self._a_re @ pi + self._a_im @ pr
-        mag = torch.sqrt(im_re ** 2 + im_im ** 2).T                            # [F, P] float64
-        snr = mag / (sigma[:, None] * self._row_norm[None].double() + 1e-30)
+        sigma = flat.abs().median(dim=1).values / math.sqrt(math.log(2))
+        dtype = torch.float64 if exact else torch.float32
+        a_re, a_im = self._matrix(dtype)
+        pr = flat.real.T.to(dtype).contiguous()
+        pi = flat.imag.T.to(dtype).contiguous()
+        im_re = a_re @ pr - a_im @ pi                                          # [P, F]
+        im_im = a_re @ pi + a_im @ pr
+        if exact:
+            mag = torch.sqrt(im_re ** 2 + im_im ** 2).T                        # [F, P] float64
+            snr = mag / (sigma[:, None] * self._row_norm[None].double() + 1e-30)
+            return mag.float(), snr.float(), sigma
+        mag = torch.hypot(im_re, im_im).T.contiguous()
+        snr = mag / (sigma[:, None].float() * self._row_norm[None] + 1e-30)
+        return mag, snr, sigma
+
+    def _exact_at(self, flat, sigma, fi, vox):
+        """float64 (mag, snr), rounded to float32 [K], of voxels ``vox`` [K] of frames ``fi`` [K]."""
+        x = flat[fi[:, None], self._cols[vox].long()]                          # [K, 2V] complex128
+        mag = (self._vals[vox] * x).sum(dim=1).abs()
+        snr = mag / (sigma[fi] * self._row_norm[vox].double() + 1e-30)
+        return mag.float(), snr.float()
+
+    def image_detect(self, adc) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(magnitude, snr, point mask), each [F, Nr, Na, Ne], as ``detect(*image(adc, exact=True))`` gives them.
+
+        The image is computed in float32; the voxels whose decision its rounding could change (float32's
+        error is below ``_F32_MARGIN`` relative), and the detected voxels, are recomputed in float64, so
+        the mask, and the magnitude and SNR at every detected voxel, are the float64 path's. Elsewhere the
+        magnitude and SNR are float32's.
+        """
+        cfg, eps = self.config, _F32_MARGIN
+        prof = self.profiles(adc)
+        f = prof.shape[0]
+        flat = prof.reshape(f, -1)
+        mag, snr, sigma = self._image(flat, exact=False)                      # [F, P]
+
+        def refine(fi, vox):
+            if len(fi):
+                mag[fi, vox], snr[fi, vox] = self._exact_at(flat, sigma, fi, vox)
+
+        peak = mag.max(dim=1).values
+        # Voxels within 2 eps of the peak hold the float64 peak. A frame of zeros (a frame left out) is exact.
+        refine(*torch.nonzero((mag >= peak[:, None] * (1 - 2 * eps)) & (peak[:, None] > 0), as_tuple=True))
+        snr_min, mag_min = self._thresholds(mag)
+        near = ((snr - snr_min).abs() <= 2 * eps * snr_min) | ((mag - mag_min).abs() <= 2 * eps * mag_min)
+        near &= mag_min > 0
+        refine(*torch.nonzero(near, as_tuple=True))
+        keep = (snr >= snr_min) & (mag >= mag_min)
+        if cfg.peaks:
+            fi, vox = torch.nonzero(keep, as_tuple=True)
+            grid_mag = mag.reshape((f,) + self.grid.shape)
+            box = self._box_max(grid_mag).reshape(f, -1)
+            m, top = mag[fi, vox], mag[fi, vox] >= box[fi, vox]
+            # close to a neighbour: the largest neighbour within 2 eps below a local maximum, or the
+            # neighbourhood's maximum within 2 eps above a voxel that is not one
+            close = box[fi, vox] <= m * (1 + 2 * eps)
+            close[top] = self._neighbour_max(grid_mag, fi[top], vox[top]) >= m[top] * (1 - 2 * eps)
+            if close.any():
+                refine(*self._neighbourhood(fi[close], vox[close]))
+                box = self._box_max(grid_mag).reshape(f, -1)
+            local = mag[fi, vox] >= box[fi, vox]
+            keep = torch.zeros_like(keep)
+            keep[fi[local], vox[local]] = True
+        refine(*torch.nonzero(keep, as_tuple=True))
         shape = (f,) + self.grid.shape
-        return mag.float().reshape(shape), snr.float().reshape(shape)
+        return mag.reshape(shape), snr.reshape(shape), keep.reshape(shape)
+
+    def _thresholds(self, mag: torch.Tensor):
+        """Rules 1 and 2: the least SNR (a number) and the least magnitude of each frame, float32 [F, 1]."""
+        cfg = self.config
+        peak = mag.reshape(mag.shape[0], -1).max(dim=1).values
+        return 10 ** (cfg.snr_db / 20), (peak * 10 ** (-cfg.dynamic_range_db / 20))[:, None]
 
     def detect(self, mag: torch.Tensor, snr: torch.Tensor) -> torch.Tensor:
         """Boolean point mask [F, Nr, Na, Ne] from the rules of ImagingConfig."""
-        cfg = self.config
-        keep = snr >= 10 ** (cfg.snr_db / 20)
-        peak = mag.reshape(mag.shape[0], -1).max(dim=1).values
-        keep &= mag >= (peak * 10 ** (-cfg.dynamic_range_db / 20))[:, None, None, None]
-        if cfg.peaks:
-            keep &= self._is_local_max(mag, keep)
-        return keep
+        f = mag.shape[0]
+        snr_min, mag_min = self._thresholds(mag)
+        keep = (snr.reshape(f, -1) >= snr_min) & (mag.reshape(f, -1) >= mag_min)
+        if self.config.peaks:
+            keep = keep.reshape(mag.shape) & self._is_local_max(mag, keep.reshape(mag.shape))
+        return keep.reshape(mag.shape)
 
     def _is_local_max(self, mag: torch.Tensor, candidates: torch.Tensor) -> torch.Tensor:
-        """mag >= all 26 neighbours, evaluated only at the (few) candidate voxels; a dense 3x3x3 max-pool
-        costs more than the backprojection itself."""
+        """mag >= all 26 neighbours, at the candidate voxels (False elsewhere)."""
+        return candidates & (mag >= self._box_max(mag))
+
+    @staticmethod
+    def _box_max(mag: torch.Tensor) -> torch.Tensor:
+        """Maximum over each voxel's 3x3x3 neighbourhood (itself included) of mag [F, Nr, Na, Ne], same shape.
+        Separable: three passes of two elementwise maxima over shifted views, ~20x faster on CPU than
+        max_pool3d (and than gathering the neighbours of every candidate voxel)."""
+        x = torch.nn.functional.pad(mag, (1, 1, 1, 1, 1, 1), value=float("-inf"))
+        x = torch.maximum(torch.maximum(x[:, :-2], x[:, 1:-1]), x[:, 2:])
+        x = torch.maximum(torch.maximum(x[:, :, :-2], x[:, :, 1:-1]), x[:, :, 2:])
+        return torch.maximum(torch.maximum(x[..., :-2], x[..., 1:-1]), x[..., 2:])
+
+    def _neighbour_max(self, mag: torch.Tensor, fi: torch.Tensor, vox: torch.Tensor) -> torch.Tensor:
+        """Largest of the 26 neighbours [K] of voxels ``vox`` [K] (flat indices) of frames ``fi`` [K] of mag
+        [F, Nr, Na, Ne]; -inf outside the grid."""
         f, nr, na, ne = mag.shape
-        padded = torch.nn.functional.pad(mag, (1, 1, 1, 1, 1, 1), value=float("-inf")).reshape(f, -1)
-        fi, r, a, e = torch.nonzero(candidates, as_tuple=True)
-        sa, se = ne + 2, 1
-        sr = (na + 2) * (ne + 2)
-        centre = (r + 1) * sr + (a + 1) * sa + (e + 1) * se
-        offsets = torch.tensor([dr * sr + da * sa + de * se for dr in (-1, 0, 1) for da in (-1, 0, 1)
-                                for de in (-1, 0, 1)], device=mag.device)
-        neighbours = padded[fi[:, None], centre[:, None] + offsets[None]]            # [K, 27]
-        out = torch.zeros_like(candidates)
-        out[fi, r, a, e] = mag[fi, r, a, e] >= neighbours.max(dim=1).values
-        return out
+        padded = torch.nn.functional.pad(mag, (1, 1, 1, 1, 1, 1), value=float("-inf")).reshape(-1)
+        sa, sr, sf = ne + 2, (na + 2) * (ne + 2), (nr + 2) * (na + 2) * (ne + 2)
+        r, a, e = vox // (na * ne), (vox // ne) % na, vox % ne
+        centre = fi * sf + (r + 1) * sr + (a + 1) * sa + (e + 1)
+        offsets = torch.tensor([dr * sr + da * sa + de for dr in (-1, 0, 1) for da in (-1, 0, 1)
+                                for de in (-1, 0, 1) if (dr, da, de) != (0, 0, 0)], device=mag.device)
+        nb = padded.index_select(0, (centre[:, None] + offsets[None]).reshape(-1))     # 1-D: fastest gather
+        return nb.reshape(-1, 26).max(dim=1).values
+
+    def _neighbourhood(self, fi: torch.Tensor, vox: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(frame, flat voxel) [K'] of the voxels of the 3x3x3 neighbourhoods of ``vox`` [K] inside the grid."""
+        nr, na, ne = self.grid.shape
+        r, a, e = vox // (na * ne), (vox // ne) % na, vox % ne
+        d = torch.tensor([(dr, da, de) for dr in (-1, 0, 1) for da in (-1, 0, 1) for de in (-1, 0, 1)],
+                         device=vox.device)
+        rr, aa, ee = r[:, None] + d[:, 0], a[:, None] + d[:, 1], e[:, None] + d[:, 2]          # [K, 27]
+        inside = (rr >= 0) & (rr < nr) & (aa >= 0) & (aa < na) & (ee >= 0) & (ee < ne)
+        return fi[:, None].expand_as(rr)[inside], ((rr * na + aa) * ne + ee)[inside]
+
+
+# Margin of the float32 image's decisions, relative: voxels this close to a threshold, the frame's peak or a
+# neighbour are recomputed in float64. The float32 error measured on a simulated room's 500 frames was at
+# most 5.4e-6 relative over the voxels within 6 dB of the SNR threshold or above.
+_F32_MARGIN = 1e-4

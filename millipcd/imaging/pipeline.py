@@ -71,8 +71,11 @@ def image_frames(adc_source, poses, radar, config: ImagingConfig | None = None, 
         if not finite.all():
             bad += (np.flatnonzero(~finite) + start).tolist()
             adc = np.where(finite.reshape((-1,) + (1,) * (np.ndim(adc) - 1)), adc, 0)
-        mag, snr = bp.image(adc)
-        keep = bp.detect(mag, snr)
+        if mode == "frame":
+            mag, snr, keep = bp.image_detect(adc)
+        else:   # every voxel's SNR is summed: the float64 image
+            mag, snr = bp.image(adc, exact=True)
+            keep = bp.detect(mag, snr)
         keep[torch.as_tensor(~finite, device=keep.device)] = False
         f, voxel = torch.nonzero(keep.reshape(keep.shape[0], -1), as_tuple=True)
         if mode == "frame":
