@@ -7,13 +7,13 @@ radar frame and the antennas do not move in it, so d, the interpolation weights 
 the same for every frame: they form a sparse matrix A [voxel, channel*bin] with 2 non-zeros per voxel and
 channel (linear interpolation), and imaging a chunk of frames is one sparse-dense product A @ P.
 
-Precision and repeatable output: ``image`` runs the product in float32 (half the time of float64; the
-magnitude of a voxel near a detection threshold is within ~1e-5 relative of float64's), ``image(exact=True)``
-in float64. Threaded float32 sums (MKL's sparse product) may add in an order that depends on the thread count
-and memory alignment, so a voxel at a threshold could flip between runs; ``image_detect``, which the pipeline
-uses, therefore recomputes in float64 every voxel whose decision float32 could change (within 1e-4 relative
-of a threshold, of the frame's peak, or of a neighbour in the local-maximum test) and every detected voxel:
-its points and their values are those of ``detect(*image(adc, exact=True))``. The range FFT stays float64.
+Precision and repeatable output: ``image`` runs the product in float32 (half the time of float64),
+``image(exact=True)`` in float64; the range FFT is float64 in both. Threaded float32 sums (MKL's sparse
+product) may add in an order that depends on the thread count and memory alignment, and a voxel at a
+detection threshold would then flip between runs. ``image_detect``, which the pipeline uses, therefore
+recomputes in float64 every voxel whose decision float32's error bound could change (close to a threshold,
+to the frame's peak or to a neighbour in the local-maximum test) and every detected voxel: its points and
+their values are those of ``detect(*image(adc, exact=True))``, whatever the thread count.
 
 Phase reference: the range FFT is taken over sample indices n = 0..N-1, which gives a tone at fractional
 bin f the phase ramp exp(-j 2 pi f (N-1)/2) across bins. Multiplying bin k by exp(+j 2 pi k (N-1) / (2M))
@@ -110,6 +110,12 @@ class Backprojector:
         k = np.arange(m)
         self._center_phase = torch.as_tensor(np.exp(1j * 2 * np.pi * k * (n - 1) / (2 * m)),
                                              dtype=torch.complex128, device=self.device)
+        # Float32 error bounds (image_detect): |A_j . x| rounds with an error below _GAMMA * sum_k |A_jk| max|x|.
+        l1 = np.abs(vals).reshape(len(p), -1).sum(1)                                          # [P]
+        self._l1 = torch.as_tensor(l1, dtype=torch.float32, device=self.device)
+        self._l1_box = self._box_max(self._l1.reshape((1,) + grid.shape)).reshape(-1)       # over the 3x3x3
+        self._l1_max = float(l1.max())
+        self._l1_per_norm_max = float((l1 / self._row_norm.double().cpu().numpy()).max())
         self.nnz = int(self._vals.numel())
 
     # ---- per-chunk processing ------------------------------------------------------------------
@@ -136,16 +142,17 @@ class Backprojector:
 
         The product runs in float32 (``exact``: float64, then rounded to float32); see the module docstring."""
         prof = self.profiles(adc)                                              # [F, V, M]
-        mag, snr, _ = self._image(prof.reshape(prof.shape[0], -1), exact)
+        mag, snr, _, _ = self._image(prof.reshape(prof.shape[0], -1), exact)
         shape = (prof.shape[0],) + self.grid.shape
         return mag.reshape(shape), snr.reshape(shape)
 
     def _image(self, flat: torch.Tensor, exact: bool):
-        """flat: profiles complex128 [F, V*M] -> (mag float32 [F, P], snr float32 [F, P], sigma float64 [F])."""
-        f = flat.shape[0]
+        """flat: profiles complex128 [F, V*M] -> (mag float32 [F, P], snr float32 [F, P], sigma float64 [F],
+        largest profile magnitude float64 [F])."""
         # Robust noise floor of each frame: median bin magnitude; for complex Gaussian noise of std s the
         # magnitude's median is s*sqrt(ln 2). Reflections bias it upwards, which only makes rule 1 stricter.
-        sigma = flat.abs().median(dim=1).values / math.sqrt(math.log(2))
+        level = flat.abs()
+        sigma = level.median(dim=1).values / math.sqrt(math.log(2))
         dtype = torch.float64 if exact else torch.float32
         a_re, a_im = self._matrix(dtype)
         pr = flat.real.T.to(dtype).contiguous()
@@ -155,10 +162,10 @@ class Backprojector:
         if exact:
             mag = torch.sqrt(im_re ** 2 + im_im ** 2).T                        # [F, P] float64
             snr = mag / (sigma[:, None] * self._row_norm[None].double() + 1e-30)
-            return mag.float(), snr.float(), sigma
+            return mag.float(), snr.float(), sigma, level.max(dim=1).values
         mag = torch.hypot(im_re, im_im).T.contiguous()
         snr = mag / (sigma[:, None].float() * self._row_norm[None] + 1e-30)
-        return mag, snr, sigma
+        return mag, snr, sigma, level.max(dim=1).values
 
     def _exact_at(self, flat, sigma, fi, vox):
         """float64 (mag, snr), rounded to float32 [K], of voxels ``vox`` [K] of frames ``fi`` [K]."""
@@ -170,45 +177,57 @@ class Backprojector:
     def image_detect(self, adc) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(magnitude, snr, point mask), each [F, Nr, Na, Ne], as ``detect(*image(adc, exact=True))`` gives them.
 
-        The image is computed in float32; the voxels whose decision its rounding could change (float32's
-        error is below ``_F32_MARGIN`` relative), and the detected voxels, are recomputed in float64, so
-        the mask, and the magnitude and SNR at every detected voxel, are the float64 path's. Elsewhere the
-        magnitude and SNR are float32's.
+        The image is computed in float32. Its error at voxel j is below e_j = _GAMMA * l1_j * max|profile|
+        + 4 u |I_j| (l1_j: the sum of the magnitudes of row j of A; u: float32's unit roundoff), whatever
+        the order of the sums. Every voxel whose decision an error that size could change (within e of a
+        threshold, of the frame's peak, or of a neighbour in the local-maximum test), and every detected
+        voxel, is recomputed in float64, so the mask, and the magnitude and SNR at every detected voxel, are
+        the float64 path's. Elsewhere the magnitude and SNR are float32's.
         """
-        cfg, eps = self.config, _F32_MARGIN
         prof = self.profiles(adc)
         f = prof.shape[0]
         flat = prof.reshape(f, -1)
-        mag, snr, sigma = self._image(flat, exact=False)                      # [F, P]
+        mag, snr, sigma, level = self._image(flat, exact=False)               # [F, P]
+        bound = (_GAMMA * level).float()[:, None]                             # [F, 1]: e_j = bound * l1_j + ...
+        sig = sigma.float()[:, None]
 
         def refine(fi, vox):
             if len(fi):
                 mag[fi, vox], snr[fi, vox] = self._exact_at(flat, sigma, fi, vox)
 
-        peak = mag.max(dim=1).values
-        # Voxels within 2 eps of the peak hold the float64 peak. A frame of zeros (a frame left out) is exact.
-        refine(*torch.nonzero((mag >= peak[:, None] * (1 - 2 * eps)) & (peak[:, None] > 0), as_tuple=True))
+        # The voxels within 2 e_max of the frame's peak hold the float64 peak (a frame of zeros is exact).
+        peak = mag.max(dim=1, keepdim=True).values
+        e_max = bound * self._l1_max + 4 * _U * peak
+        refine(*torch.nonzero((mag >= peak - 2 * e_max) & (peak > 0), as_tuple=True))
         snr_min, mag_min = self._thresholds(mag)
-        near = ((snr - snr_min).abs() <= 2 * eps * snr_min) | ((mag - mag_min).abs() <= 2 * eps * mag_min)
-        near &= mag_min > 0
-        refine(*torch.nonzero(near, as_tuple=True))
-        keep = (snr >= snr_min) & (mag >= mag_min)
-        if cfg.peaks:
-            fi, vox = torch.nonzero(keep, as_tuple=True)
+        # Rules 1 and 2: the voxels that may pass them, then those that pass or fail by less than e_j are
+        # recomputed.
+        e_snr = bound / sig * self._l1_per_norm_max + 8 * _U * snr_min
+        fi, vox = torch.nonzero((snr >= snr_min - e_snr) & (mag >= mag_min - e_max), as_tuple=True)
+        m, s, mmin = mag[fi, vox], snr[fi, vox], mag_min[fi, 0]
+        e_m = bound[fi, 0] * self._l1[vox] + 4 * _U * m
+        e_s = e_m / (sig[fi, 0] * self._row_norm[vox]) + 4 * _U * s
+        near = ((s - snr_min).abs() <= e_s) | ((m - mmin).abs() <= e_m)
+        refine(fi[near], vox[near])
+        cand = (snr[fi, vox] >= snr_min) & (mag[fi, vox] >= mmin)
+        fi, vox = fi[cand], vox[cand]
+        if self.config.peaks:
             grid_mag = mag.reshape((f,) + self.grid.shape)
             box = self._box_max(grid_mag).reshape(f, -1)
-            m, top = mag[fi, vox], mag[fi, vox] >= box[fi, vox]
-            # close to a neighbour: the largest neighbour within 2 eps below a local maximum, or the
-            # neighbourhood's maximum within 2 eps above a voxel that is not one
-            close = box[fi, vox] <= m * (1 + 2 * eps)
-            close[top] = self._neighbour_max(grid_mag, fi[top], vox[top]) >= m[top] * (1 - 2 * eps)
+            m, b = mag[fi, vox], box[fi, vox]
+            top = m >= b
+            b[top] = self._neighbour_max(grid_mag, fi[top], vox[top])   # the largest neighbour
+            # a voxel and its largest neighbour closer than their two errors
+            close = (m - b).abs() <= bound[fi, 0] * (self._l1[vox] + self._l1_box[vox]) + 4 * _U * (m + b)
             if close.any():
                 refine(*self._neighbourhood(fi[close], vox[close]))
-                box = self._box_max(grid_mag).reshape(f, -1)
+                frames = torch.unique(fi[close])
+                box[frames] = self._box_max(grid_mag[frames]).reshape(len(frames), -1)
             local = mag[fi, vox] >= box[fi, vox]
-            keep = torch.zeros_like(keep)
-            keep[fi[local], vox[local]] = True
-        refine(*torch.nonzero(keep, as_tuple=True))
+            fi, vox = fi[local], vox[local]
+        refine(fi, vox)
+        keep = torch.zeros(mag.shape, dtype=torch.bool, device=mag.device)
+        keep[fi, vox] = True
         shape = (f,) + self.grid.shape
         return mag.reshape(shape), snr.reshape(shape), keep.reshape(shape)
 
@@ -265,7 +284,7 @@ class Backprojector:
         return fi[:, None].expand_as(rr)[inside], ((rr * na + aa) * ne + ee)[inside]
 
 
-# Margin of the float32 image's decisions, relative: voxels this close to a threshold, the frame's peak or a
-# neighbour are recomputed in float64. The float32 error measured on a simulated room's 500 frames was at
-# most 5.4e-6 relative over the voxels within 6 dB of the SNR threshold or above.
-_F32_MARGIN = 1e-4
+# float32's unit roundoff, and a bound on the relative error of a float32 sum of a row of A's 24 complex terms
+# (2 x 24 real products per part, each input rounded to float32, in any order: under 60 u; 100 u kept).
+_U = 2.0 ** -24
+_GAMMA = 100 * _U

@@ -1,7 +1,10 @@
 """Imaging against known answers: analytic point reflectors (millipcd.testing.synthetic) and a real capture."""
 
+import math
+
 import numpy as np
 import pytest
+import torch
 
 from millipcd.imaging import Backprojector, ImagingConfig, PointCloud, image_capture, range_fft
 from millipcd.testing.reference_imaging import backproject_reference
@@ -166,3 +169,67 @@ def test_sparse_local_maximum_equals_dense_max_pool():
     sparse = candidates & bp._is_local_max(mag, candidates)
     assert int(dense.sum()) > 100
     assert torch.equal(dense, sparse)
+
+
+@pytest.fixture(scope="module")
+def room_frames():
+    """complex64 [6, loop, tx, rx, sample]: a box room's reflectors (many points, many near-ties) from 6 poses."""
+    from millipcd.testing.synthetic import box_room_reflectors
+
+    targets = box_room_reflectors((5.0, 4.0, 3.0), spacing=0.4, seed=0)
+    poses = np.stack([look_at([0.5 + 0.1 * i, 2.0, 1.3], [5.0, 2.0 + 0.1 * i, 1.3]) for i in range(6)])
+    return point_target_adc(RADAR, targets, poses, noise_std=1e-4, seed=0)
+
+
+def test_float32_image_detects_what_the_float64_image_does(room_frames):
+    bp = Backprojector(RADAR)
+    mag64, snr64 = bp.image(room_frames, exact=True)
+    keep64 = bp.detect(mag64, snr64)
+    mag32, snr32 = bp.image(room_frames)
+    # float32 differs, within the error bound that image_detect's margins rest on
+    from millipcd.imaging.backprojection import _GAMMA, _U
+
+    level = bp.profiles(room_frames).reshape(len(room_frames), -1).abs().max(dim=1).values
+    err = (mag32 - mag64).abs().reshape(len(room_frames), -1).double()
+    bound = _GAMMA * level[:, None] * bp._l1[None].double() + 4 * _U * mag64.reshape(len(room_frames), -1)
+    assert (err > 0).any() and bool((err <= bound).all())
+    mag, snr, keep = bp.image_detect(room_frames)
+    assert int(keep64.sum()) > 200
+    assert torch.equal(keep, keep64)
+    assert torch.equal(mag[keep], mag64[keep]) and torch.equal(snr[keep], snr64[keep])
+    assert torch.equal(bp.detect(mag, snr), keep)     # the returned image gives its own mask
+
+
+def test_a_threshold_between_float32_and_float64_is_decided_in_float64(room_frames):
+    """The SNR threshold set exactly at a detected voxel's float64 SNR, which float32 puts just below it:
+    the float32 image alone drops the voxel, image_detect keeps it."""
+    bp = Backprojector(RADAR)
+    mag64, snr64 = bp.image(room_frames, exact=True)
+    mag32, snr32 = bp.image(room_frames)
+    keep64 = bp.detect(mag64, snr64)
+    low = keep64 & (snr32 < snr64)
+    assert low.any()
+    t = float(snr64[low][0])
+    db = 20 * math.log10(t)
+    while np.float32(10 ** (db / 20)) < np.float32(t):   # the threshold as detect rounds it: exactly t
+        db = np.nextafter(db, np.inf)
+    bp = Backprojector(RADAR, ImagingConfig(snr_db=float(db)))
+    exact = bp.detect(*bp.image(room_frames, exact=True))
+    fast = bp.detect(*bp.image(room_frames))
+    assert not torch.equal(fast, exact)                  # float32 alone decides this voxel differently
+    assert torch.equal(bp.image_detect(room_frames)[2], exact)
+
+
+def test_neighbour_maximum_excludes_the_voxel_itself():
+    rng = np.random.default_rng(6)
+    bp = Backprojector(RADAR)
+    mag = torch.as_tensor(rng.random((2,) + bp.grid.shape), dtype=torch.float32)
+    fi = torch.tensor([0, 1, 1, 0])
+    vox = torch.tensor([0, 5, bp.grid.size - 1, 31 * 9 * 7 + 9 * 4 + 3])
+    nb = bp._neighbour_max(mag, fi, vox)
+    padded = np.pad(mag.numpy(), ((0, 0), (1, 1), (1, 1), (1, 1)), constant_values=-np.inf)
+    for k in range(len(fi)):
+        r, a, e = np.unravel_index(int(vox[k]), bp.grid.shape)
+        cube = padded[int(fi[k]), r:r + 3, a:a + 3, e:e + 3].copy()
+        cube[1, 1, 1] = -np.inf
+        assert float(nb[k]) == cube.max()
