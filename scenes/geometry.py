@@ -60,12 +60,15 @@ class Part:
     def mesh(self) -> trimesh.Trimesh:
         """Closed convex mesh with outward normals (a box: 8 vertices / 12 triangles, so a wall's inner face
         points into the room; a cylinder: 2 n vertices / 4 n - 4 triangles, n = CYLINDER_SECTIONS)."""
+        return trimesh.Trimesh(self.vertices(), _BOX_FACES if self.shape == "box" else _PRISM_FACES, process=False)
+
+    def vertices(self) -> np.ndarray:
+        """float64 [V, 3] world vertices of ``mesh()`` [m], without building the mesh."""
         if self.shape == "box":
-            m = trimesh.creation.box(extents=np.asarray(self.size, float))
-            v, f = m.vertices, m.faces
+            v = _BOX_VERTICES * np.asarray(self.size, float)     # trimesh.creation.box's vertices, faces below
         else:
-            v, f = _prism_local(self.size), _PRISM_FACES
-        return trimesh.Trimesh(v @ self.rotation().T + np.asarray(self.center, float), f, process=False)
+            v = _prism_local(self.size)
+        return v @ self.rotation().T + np.asarray(self.center, float)
 
     def volume(self) -> float:
         """[m³] of the mesh (the prism for a cylinder)."""
@@ -101,7 +104,7 @@ class Part:
             sx, sy, sz = self.size
             h = np.array([c * sx + s * sy, s * sx + c * sy, sz]) / 2
             return np.asarray(self.center) - h, np.asarray(self.center) + h
-        v = self.mesh().vertices
+        v = self.vertices()
         return v.min(axis=0), v.max(axis=0)
 
     def plan(self) -> tuple[np.ndarray, np.ndarray, float]:
@@ -109,7 +112,7 @@ class Part:
         if self.upright:
             return np.asarray(self.center[:2], float), np.asarray(self.size[:2], float), float(self.yaw)
         c, s = np.cos(self.yaw), np.sin(self.yaw)
-        d = self.mesh().vertices[:, :2] - np.asarray(self.center[:2])
+        d = self.vertices()[:, :2] - np.asarray(self.center[:2])
         q = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
         mid = 0.5 * (q.min(axis=0) + q.max(axis=0))
         ctr = np.asarray(self.center[:2]) + np.array([c * mid[0] - s * mid[1], s * mid[0] + c * mid[1]])
@@ -178,6 +181,8 @@ def _prism_local(size) -> np.ndarray:
 
 
 _PRISM_FACES = _prism_faces(CYLINDER_SECTIONS)
+_UNIT_BOX = trimesh.creation.box()    # extents (1, 1, 1): vertices at +-0.5
+_BOX_VERTICES, _BOX_FACES = np.array(_UNIT_BOX.vertices), np.array(_UNIT_BOX.faces)
 _PRISM_MID_NORMALS = np.stack([np.cos(2 * np.pi * (np.arange(CYLINDER_SECTIONS) + 0.5) / CYLINDER_SECTIONS),
                                np.sin(2 * np.pi * (np.arange(CYLINDER_SECTIONS) + 0.5) / CYLINDER_SECTIONS)], 1)
 
