@@ -53,44 +53,53 @@ def main():
     from millipcd.workflows.dataset import BuildConfig, build_dataset, room_seed, sim_config
     from sim.simulate import simulate
 
+    import torch
+
     print("machine:", json.dumps(machine()))
+    torch.set_num_threads(1)   # as each of dataset build's worker processes runs (one room per core)
     cfg = BuildConfig(rooms=args.rooms, patch=PatchConfig(**patch_kw), patches_per_room=args.patches_per_room,
                       sim={"num_loops": args.loops})
     totals = {"room_s": 0.0, "simulate_s": 0.0, "imaging_s": 0.0, "patches_s": 0.0}
+    cpu = dict.fromkeys(totals, 0.0)   # process CPU seconds (all threads) of each stage: less load-sensitive
     n_patches = frames = 0
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(0 if args.skip_stages else args.rooms):
             seed = room_seed(cfg.seed, i)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             room_dir = Path(tmp) / f"room{i}"
             scenes.generate(seed, style="A").save(room_dir, preview=False)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             cap_path = Path(tmp) / f"room{i}.capture.h5"
             simulate(room_dir, cap_path, sim_config(cfg, seed), progress=False)
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             room = scenes.load(room_dir)
             with Capture(cap_path) as cap:
                 coarse = image_capture(cap, progress=False)
-                t3 = time.perf_counter()
+                t3, c3 = time.perf_counter(), time.process_time()
                 gt = cap.ground_truth
                 patches = list(make_patches(coarse, cap.world_T_radar, gt,
                                             lambda P: scenes.visible_points(room, P, points=gt), cfg.patch, seed))
                 frames += cap.num_frames
-            t4 = time.perf_counter()
+            t4, c4 = time.perf_counter(), time.process_time()
             n_patches += len(patches)
-            for k, v in zip(totals, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+            for k, v, c in zip(totals, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), (c1 - c0, c2 - c1, c3 - c2, c4 - c3)):
                 totals[k] += v
+                cpu[k] += c
         fig = {"rooms": args.rooms, "settings": {**patch_kw, "patches_per_room": args.patches_per_room,
                                                  "loops": args.loops}}
         wall = sum(totals.values())
         if wall > 0:
-            fig.update({**{k: round(v, 1) for k, v in totals.items()}, "frames": frames, "patches": n_patches,
+            fig["patches_per_cpu_hour"] = round(3600 * n_patches / max(sum(cpu.values()), 1e-9), 1)
+            fig.update({**{k: round(v, 1) for k, v in totals.items()},
+                        **{f"cpu_{k}": round(v, 1) for k, v in cpu.items()}, "frames": frames, "patches": n_patches,
                         "simulated_frames_per_s": round(frames / totals["simulate_s"], 2),
                         "patches_per_hour_one_process": round(3600 * n_patches / wall, 1)})
             for k, v in totals.items():
-                print(f"{k:12s} {v:8.1f} s ({100 * v / wall:4.1f} %)")
+                print(f"{k:12s} {v:8.1f} s wall ({100 * v / wall:4.1f} %), {cpu[k]:8.1f} CPU-s "
+                      f"({100 * cpu[k] / max(sum(cpu.values()), 1e-9):4.1f} %)")
             print(f"{n_patches} patches from {frames} frames: {fig['patches_per_hour_one_process']} patches/hour "
-                  "per process")
+                  "per process, "
+                  f"{fig['patches_per_cpu_hour']} per CPU-hour (load {os.getloadavg()[0]:.1f})")
         if args.workers > 1:
             t0 = time.perf_counter()
             m = build_dataset(Path(tmp) / "build", cfg, workers=args.workers, progress=False)

@@ -1,7 +1,8 @@
 """Backprojection throughput for a 750-frame IWR6843ISK capture at the default imaging grid.
 
 Prints frames/s and voxel-channel updates/s of (a) the Backprojector core (range FFT + sparse
-backprojection + detection) on frames in memory, (b) ``image_capture`` end to end from a capture file
+backprojection + detection: ``image_detect``, what the pipeline runs; and the float64 image + ``detect``
+beside it, with the CPU seconds of both) on frames in memory, (b) ``image_capture`` end to end from a capture file
 (HDF5 reads, detection, world transform), and (c) a straightforward NumPy implementation of Algorithm 1
 (millipcd.testing.reference_imaging) on a subset of the same frames; then the ratio. Last line: JSON figures.
 
@@ -53,16 +54,23 @@ def main():
     print(f"grid {bp.grid.shape} = {bp.grid.size} voxels x {radar.num_virtual} channels, "
           f"{radar.num_loops} loops x {radar.num_samples} samples per chirp, {args.frames} frames")
 
-    # (a) core, in memory
-    bp.image(adc[:4])  # warm-up
-    t0 = time.perf_counter()
+    # (a) core, in memory: image_detect (float32, float64 at the decisions), then the float64 image
+    bp.image_detect(adc[:4])  # warm-up
+    bp.image(adc[:4], exact=True)
+    t0, c0 = time.perf_counter(), time.process_time()
     n_points = 0
     for a in range(0, args.frames, cfg.chunk_frames):
-        mag, snr = bp.image(adc[a:a + cfg.chunk_frames])
-        n_points += int(bp.detect(mag, snr).sum())
+        n_points += int(bp.image_detect(adc[a:a + cfg.chunk_frames])[2].sum())
     if args.device.startswith("cuda"):
         torch.cuda.synchronize()
-    core_s = time.perf_counter() - t0
+    core_s, core_cpu = time.perf_counter() - t0, time.process_time() - c0
+    t0, c0 = time.perf_counter(), time.process_time()
+    n64 = 0
+    for a in range(0, args.frames, cfg.chunk_frames):
+        n64 += int(bp.detect(*bp.image(adc[a:a + cfg.chunk_frames], exact=True)).sum())
+    if args.device.startswith("cuda"):
+        torch.cuda.synchronize()
+    f64_s, f64_cpu = time.perf_counter() - t0, time.process_time() - c0
 
     # (b) end to end from a file
     from millipcd.capture import CaptureWriter
@@ -86,13 +94,20 @@ def main():
         "frames": args.frames, "voxels": bp.grid.size, "channels": radar.num_virtual,
         "core_frames_per_s": round(args.frames / core_s, 1),
         "core_voxel_channel_updates_per_s": round(args.frames * vox_ch / core_s),
+        "core_cpu_ms_per_frame": round(1e3 * core_cpu / args.frames, 2),
+        "float64_frames_per_s": round(args.frames / f64_s, 1),
+        "float64_cpu_ms_per_frame": round(1e3 * f64_cpu / args.frames, 2),
+        "core_points": n_points, "float64_points": n64,
         "end_to_end_frames_per_s": round(args.frames / e2e_s, 1),
         "numpy_reference_frames_per_s": round(1 / ref_s, 2),
         "speedup_core_vs_numpy": round((args.frames / core_s) * ref_s, 1),
         "points": len(cloud), "device": args.device,
     }
     print(f"backprojection core:    {fig['core_frames_per_s']:8.1f} frames/s "
-          f"({fig['core_voxel_channel_updates_per_s'] / 1e6:.0f} M voxel-channel updates/s)")
+          f"({fig['core_voxel_channel_updates_per_s'] / 1e6:.0f} M voxel-channel updates/s), "
+          f"{fig['core_cpu_ms_per_frame']} CPU-ms/frame, {n_points} points")
+    print(f"float64 image + detect: {fig['float64_frames_per_s']:8.1f} frames/s, "
+          f"{fig['float64_cpu_ms_per_frame']} CPU-ms/frame, {n64} points")
     print(f"image_capture (file):   {fig['end_to_end_frames_per_s']:8.1f} frames/s, {len(cloud)} points")
     print(f"NumPy Algorithm 1:      {fig['numpy_reference_frames_per_s']:8.2f} frames/s")
     print(f"speed-up core / NumPy:  {fig['speedup_core_vs_numpy']:8.1f} x")
