@@ -174,13 +174,16 @@ def _prism_faces(n: int) -> np.ndarray:
 
 def _prism_local(size) -> np.ndarray:
     """Vertices ``[2 n, 3]`` of the n-sided prism in the part frame: the bottom ring, then the top ring."""
-    t = 2 * np.pi * np.arange(CYLINDER_SECTIONS) / CYLINDER_SECTIONS
-    ring = np.stack([size[0] / 2 * np.cos(t), size[1] / 2 * np.sin(t)], 1)
-    z = np.full((CYLINDER_SECTIONS, 1), size[2] / 2)
-    return np.concatenate([np.hstack([ring, -z]), np.hstack([ring, z])])
+    n = CYLINDER_SECTIONS
+    v = np.empty((2 * n, 3))
+    v[:n, :2] = v[n:, :2] = _PRISM_RING * (size[0] / 2, size[1] / 2)
+    v[:n, 2], v[n:, 2] = -size[2] / 2, size[2] / 2
+    return v
 
 
 _PRISM_FACES = _prism_faces(CYLINDER_SECTIONS)
+_PRISM_RING = np.stack([np.cos(2 * np.pi * np.arange(CYLINDER_SECTIONS) / CYLINDER_SECTIONS),
+                        np.sin(2 * np.pi * np.arange(CYLINDER_SECTIONS) / CYLINDER_SECTIONS)], 1)   # unit circle [n, 2]
 _UNIT_BOX = trimesh.creation.box()    # extents (1, 1, 1): vertices at +-0.5
 _BOX_VERTICES, _BOX_FACES = np.array(_UNIT_BOX.vertices), np.array(_UNIT_BOX.faces)
 _PRISM_MID_NORMALS = np.stack([np.cos(2 * np.pi * (np.arange(CYLINDER_SECTIONS) + 0.5) / CYLINDER_SECTIONS),
