@@ -67,13 +67,18 @@ def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None
 def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | None = None,
                         fuse: FuseConfig = FuseConfig(), seed: int = 0, batch_size: int = 8,
                         progress: bool = True, input_max_range: float | None = None,
-                        coarse: PointCloud | None = None) -> tuple[PointCloud, dict]:
+                        coarse: PointCloud | None = None, layout: bool = True,
+                        floor_height: float | None = None) -> tuple[PointCloud, dict]:
     """Dense world-frame cloud of a Capture with a MilliPCD-like ``model`` (``model.reconstruct``).
 
     ``input_max_range`` [m]: feed each patch only the coarse points within this distance of its poses, as
     the network was trained (``millipcd.weights.patch_settings`` of a checkpoint says). ``coarse``: the
     capture's frame-mode coarse cloud when the caller has imaged it already (else it is imaged here).
-    Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion).
+    ``layout``: add the room's floor and ceiling planes (:func:`millipcd.layout.add_layout`) from the
+    fused and coarse clouds and the poses; ``floor_height`` [m, world z]: a known floor (e.g. a phone's
+    AR floor plane) instead of the estimated one.
+    Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion, and with the
+    layout its ``layout`` dict: floor / ceiling heights and points added).
     """
     from tqdm.auto import tqdm
 
@@ -101,4 +106,12 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     info = {"patches": len(patches), "skipped_patches": len(skipped), "coarse_points": len(coarse),
             "patch_poses": cfg.poses, "dense_points_before_fusion": int(sum(len(o) for o in outputs)),
             "dense_points": len(fused)}
+    if layout:
+        from millipcd.layout import add_layout
+
+        xyz, info["layout"] = add_layout(fused.xyz, coarse.xyz, cap.world_T_radar, floor_height=floor_height)
+        added = len(xyz) - len(fused)
+        attrs = {k: np.concatenate([v, np.zeros(added, v.dtype)]) for k, v in fused.attributes.items()}
+        fused = PointCloud(xyz, attrs)   # layout points have support 0: no patch drew them
+        info["dense_points"] = len(fused)
     return fused, info

@@ -1,7 +1,9 @@
-"""``millipcd reconstruct CAPTURE [--checkpoint C] [--keep-threshold T] -o OUT.ply``: imaging -> patches -> network ->
-fused cloud."""
+"""``millipcd reconstruct CAPTURE [--checkpoint C] [--keep-threshold T] [--no-layout] [--floor-height Z] -o OUT.ply``:
+imaging -> patches -> network -> fused cloud -> floor and ceiling planes (:mod:`millipcd.layout`)."""
 
 from __future__ import annotations
+
+import argparse
 
 from millipcd.cli.types import nonneg_int, open_fraction, positive_int, torch_device
 
@@ -17,6 +19,10 @@ def register(sub):
     p.add_argument("--keep-threshold", type=open_fraction, default=None, metavar="T",
                    help="local decoder: keep the children of the coarse points scoring at least T (default: the "
                         "checkpoint's; lower gives recall, higher precision; the model card has the trade-off)")
+    p.add_argument("--layout", action=argparse.BooleanOptionalAction, default=True,
+                   help="add the room's floor and ceiling planes from the radar's cues (docs/layout.md; default on)")
+    p.add_argument("--floor-height", type=float, default=None, metavar="Z",
+                   help="known floor height [m, world z], e.g. a phone's AR floor plane (default: estimated)")
     p.set_defaults(func=run)
 
 
@@ -30,6 +36,8 @@ def run(args):
     from millipcd.weights import default_checkpoint, patch_settings
 
     cloud_format(args.output)   # a wrong extension is an error before any work
+    if args.floor_height is not None and not args.layout:
+        raise ValueError("--floor-height is for the layout stage; drop --no-layout")
     ckpt = args.checkpoint or default_checkpoint()
     model, cfg = load_checkpoint(ckpt, device=args.device)
     if args.keep_threshold is not None:
@@ -42,10 +50,15 @@ def run(args):
     t0 = time.perf_counter()
     with Capture.open(args.capture) as cap:
         cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed,
-                                          input_max_range=settings["input_max_range"])
+                                          input_max_range=settings["input_max_range"], layout=args.layout,
+                                          floor_height=args.floor_height)
     cloud.save(args.output)
     from millipcd.errors import plural
 
     print(f"{args.output}: {plural(info['dense_points'], 'point')} from {plural(info['patches'], 'patch', 'patches')} "
           f"of {plural(info['patch_poses'], 'frame')} ({plural(info['coarse_points'], 'coarse point')}) in {time.perf_counter() - t0:.1f} s")
+    if "layout" in info:
+        lay = info["layout"]
+        print(f"layout: floor z {lay.get('floor_z')} m ({lay.get('floor_cue')}), {lay['floor_points']} points; "
+              f"ceiling z {lay.get('ceiling_z')} m ({lay.get('ceiling_cue')}), {lay['ceiling_points']} points")
 
