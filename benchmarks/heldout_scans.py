@@ -37,7 +37,6 @@ ROOMS = ["A:90001", "A:90002", "A:90003", "A:90004", "B:90001", "B:90002", "B:90
 GT_RANGE = 5.0   # [m] as PatchConfig.max_range, the range the shipped weights were trained for
 SLAB = 0.10      # [m] floor / ceiling share of the ground truth: its lowest / top 10 cm
 KNOWN_FLOOR = 0.0   # [m] every scene's floor is z = 0: the stand-in for a phone's AR floor plane
-POSE_STEP = 10   # frames between the poses saved for the layout stage's field-of-view test
 
 
 def room_scan(out: Path, spec: str, seconds: float, seed: int):
@@ -80,7 +79,7 @@ def _digest(path: Path) -> str:
 def room_clouds(out: Path, spec: str, models, args) -> dict:
     """The clouds of one room as arrays (cached in ``OUT/<room>/clouds.npz``): ``gt`` float32 [G, 3],
     ``coarse`` float32 [C, 3] (ungated), ``positions`` float64 [F, 3], ``poses`` float64 [F', 4, 4] (every
-    POSE_STEP-th frame), ``dense_<digest>`` float32 [N, 3] per checkpoint [m, world frame]."""
+    LayoutConfig.pose_step-th frame), ``dense_<digest>`` float32 [N, 3] per checkpoint [m, world frame]."""
     cache = out / spec.replace(":", "_") / "clouds.npz"
     clouds = dict(np.load(cache)) if cache.exists() else {}
     todo = [(c, m, s) for c, m, s in models if f"dense_{_digest(c)}" not in clouds]
@@ -89,6 +88,7 @@ def room_clouds(out: Path, spec: str, models, args) -> dict:
     import scenes
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
+    from millipcd.layout import LayoutConfig
     from millipcd.reconstruct import reconstruct_capture
 
     room, scan = room_scan(out, spec, args.seconds, args.seed)
@@ -97,7 +97,7 @@ def room_clouds(out: Path, spec: str, models, args) -> dict:
             clouds["gt"] = cap.ground_truth[scenes.visible_points(room, cap.world_T_radar, max_range=GT_RANGE,
                                                                   points=cap.ground_truth)].astype(np.float32)
         clouds["positions"] = cap.world_T_radar[:, :3, 3]
-        clouds["poses"] = cap.world_T_radar[::POSE_STEP]
+        clouds["poses"] = cap.world_T_radar[::LayoutConfig().pose_step]
         coarse = image_capture(cap, mode="frame", progress=False)
         clouds["coarse"] = coarse.xyz
         for ckpt, model, settings in todo:   # as `millipcd reconstruct` at its defaults, without the layout
@@ -132,7 +132,7 @@ def main():
     ap.add_argument("--rooms", nargs="+", default=ROOMS)
     ap.add_argument("--no-layout", action="store_true", help="score the network clouds without the layout stage only")
     args = ap.parse_args()
-    from millipcd.layout import add_layout
+    from millipcd.layout import LayoutConfig, add_layout
     from millipcd.metrics import gate_to_range
     from millipcd.model import load_checkpoint
     from millipcd.viz import render_clouds
@@ -156,7 +156,9 @@ def main():
             if args.no_layout:
                 continue
             for variant, floor in (("layout", None), ("layout+floor", KNOWN_FLOOR)):
-                xyz, info = add_layout(dense, c["coarse"], c["poses"], floor_height=floor)
+                # the saved poses are already every pose_step-th, the ones reconstruct's layout stage uses
+                xyz, info = add_layout(dense, c["coarse"], c["poses"], floor_height=floor,
+                                       cfg=LayoutConfig(pose_step=1))
                 row[f"{ckpt}+{variant}"] = score(xyz, gt)
                 layouts[f"{spec} {variant}"] = info
                 if variant == "layout":

@@ -43,9 +43,9 @@ class LayoutConfig:
     wall_min_points: int = 4         # drawn points in a raster cell that make it a wall, at least
     wall_percentile: float = 75.0    # and at least this percentile of the counts of the cells with points
     hull: bool = True                # clip the planes to the walls' convex hull
-    pose_step: int = 1               # use every pose_step-th pose
+    pose_step: int = 10              # use every pose_step-th pose (a handheld scan moves little in 10 frames)
     floor: bool = True
-    ceiling: bool = True
+    ceiling: bool = False            # the ceiling estimate missed by up to 0.8 m on held-out scans (docs/layout.md)
 
 
 def _as_points(x, name: str) -> np.ndarray:
@@ -122,8 +122,10 @@ def plane_points(z: float, drawn, poses, floor: float, ceiling: float,
     if len(poses) == 0 or len(walls) < 3:
         return np.zeros((0, 3), np.float32)
     pos = poses[:, :2, 3]
-    lo = np.minimum(pos.min(0), walls.min(0)) - cfg.max_range
-    hi = np.maximum(pos.max(0), walls.max(0)) + cfg.max_range
+    lo, hi = pos.min(0) - cfg.max_range, pos.max(0) + cfg.max_range   # all a pose can see
+    walls = walls[np.all((walls >= lo) & (walls < hi), 1)]
+    if len(walls) < 3:
+        return np.zeros((0, 3), np.float32)
     shape = np.ceil((hi - lo) / cfg.wall_cell).astype(int) + 1
     wij = np.floor((walls - lo) / cfg.wall_cell).astype(np.int64)
     counts = np.zeros(shape, np.int64)

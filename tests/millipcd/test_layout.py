@@ -67,18 +67,20 @@ def test_box_room_floor_points_lie_on_the_floor_inside_the_walls():
 
 def test_no_floor_in_view_gives_no_floor_points():
     """A radar pitched up by 60 deg sees the ceiling, never the floor."""
-    _, info = add_layout(box_walls(), np.zeros((0, 3)), poses(pitch_deg=60.0))
+    _, info = add_layout(box_walls(), np.zeros((0, 3)), poses(pitch_deg=60.0), cfg=LayoutConfig(ceiling=True))
     assert info["floor_points"] == 0 and info["ceiling_points"] > 0
+    _, info = add_layout(box_walls(), np.zeros((0, 3)), poses(), cfg=LayoutConfig(ceiling=True))
+    assert info["floor_points"] > 0 and info["ceiling_points"] > 0
 
 
 def test_add_layout_appends_floor_and_ceiling_and_takes_a_known_floor():
     walls = box_walls()
-    xyz, info = add_layout(walls, np.zeros((0, 3)), poses(), floor_height=0.2)
+    xyz, info = add_layout(walls, np.zeros((0, 3)), poses(), floor_height=0.2)   # the default: floor only
     assert xyz.shape == (len(walls) + info["floor_points"] + info["ceiling_points"], 3)
     assert np.array_equal(xyz[:len(walls)], walls.astype(np.float32))
     added = xyz[len(walls):]
     assert info["floor_z"] == 0.2 and info["floor_cue"] == "given" and info["floor_points"] > 0
-    assert np.isclose(added[:, 2], 0.2).sum() == info["floor_points"]
+    assert info["ceiling_points"] == 0 and np.allclose(added[:, 2], 0.2)
 
 
 def test_degenerate_input():

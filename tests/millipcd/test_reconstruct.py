@@ -65,7 +65,8 @@ def test_reconstruct_puts_an_overfit_networks_points_on_the_surfaces(office, tmp
                         augment=False, val_every=40, progress=False,
                         model_options={"score_edge_channels": [32, 32], "score_embed": 64, "up_channels": 64})
         model, _ = load_checkpoint(summary["last"])
-        dense, info = reconstruct_capture(cap, model, poses=50, progress=False, input_max_range=5.0, coarse=coarse)
+        dense, info = reconstruct_capture(cap, model, poses=50, progress=False, input_max_range=5.0, coarse=coarse,
+                                          layout=False)
         positions = cap.world_T_radar[:, :3, 3]
     assert info["patches"] == len(entries) and len(dense) > 300
     p_dense, r_dense, _ = precision_recall_f(dense.xyz, gt, 0.2)
@@ -84,7 +85,7 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     d, _ = office
     assert read_checkpoint(default_checkpoint())["dataset"]["poses"] == 250
     out = tmp_path / "dense.ply"
-    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(out)]) == 0
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(out), "--no-layout"]) == 0
     assert "points from" in capsys.readouterr().out
     dense = PointCloud.load(out)
     with Capture(d / "scan.capture.h5") as cap:
@@ -95,7 +96,8 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     # --keep-threshold: a stricter threshold keeps a subset of the same children (up to the 3 cm fusion voxels,
     # whose representatives move with what falls in them); outside (0, 1) is an error
     strict = tmp_path / "strict.ply"
-    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "0.95"]) == 0
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "0.95",
+                 "--no-layout"]) == 0
     kept = PointCloud.load(strict)
     assert 0 < len(kept) < len(dense)
     from scipy.spatial import cKDTree
@@ -103,6 +105,18 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     assert cKDTree(dense.xyz).query(kept.xyz)[0].max() < 0.03 * 3 ** 0.5
     with pytest.raises(SystemExit):
         main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "1"])
+    # the layout stage (the default) keeps the network's points and adds a floor: with the AR floor plane
+    # given at the room's floor (z = 0), many points lie on it, inside the room
+    laid = tmp_path / "layout.ply"
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(laid), "--floor-height", "0"]) == 0
+    assert "floor z 0.0 m (given)" in capsys.readouterr().out
+    xyz = PointCloud.load(laid).xyz
+    on_floor = xyz[np.abs(xyz[:, 2]) < 1e-3]
+    assert len(xyz) >= len(dense) + 200 and len(on_floor) >= 200
+    assert cKDTree(xyz).query(dense.xyz)[0].max() < 1e-6      # every network point is still there
+    assert np.all(on_floor[:, :2] > gt[:, :2].min(0) - 0.2) and np.all(on_floor[:, :2] < gt[:, :2].max(0) + 0.2)
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(laid), "--floor-height", "0", "--no-layout"]) == 1
+    assert "--floor-height is for the layout stage" in capsys.readouterr().err
 
 
 def test_pack_ships_inference_settings_but_not_other_shapes(tmp_path):
