@@ -67,14 +67,15 @@ def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None
 def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | None = None,
                         fuse: FuseConfig = FuseConfig(), seed: int = 0, batch_size: int = 8,
                         progress: bool = True, input_max_range: float | None = None,
-                        coarse: PointCloud | None = None, layout: bool = True,
+                        coarse: PointCloud | None = None, layout: bool = False,
                         floor_height: float | None = None) -> tuple[PointCloud, dict]:
     """Dense world-frame cloud of a Capture with a MilliPCD-like ``model`` (``model.reconstruct``).
 
     ``input_max_range`` [m]: feed each patch only the coarse points within this distance of its poses, as
     the network was trained (``millipcd.weights.patch_settings`` of a checkpoint says). ``coarse``: the
     capture's frame-mode coarse cloud when the caller has imaged it already (else it is imaged here).
-    ``layout``: add the room's floor and ceiling planes (:func:`millipcd.layout.add_layout`) from the
+    ``layout``: (off here so the demo and real-grid workflows score the network alone; the CLI's default is
+    on) add the room's floor (and, if configured, ceiling) planes (:func:`millipcd.layout.add_layout`) from the
     fused and coarse clouds and the poses; ``floor_height`` [m, world z]: a known floor (e.g. a phone's
     AR floor plane) instead of the estimated one.
     Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion, and with the

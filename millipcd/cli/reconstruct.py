@@ -51,7 +51,7 @@ def run(args):
     with Capture.open(args.capture) as cap:
         cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed,
                                           input_max_range=settings["input_max_range"], layout=args.layout,
-                                          floor_height=args.floor_height)
+                                          floor_height=args.floor_height)   # the layout is on by default here
     cloud.save(args.output)
     from millipcd.errors import plural
 

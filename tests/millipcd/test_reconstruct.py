@@ -65,8 +65,7 @@ def test_reconstruct_puts_an_overfit_networks_points_on_the_surfaces(office, tmp
                         augment=False, val_every=40, progress=False,
                         model_options={"score_edge_channels": [32, 32], "score_embed": 64, "up_channels": 64})
         model, _ = load_checkpoint(summary["last"])
-        dense, info = reconstruct_capture(cap, model, poses=50, progress=False, input_max_range=5.0, coarse=coarse,
-                                          layout=False)
+        dense, info = reconstruct_capture(cap, model, poses=50, progress=False, input_max_range=5.0, coarse=coarse)
         positions = cap.world_T_radar[:, :3, 3]
     assert info["patches"] == len(entries) and len(dense) > 300
     p_dense, r_dense, _ = precision_recall_f(dense.xyz, gt, 0.2)
