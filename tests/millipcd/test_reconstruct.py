@@ -84,7 +84,7 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     d, _ = office
     assert read_checkpoint(default_checkpoint())["dataset"]["poses"] == 250
     out = tmp_path / "dense.ply"
-    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(out)]) == 0
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(out), "--no-layout"]) == 0
     assert "points from" in capsys.readouterr().out
     dense = PointCloud.load(out)
     with Capture(d / "scan.capture.h5") as cap:
@@ -95,7 +95,8 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     # --keep-threshold: a stricter threshold keeps a subset of the same children (up to the 3 cm fusion voxels,
     # whose representatives move with what falls in them); outside (0, 1) is an error
     strict = tmp_path / "strict.ply"
-    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "0.95"]) == 0
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "0.95",
+                 "--no-layout"]) == 0
     kept = PointCloud.load(strict)
     assert 0 < len(kept) < len(dense)
     from scipy.spatial import cKDTree
@@ -103,6 +104,20 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     assert cKDTree(dense.xyz).query(kept.xyz)[0].max() < 0.03 * 3 ** 0.5
     with pytest.raises(SystemExit):
         main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "1"])
+    # the layout stage (on with --floor-height) keeps the network's points and adds a floor: with the AR floor plane
+    # given at the room's floor (z = 0), many points lie on it, inside the room
+    laid = tmp_path / "layout.ply"
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(laid), "--floor-height", "0"]) == 0
+    assert "floor z 0.0 m (given)" in capsys.readouterr().out
+    xyz = PointCloud.load(laid).xyz
+    on_floor = xyz[np.abs(xyz[:, 2]) < 1e-3]
+    assert len(xyz) >= len(dense) + 200 and len(on_floor) >= 200
+    assert cKDTree(xyz).query(dense.xyz)[0].max() < 1e-6      # every network point is still there
+    # inside the room: on this short scan's partly drawn walls a few floor points run up to ~0.3 m past them
+    centre = np.median(on_floor[:, :2], 0)
+    assert np.all(centre > gt[:, :2].min(0)) and np.all(centre < gt[:, :2].max(0))
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(laid), "--floor-height", "0", "--no-layout"]) == 1
+    assert "--floor-height is for the layout stage" in capsys.readouterr().err
 
 
 def test_pack_ships_inference_settings_but_not_other_shapes(tmp_path):
