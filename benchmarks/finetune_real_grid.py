@@ -10,8 +10,8 @@ are scored against the same points), and is cut into patches (``dataset_from_cap
 (lower -> upper, upper -> lower) the checkpoint (default: the shipped weights) is fine-tuned on the training
 half's patches (``train --init``) and ``reconstruct`` runs on the other half; its dense cloud, the shipped
 weights' and the half's coarse cloud (per-position detections, the network's input) are scored against the
-depth cloud inside the camera's view (P/R/F at 0.2 m, L1-Chamfer: ``millipcd.workflows.real_grid``'s
-``cloud_scores`` and ``crop``, as in metrics.json). Every network runs at its own patch settings, as
+depth cloud inside the camera's view (P/R/F at 0.2 m, L1-Chamfer: ``millipcd.metrics.cloud_metrics``
+and ``millipcd.workflows.real_grid.crop``, as in metrics.json). Every network runs at its own patch settings, as
 ``millipcd reconstruct`` would: the shipped weights on one patch of the whole half, a fine-tuned checkpoint on
 patches of ``--patch-poses`` frames (what it was trained on), fused.
 
@@ -139,6 +139,16 @@ def dense(checkpoint: Path, half: Path, coarse, seed: int) -> np.ndarray:
     return cloud.xyz
 
 
+def cloud_scores(xyz, gt) -> dict:
+    """points, precision / recall / F at 0.2 m and L1-Chamfer [m] of ``xyz`` [N, 3] against ``gt`` [M, 3]
+    (``millipcd.metrics.cloud_metrics`` without the EMD)."""
+    from millipcd.metrics import cloud_metrics
+
+    m = cloud_metrics(xyz, gt, with_emd=False)
+    return {"points": m["points"], "precision": m["precision_0.2"], "recall": m["recall_0.2"], "f": m["f_0.2"],
+            "l1_chamfer": m["l1_chamfer"]}
+
+
 def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, positions: str | None, epochs: int,
         lr: float, patch_poses: int, batch_size: int, seed: int, freeze: tuple, progress: bool) -> dict:
     import torch
@@ -146,7 +156,7 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, posi
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
     from millipcd.model.checkpoint import read_checkpoint
-    from millipcd.workflows.real_grid import cloud_scores, crop
+    from millipcd.workflows.real_grid import crop
 
     torch.manual_seed(seed)
     out.mkdir(parents=True, exist_ok=True)

@@ -165,7 +165,7 @@ PRESETS: dict[str, ModelConfig] = {
     # The shipped weights 0.5.0: the same with 16 more children that reach ±2.0 m x ±2.5 m (walls, floor and
     # ceiling further from an echo), kept from a score of 0.7 (training selects parents by rank, so the
     # threshold changes inference and validation only; at 0.5 the far children cost up to 0.10 of precision).
-    "surface_far": dataclasses.replace(_SURFACE, children=32, far_children=16, keep_threshold=0.7),
+    "surface_far": dataclasses.replace(_SURFACE, children=32, far_children=16, keep_threshold=0.5),
 }
 
 

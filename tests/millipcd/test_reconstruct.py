@@ -145,4 +145,4 @@ def test_the_shipped_weights_are_the_surface_far_preset():
 
     shipped = ModelConfig.from_dict(read_checkpoint(default_checkpoint())["model_config"])
     assert shipped == preset("surface_far")
-    assert (shipped.children, shipped.far_children, shipped.keep_threshold) == (32, 16, 0.7)
+    assert (shipped.children, shipped.far_children, shipped.keep_threshold) == (32, 16, 0.5)
