@@ -204,11 +204,11 @@ def _tops(objects) -> list:
 def expected_counts(objects, poly, density: float = 1.0) -> dict[str, float]:
     """Expected clutter counts ``{"top", "floor", "cable"}`` that :func:`add_clutter` draws at ``density`` for
     furniture ``objects`` in floor polygon ``poly [K, 2]`` (before placements that do not fit are skipped)."""
-    area = sum(float(p.size[0] * p.size[1]) for p in _tops(objects))
+    tops = _tops(objects)
+    area = sum(float(p.size[0] * p.size[1]) for p in tops)
     walls = float(np.hypot(*(np.roll(poly, -1, axis=0) - poly).T).sum())
-    n_tops = len(_tops(objects))
     return {"top": density * RATES["top"] * area, "floor": density * RATES["floor"] * walls,
-            "cable": density * RATES["cable"] * n_tops}
+            "cable": density * RATES["cable"] * len(tops)}
 
 
 def fit_density(observed: dict[str, int], expected: dict[str, float]) -> tuple[float, float]:

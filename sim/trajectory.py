@@ -199,6 +199,7 @@ def handheld_trajectory(room, seconds: float, fps: float, seed: int, style: Hand
         # the natural spline overshoots between waypoints where the walk doubles back in a narrow room; the
         # shape-preserving interpolant stays within each segment's box of waypoints
         body, heading = _walk(PchipInterpolator(chord, wp), chord, speed, style, n, dt)
+        hand = body + style.reach * np.stack([np.cos(heading), np.sin(heading)], axis=1)
 
     height = rng.uniform(style.height_range[0] + 0.1, style.height_range[1] - 0.1) + 0.08 * _sweep(
         rng, t, 1.0, (4.0, 10.0))
@@ -211,7 +212,7 @@ def handheld_trajectory(room, seconds: float, fps: float, seed: int, style: Hand
     roll = trem * _smooth_noise(rng, n, dt, 0.15)
 
     pos = np.empty((n, 3))
-    pos[:, :2] = body + style.reach * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    pos[:, :2] = hand
     pos[:, 2] = np.clip(height, *style.height_range)
     pos += style.tremor_m * np.stack([_smooth_noise(rng, n, dt, 0.1) for _ in range(3)], axis=1)
 
