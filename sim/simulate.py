@@ -90,7 +90,7 @@ class SimConfig:
     # synthesise only one class: specular | diffuse | through_wall (ReturnPaths.categories; the specularity
     # study's switch)
     paths: str = field(default="all", metadata=NO_OPTION)
-    style: HandheldStyle = field(default_factory=HandheldStyle, metadata=NO_OPTION)
+    style: HandheldStyle = field(default_factory=HandheldStyle, metadata=nested())
     # None: a free-hand walk; N: a scan facing wall N (wall_scan_trajectory)
     scan_wall: int | None = field(default=None, metadata=NO_OPTION)
     pose_error: PoseErrorModel | None = field(default=None, metadata=option(

@@ -3,7 +3,7 @@
 The walk: waypoints drawn in the room's free space (``room.walkable``) joined by a C2 spline, travelled
 at a speed that wanders between 0.3 and 1.2 m/s with pauses (speed eased to 0 and back), slower
 in tight turns. The hand: the
-radar is held ``reach`` ahead of the body at 1.0-1.6 m, its yaw sweeping up to +-40 deg around the walking
+radar is held ``reach`` ahead of the body at 1.0-1.6 m (``height_range``), its yaw sweeping up to +-40 deg around the walking
 direction, pitch up to +-20 deg (clipped to +-40), plus a small tremor. Every component is a smooth
 function of time, so positions and orientations have continuous velocity. All randomness comes from one
 seed.
@@ -13,12 +13,13 @@ Radar frame (docs/ARCHITECTURE.md): +x boresight, +y left, +z up; ``world_T_rada
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 from scipy.ndimage import gaussian_filter1d
 
+from millipcd.options import NO_OPTION, option
 from scenes.geometry import points_in_polygon
 
 
@@ -26,20 +27,30 @@ from scenes.geometry import points_in_polygon
 class HandheldStyle:
     """How a person scans. Speeds [m/s], heights and lengths [m], angles [deg], times [s]."""
 
-    speed_range: tuple[float, float] = (0.3, 1.2)
-    pause_every: float = 6.0            # mean time between pauses
-    pause_duration: tuple[float, float] = (0.5, 2.0)
-    height_range: tuple[float, float] = (1.0, 1.6)
-    reach: float = 0.35                 # hand ahead of the body
-    yaw_sweep: float = 40.0             # max |yaw - walking direction|
-    pitch_sweep: float = 20.0
-    max_pitch: float = 40.0
-    sweep_period: tuple[float, float] = (2.5, 8.0)
-    tremor_deg: float = 0.3
-    tremor_m: float = 0.0005            # hand tremor amplitude [m]
-    clearance: float = 0.45             # body to walls and furniture
-    max_lateral_acc: float = 0.5        # [m/s^2] in turns
-    max_turn_rate: float = 1.0          # [rad/s] of the walking direction
+    speed_range: tuple[float, float] = field(default=(0.3, 1.2), metadata=NO_OPTION)
+    pause_every: float = field(default=6.0, metadata=NO_OPTION)  # mean time between pauses
+    pause_duration: tuple[float, float] = field(default=(0.5, 2.0), metadata=NO_OPTION)
+    # the radar's height above the floor; a network trained on one band of heights learns where the floor
+    # is from the band, not from the returns, so training data may widen it (a tripod or grid scan sits lower)
+    height_range: tuple[float, float] = field(default=(1.0, 1.6), metadata=option(
+        "the radar's height above the floor, lowest and highest [m]", metavar="M"))
+    reach: float = field(default=0.35, metadata=NO_OPTION)  # hand ahead of the body
+    yaw_sweep: float = field(default=40.0, metadata=NO_OPTION)  # max |yaw - walking direction|
+    pitch_sweep: float = field(default=20.0, metadata=NO_OPTION)
+    max_pitch: float = field(default=40.0, metadata=NO_OPTION)
+    sweep_period: tuple[float, float] = field(default=(2.5, 8.0), metadata=NO_OPTION)
+    tremor_deg: float = field(default=0.3, metadata=NO_OPTION)
+    tremor_m: float = field(default=0.0005, metadata=NO_OPTION)  # hand tremor amplitude [m]
+    clearance: float = field(default=0.45, metadata=NO_OPTION)  # body to walls and furniture
+    max_lateral_acc: float = field(default=0.5, metadata=NO_OPTION)  # [m/s^2] in turns
+    max_turn_rate: float = field(default=1.0, metadata=NO_OPTION)  # [rad/s] of the walking direction
+
+    def __post_init__(self):
+        lo_hi = tuple(self.height_range)
+        if len(lo_hi) != 2 or not 0.2 < lo_hi[0] + 0.1 < lo_hi[1] - 0.1:
+            raise ValueError(f"HandheldStyle: height_range must be (lowest, highest) [m] with 0.1 m < lowest and "
+                             f"highest - lowest > 0.2 m, got {self.height_range}")
+        object.__setattr__(self, "height_range", (float(lo_hi[0]), float(lo_hi[1])))
 
 
 @dataclass

@@ -27,6 +27,22 @@ def _field_type(hint):
     return typing.get_origin(hint) or hint
 
 
+def _tuple_items(hint) -> tuple[int | str, type | None]:
+    """nargs and item type of a tuple field's option: ``tuple[float, float]`` -> (2, float); a tuple of one
+    type repeated (``tuple[str, ...]``) or unannotated items -> ("+", the type or None)."""
+    import types
+    import typing
+
+    if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+        hint = next(a for a in typing.get_args(hint) if a is not type(None))
+    args = typing.get_args(hint)
+    if len(args) == 2 and args[1] is Ellipsis:
+        return "+", args[0] if args[0] in (int, float, str) else None
+    if args and len(set(args)) == 1 and args[0] in (int, float, str):
+        return len(args), args[0]
+    return "+", None
+
+
 def _field_default(f):
     return f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
 
@@ -37,12 +53,17 @@ def config_fields(cls, prefix: str = "", base=None):
     import typing
 
     hints = typing.get_type_hints(cls)
+    _ITEMS.update({f: _tuple_items(hints[f.name]) for f in dataclasses.fields(cls)
+                   if _field_type(hints[f.name]) is tuple})
     for f in dataclasses.fields(cls):
         default = getattr(base, f.name) if base is not None else _field_default(f)
         if f.metadata.get("nested"):
             yield from config_fields(_field_type(hints[f.name]), f"{prefix}{f.name}.", default)
         elif f.metadata.get("cli"):
             yield prefix + f.name, f, _field_type(hints[f.name]), default
+
+
+_ITEMS: dict = {}   # a tuple field (dataclasses.Field) -> nargs and item type of its option (config_fields)
 
 
 class ConfigOption(argparse.Action):
@@ -147,7 +168,8 @@ def add_config_options(parser, configs, title: str | None = None, *, types: dict
         elif kind is str:
             kw.update(type=str, choices=meta["choices"], metavar=None if meta["choices"] else metavar)
         elif kind is tuple:
-            kw.update(nargs="+", choices=meta["choices"], metavar=meta["metavar"])
+            nargs, item = _ITEMS.get(f, ("+", None))
+            kw.update(nargs=nargs, choices=meta["choices"], metavar=meta["metavar"], **({"type": item} if item else {}))
         elif kind is dict:
             kw.update(metavar=meta["metavar"] or "FIELD=JSON")
         else:

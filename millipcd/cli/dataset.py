@@ -45,14 +45,14 @@ def _add_patch_options(p, unset=None) -> dict:
 
 
 def _add_build_options(b) -> None:
-    """BuildConfig's options (its PatchConfig's among them), and --loops, --rays of the simulator's config."""
+    """BuildConfig's options (its PatchConfig's among them), and --loops, --rays, --height-range of the simulator's config."""
     from millipcd.workflows.dataset import BuildConfig
     from sim.simulate import SimConfig
 
     actions = add_config_options(b, BuildConfig, "dataset settings (millipcd.workflows.dataset.BuildConfig)",
                                  types={"split": ratio(3)})
     sim = add_config_options(b, SimConfig, "simulator settings (sim.simulate.SimConfig)",
-                             only=("num_loops", "trace.rays"), unset="the simulator's, {default}")
+                             only=("num_loops", "trace.rays", "style.height_range"), unset="the simulator's, {default}")
     b.set_defaults(_config_actions=actions, _sim_actions=sim)
 
 

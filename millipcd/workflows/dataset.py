@@ -118,10 +118,14 @@ def sim_config(cfg: BuildConfig, seed: int):
     """The simulator settings of one room: long enough for the patches, plus ``cfg.sim`` overrides."""
     from sim.raytrace import TraceOptions
     from sim.simulate import SimConfig
+    from sim.trajectory import HandheldStyle
 
     extra = dict(cfg.sim)
     if isinstance(extra.get("trace"), dict):
         extra["trace"] = TraceOptions(**extra["trace"])
+    if isinstance(extra.get("style"), dict):
+        style = {k: tuple(v) if isinstance(v, list) else v for k, v in extra["style"].items()}
+        extra["style"] = HandheldStyle(**style)
     frames = cfg.patches_per_room * cfg.patch.poses
     return SimConfig(seconds=frames / cfg.fps, fps=cfg.fps, seed=seed, **extra)
 
