@@ -13,7 +13,7 @@ JSON line; writes ``OUT/results.json``, per room ``OUT/<room>/compare.png`` and 
 rerun with the same weights rescores the saved clouds instead of reconstructing again).
 
     .venv/bin/python benchmarks/heldout_scans.py [--checkpoint C ...] [--out runs/heldout] [--seconds 12]
-        [--rooms A:90001 B:90001 small_office ...] [--no-layout]
+        [--rooms A:90001 B:90001 small_office ...] [--no-layout] [--height-range LO HI]
 """
 
 from __future__ import annotations
@@ -39,11 +39,13 @@ SLAB = 0.10      # [m] floor / ceiling share of the ground truth: its lowest / t
 KNOWN_FLOOR = 0.0   # [m] every scene's floor is z = 0: the stand-in for a phone's AR floor plane
 
 
-def room_scan(out: Path, spec: str, seconds: float, seed: int):
-    """(room, capture path) of room ``spec`` ("A:SEED", "B:SEED" or a built-in name), simulated if needed."""
+def room_scan(out: Path, spec: str, seconds: float, seed: int, height_range=None):
+    """(room, capture path) of room ``spec`` ("A:SEED", "B:SEED" or a built-in name), simulated if needed;
+    ``height_range`` (lowest, highest) [m]: the radar's height band (default the simulator's)."""
     import scenes
     from millipcd.capture import Capture
     from sim.simulate import SimConfig, simulate
+    from sim.trajectory import HandheldStyle
 
     name = spec.replace(":", "_")
     room_dir, scan = out / name / "room", out / name / "scan.capture.h5"
@@ -51,14 +53,19 @@ def room_scan(out: Path, spec: str, seconds: float, seed: int):
         style, _, s = spec.partition(":")
         room = scenes.generate(int(s), style=style) if s else scenes.builtin(spec)
         room.save(room_dir, preview=False)
-    cfg = SimConfig(seconds=seconds, seed=seed, num_loops=2)   # as the training data
+    style = HandheldStyle() if height_range is None else HandheldStyle(height_range=tuple(height_range))
+    cfg = SimConfig(seconds=seconds, seed=seed, num_loops=2, style=style)   # as the training data
     done = False
     if scan.exists():
         try:
             with Capture(scan) as c:
                 done = c.num_frames == int(round(seconds * cfg.fps))
+                made_with = (c.provenance or {}).get("config")
         except ValueError:
-            pass
+            made_with = None
+        if made_with is not None and made_with != json.loads(json.dumps(cfg.to_dict())):
+            raise SystemExit(f"{scan}: simulated with other settings than these (e.g. --height-range, --seconds or "
+                             f"a simulator change); use another --out")
     if not done:
         simulate(room_dir, scan, cfg, resume=scan.exists(), progress=False)
     return scenes.load(room_dir), scan
@@ -91,7 +98,7 @@ def room_clouds(out: Path, spec: str, models, args) -> dict:
     from millipcd.layout import LayoutConfig
     from millipcd.reconstruct import reconstruct_capture
 
-    room, scan = room_scan(out, spec, args.seconds, args.seed)
+    room, scan = room_scan(out, spec, args.seconds, args.seed, args.height_range)
     with Capture(scan) as cap:
         if "gt" not in clouds:
             clouds["gt"] = cap.ground_truth[scenes.visible_points(room, cap.world_T_radar, max_range=GT_RANGE,
@@ -130,6 +137,9 @@ def main():
     ap.add_argument("--seconds", type=float, default=12.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rooms", nargs="+", default=ROOMS)
+    ap.add_argument("--height-range", nargs=2, type=float, default=None, metavar="M",
+                    help="the radar's height band [m] of the simulated walks (default the simulator's, 1.0-1.6; "
+                         "e.g. 0.5 0.8 for a radar held low or on a tripod); use its own --out")
     ap.add_argument("--no-layout", action="store_true", help="score the network clouds without the layout stage only")
     args = ap.parse_args()
     from millipcd.layout import LayoutConfig, add_layout
