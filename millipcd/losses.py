@@ -191,11 +191,11 @@ def total_loss(out: dict, points: torch.Tensor, gt: torch.Tensor, weights: LossW
     ``out``: the model's output dict (``dense``, ``seeds``, ``score`` or None); ``points [B, N_in, 3]``
     the network input; ``gt [B, N_out, 3]``. Returns scalars ``total``, ``chamfer``, ``emd``, ``seed``,
     ``score`` (0 without a score predictor), batch means. An output with ``children`` (the local
-    decoder, whose ``config`` — a ModelConfig — must then be given) is scored by :func:`local_loss`.
+    decoder, whose ``config`` — a LocalConfig — must then be given) is scored by :func:`local_loss`.
     """
     if "children" in out:
         if config is None:
-            raise ValueError("total_loss: the local decoder's loss needs its ModelConfig")
+            raise ValueError("total_loss: the local decoder's loss needs its LocalConfig")
         far = config.far_children > 0
         return local_loss(out, points, gt, config.surface_distance, config.far_offset if far else config.child_offset,
                           config.far_reach_z if far else config.child_reach_z)

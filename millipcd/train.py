@@ -33,7 +33,7 @@ from millipcd.data import PatchDataset, manifest_hash
 from millipcd.losses import LossWeights, l1_chamfer, total_loss
 from millipcd.metrics import precision_recall_f
 from millipcd.model import MilliPCD, preset as model_preset, read_checkpoint, save_checkpoint
-from millipcd.model.network import ModelConfig
+from millipcd.model_config import PRESETS, GlobalConfig, ModelConfig
 from millipcd.train_config import DEFAULT_EPOCHS, FREEZABLE, TrainConfig, check_select_by  # noqa: F401 (API)
 
 
@@ -95,13 +95,27 @@ def _validation_row(model, val_ds, train_eval_ds, batch_size, device, predict) -
     return row
 
 
+def _preset_options(cfg: TrainConfig, train_ds: PatchDataset) -> dict:
+    """The fields over ``cfg.preset`` of a new run's model: ``model_options``, the dataset's point counts and,
+    for the decoder that can drop it, ``use_score``."""
+    options = {**cfg.model_options, "input_points": train_ds.input_points, "output_points": train_ds.output_points}
+    base = PRESETS.get(cfg.preset)   # an unknown name: model_preset's error
+    if isinstance(base, GlobalConfig):
+        options["use_score"] = cfg.use_score
+    elif base is not None and not cfg.use_score:
+        raise ValueError(f"model config: the {base.decoder} decoder (preset {cfg.preset}) needs the score "
+                         "predictor (use_score)")
+    return options
+
+
 def _apply_freeze(model: MilliPCD, freeze) -> None:
     for name in freeze:
         if name not in FREEZABLE:
             raise ValueError(f"cannot freeze {name!r} (choose from {list(FREEZABLE)})")
-        part = getattr(model, name)
+        part = getattr(model, name, None)
         if part is None:
-            raise ValueError(f"cannot freeze {name!r}: this model has no score predictor")
+            what = {"score": "score predictor", "extractor": "feature extractor", "seed": "seed generator"}[name]
+            raise ValueError(f"cannot freeze {name!r}: this model has no {what}")
         for p in part.parameters():
             p.requires_grad_(False)
 
@@ -276,8 +290,7 @@ class MilliPCDStep(ModelStep):
             model_cfg = ModelConfig.from_dict(init_state["model_config"])
         else:
             try:
-                model_cfg = model_preset(cfg.preset, **{**cfg.model_options, "input_points": train_ds.input_points,
-                                         "output_points": train_ds.output_points, "use_score": cfg.use_score})
+                model_cfg = model_preset(cfg.preset, **_preset_options(cfg, train_ds))
             except ValueError as e:
                 raise ValueError(f"{data_dir / 'dataset.json'}: {e}") from None
         if (model_cfg.input_points, model_cfg.output_points) != (train_ds.input_points, train_ds.output_points):
@@ -323,9 +336,7 @@ class MilliPCDStep(ModelStep):
         # one forward pass: the fixed-size dense output and what `reconstruct` keeps (validation patches
         # already have input_points points, so reconstruct's resampling never applies here)
         out = self.model(x, intensity)
-        if self.model_cfg.decoder != "local":
-            return out["dense"], out["dense"]
-        return out["dense"], self.model.surface_points(x, intensity=intensity, out=out)
+        return out["dense"], self.model.kept_points(x, intensity=intensity, out=out)
 
     def save(self, path, **entries) -> None:
         save_checkpoint(path, self.model, optimizer=self.optimizer.state_dict(),

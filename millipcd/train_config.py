@@ -7,14 +7,27 @@ A config is stored in every checkpoint as plain JSON (``dataclasses.asdict``); t
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
+from millipcd.model_config import CONFIGS, PRESETS, ModelConfig
 from millipcd.options import option
 
 DEFAULT_EPOCHS = {"paper": 700, "small": 100, "surface": 30, "surface_far": 30}
 FREEZABLE = ("score", "extractor", "seed")
 PRESET_NAMES = ("surface", "surface_far", "paper", "small")
 SELECT_BY = ("f", "l1_chamfer")
+
+
+def model_fields_help() -> str:
+    """The fields ``--model-option`` can set, each decoder's own once: those every preset has, then by decoder."""
+    shared = [f.name for f in dataclasses.fields(ModelConfig)]
+    parts = [f"every MilliPCD preset: {', '.join(shared)}"]
+    for decoder, cls in CONFIGS.items():
+        presets = ", ".join(name for name in PRESET_NAMES if type(PRESETS[name]) is cls)
+        own = ", ".join(f.name for f in dataclasses.fields(cls) if f.name not in shared)
+        parts.append(f"the {decoder} decoder (--preset {presets}): {own}")
+    return "; ".join(parts)
 
 
 def check_select_by(select_by: str) -> None:
@@ -36,8 +49,9 @@ class RunConfig:
     max_translation: float = field(default=0.2, metadata=option("augmentation: largest shift per axis [m]", lo=0))
     num_workers: int = field(default=0, metadata=option("data loader processes", flag="--workers", lo=0))
     model_options: dict = field(default_factory=dict, metadata=option(
-        "override a field of the model's config, e.g. input_seeds=16 or frame='\"centroid\"' (repeatable; fields: "
-        "millipcd.model.ModelConfig, or DeepPointConfig with --model deeppoint)", flag="--model-option",
+        "override a field of the model's config (MilliPCD: of its --preset), e.g. children=32 or "
+        "frame='\"centroid\"' (repeatable). "
+        f"Fields of {model_fields_help()}; with --model deeppoint those of DeepPointConfig", flag="--model-option",
         metavar="FIELD=JSON"))
     select_by: str = field(default="f", metadata=option(
         "best.pt by f (validation F@0.2 m, higher) or l1_chamfer (validation L1-Chamfer, lower)", choices=SELECT_BY))

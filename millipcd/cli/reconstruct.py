@@ -32,7 +32,7 @@ def run(args):
     import time
 
     from millipcd.capture import Capture
-    from millipcd.model import load_checkpoint
+    from millipcd.model import LocalConfig, load_checkpoint
     from millipcd.pointcloud import cloud_format
     from millipcd.reconstruct import reconstruct_capture
     from millipcd.weights import default_checkpoint, patch_settings
@@ -44,7 +44,7 @@ def run(args):
     ckpt = args.checkpoint or default_checkpoint()
     model, cfg = load_checkpoint(ckpt, device=args.device)
     if args.keep_threshold is not None:
-        if model.config.decoder != "local":
+        if not isinstance(model.config, LocalConfig):
             raise ValueError(f"{ckpt}: --keep-threshold is for the local decoder; this checkpoint has the "
                              f"{model.config.decoder} decoder")
         model.config.keep_threshold, model.config.far_keep_threshold = args.keep_threshold, None   # every child

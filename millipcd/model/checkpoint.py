@@ -7,7 +7,8 @@ from pathlib import Path
 
 import torch
 
-from millipcd.model.network import MilliPCD, ModelConfig
+from millipcd.model_config import ModelConfig
+from millipcd.model.network import MilliPCD
 
 CHECKPOINT_FORMAT = "millipcd-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -60,7 +61,9 @@ def _describe_unreadable(path: Path, e: Exception) -> str:
 
 
 def load_checkpoint(path, device="cpu") -> tuple[MilliPCD, ModelConfig]:
-    """``(model in eval mode on device, its ModelConfig)`` from a checkpoint written by training."""
+    """``(model in eval mode on device, its config)`` from a checkpoint written by training: the class of its
+    decoder (``model_config["decoder"]``, :meth:`ModelConfig.from_dict`: a GlobalMilliPCD with a GlobalConfig
+    or a LocalMilliPCD with a LocalConfig), from any version of the stored config."""
     return build_model(path, read_checkpoint(path, device), ModelConfig, MilliPCD, device)
 
 

@@ -1,4 +1,5 @@
-"""The local surface decoder (``ModelConfig(decoder="local")``, the ``surface`` preset).
+"""The local surface decoder's blocks (the network: :class:`~millipcd.model.network.LocalMilliPCD`, its
+config :class:`~millipcd.model_config.LocalConfig`; the ``surface`` and ``surface_far`` presets).
 
 The paper's decoder grows the whole output from one global shape code; with a few hundred training patches
 that code cannot say where a wall is, and the network learns to spread points through the volume around
@@ -14,8 +15,9 @@ locally instead, as point-upsampling networks do (PU-Net, PU-GCN): every coarse 
 both from the same per-point EdgeConv features joined with a global code, and (``child_scores``) a confidence
 of its own for every child, the probability that the child lies within ``surface_distance`` of a surface.
 The output is the children of the confident points (and, with child scores, only the confident children:
-a child sent far to find a floor that is not there is dropped instead of costing precision). Every coarse point of every patch is one training example of "what does the surface
-around this echo look like", thousands per patch instead of one global code.
+a child sent far to find a floor that is not there is dropped instead of costing precision). Every coarse point
+of every patch is one training example of "what does the surface around this echo look like", thousands per
+patch instead of one global code.
 """
 
 from __future__ import annotations

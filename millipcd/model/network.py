@@ -1,184 +1,21 @@
-"""The full MilliPCD network (paper Fig. 4) and its configuration presets."""
+"""The MilliPCD network (paper Fig. 4): :class:`MilliPCD`, what both decoders share (input checks and frame,
+the score predictor, ``reconstruct``), and one class per decoder, each built from its own config
+(:mod:`millipcd.model_config`): :class:`GlobalMilliPCD` (the paper's decoder, :class:`GlobalConfig`) and
+:class:`LocalMilliPCD` (the local surface decoder, :class:`LocalConfig`, blocks in :mod:`millipcd.model.local`).
+``MilliPCD(config)`` builds the class of ``config.decoder``."""
 
 from __future__ import annotations
-
-import dataclasses
-import math
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
+from millipcd.model_config import FRAMES, PRESETS, GlobalConfig, LocalConfig, ModelConfig, preset  # noqa: F401 (API)
 from millipcd.model.extractor import FeatureExtractor
 from millipcd.model.generator import SeedGenerator, UpsamplingBlock
 from millipcd.model.local import ChildOffsets, children_of, select_parents
 from millipcd.model.ops import farthest_point_sample, index_points
 from millipcd.model.score import ScorePredictor
-
-
-FRAMES = ("sensor", "centroid")   # the network input frames of normalise()
-DECODERS = ("global", "local")    # the paper's seeds-and-upsampling decoder; the local surface decoder
-
-
-@dataclass
-class ModelConfig:
-    """Everything needed to rebuild a :class:`MilliPCD` (stored in every checkpoint).
-
-    ``sa`` levels are ``(npoint, radius, nsample, channels)`` with radii in normalised units (see
-    :func:`normalise`: metres / ``frame_scale`` in the default ``"sensor"`` frame).
-    ``num_seeds · prod(ratios) == output_points``.
-    """
-
-    input_points: int = 1024
-    output_points: int = 2048
-    use_score: bool = True               # False: the ablation without the score predictor (Fig. 12)
-    k: int = 16
-    norm: str = "none"                   # "batch" for BatchNorm after each layer
-    score_edge_channels: tuple = (64, 64, 128, 256)
-    score_embed: int = 512
-    score_head: tuple = (256, 128)
-    sa: tuple = ((512, 0.2, 32, (64, 64, 128)), (128, 0.4, 32, (128, 128, 256)))
-    sa_global: tuple = (256, 512)
-    code_dim: int = 512
-    num_seeds: int = 64
-    # Of the num_seeds seeds, how many are input points (SnowflakeNet's merge of generated seeds with the
-    # partial input): the most confident ones, spread by FPS. 0 = all generated from the code (the paper's
-    # Table 3). A global code cannot carry where 1024 points lie; input seeds keep that detail.
-    input_seeds: int = 0
-    seed_channels: int = 128
-    ratios: tuple = (2, 4, 4)
-    up_channels: int = 128
-    offset_scale: float = 0.5            # first block's offset bound; halves at each later block
-    # Input frame of the network (see normalise): "sensor" keeps the patch frame's origin (the mean radar
-    # position) and metric scale, "centroid" centres on the input mean and scales to unit RMS radius
-    # (weights version 0.1.0; it learned a blob around the input centroid, MODEL_CARD.md).
-    frame: str = "sensor"
-    frame_scale: float = 3.0             # [m] per normalised unit in the "sensor" frame
-    # "global": the paper's decoder (a shape code -> seeds -> upsampling blocks). "local": millipcd.model.local:
-    # each coarse point scores itself and grows `children` points within `child_offset` [m]; the output is
-    # the children of the confident points (score >= keep_threshold at inference; the output_points //
-    # children highest-scoring ones in training). sa, code, seed and up fields are unused there.
-    decoder: str = "global"
-    children: int = 8
-    child_offset: float = 0.3            # [m] bound of each horizontal offset coordinate
-    child_reach_z: float = 0.3           # [m] bound of the vertical offset coordinate
-    # The last `far_children` of the children reach `far_offset` [m] horizontally and `far_reach_z` vertically
-    # (floors and ceilings, which the radar barely sees, lie further from any echo than walls do).
-    far_children: int = 0
-    far_offset: float = 2.0
-    far_reach_z: float = 2.5
-    # inference keeps the far children of the points scoring at least far_keep_threshold (None: keep_threshold),
-    # the near ones of those scoring at least keep_threshold: a far child is the guess that costs precision
-    far_keep_threshold: float | None = None
-    surface_distance: float = 0.2        # [m] a point "on a surface" for the local decoder's score target
-    # Every child also scores itself (within surface_distance of a surface?); inference keeps the children
-    # scoring at least child_keep_threshold (None: keep_threshold) of the confident points.
-    child_scores: bool = False
-    child_keep_threshold: float | None = None
-    keep_threshold: float = 0.5
-    dynamic_graph: bool = True           # False: every EdgeConv layer on the xyz neighbours (static graph)
-    # The score predictor also sees each point's log intensity relative to its cloud's median (multipath
-    # ghosts are weaker than the surface returns they mirror); the intensity goes in beside the points.
-    use_intensity: bool = False
-
-    def __post_init__(self):
-        if self.decoder not in DECODERS:
-            raise ValueError(f"model config: decoder {self.decoder!r} is not one of {list(DECODERS)}")
-        if self.decoder == "local":
-            self.ratios = type(self).ratios   # the paper decoder's upsampling ratios mean nothing here
-            if not self.use_score:
-                raise ValueError("model config: the local decoder needs the score predictor (use_score)")
-            if not 0 <= self.far_children <= self.children:
-                raise ValueError(f"model config: far_children {self.far_children} must be in [0, children "
-                                 f"{self.children}]")
-            if self.children < 1 or self.output_points % self.children:
-                raise ValueError(f"model config: output_points {self.output_points} is not a multiple of "
-                                 f"children {self.children}")
-            if not (self.child_offset > 0 and self.child_reach_z > 0 and self.surface_distance > 0
-                    and 0 < self.keep_threshold < 1):
-                raise ValueError("model config: child_offset, child_reach_z and surface_distance must be "
-                                 "> 0 m and keep_threshold in (0, 1)")
-            for name in ("child_keep_threshold", "far_keep_threshold"):
-                v = getattr(self, name)
-                if v is not None and not 0 < v < 1:
-                    raise ValueError(f"model config: {name} {v} must be in (0, 1)")
-        if self.frame not in FRAMES:
-            raise ValueError(f"model config: frame {self.frame!r} is not one of {list(FRAMES)}")
-        if not self.frame_scale > 0:
-            raise ValueError(f"model config: frame_scale must be > 0, got {self.frame_scale}")
-        if not 0 <= self.input_seeds < self.num_seeds:
-            raise ValueError(f"model config: input_seeds {self.input_seeds} must be in [0, num_seeds "
-                             f"{self.num_seeds})")
-        if self.decoder == "global" and self.num_seeds * math.prod(self.ratios) != self.output_points:
-            raise ValueError(f"model config: num_seeds {self.num_seeds} x ratios {list(self.ratios)} "
-                             f"!= output_points {self.output_points}")
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "ModelConfig":
-        def tup(x):
-            return tuple(tup(v) for v in x) if isinstance(x, (list, tuple)) else x
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"model config: unknown fields {sorted(unknown)}")
-        d = {"frame": "centroid", **d}   # configs saved before the field existed used the centroid frame
-        return cls(**{k: tup(v) for k, v in d.items()})
-
-
-def upsampling_ratios(output_points: int, num_seeds: int) -> tuple[int, int, int]:
-    """Three power-of-two ratios with product ``output_points / num_seeds``, small ones first:
-    64 seeds → 1024: [2, 2, 4], 2048: [2, 4, 4], 4096: [4, 4, 4] (paper Section 6.2.1)."""
-    r = output_points // num_seeds
-    if r * num_seeds != output_points or r < 1 or r & (r - 1):
-        raise ValueError(f"output_points {output_points} is not num_seeds {num_seeds} times a power of two")
-    ratios = [1, 1, 1]
-    for i in range(int(math.log2(r))):
-        ratios[2 - i % 3] *= 2
-    return tuple(ratios)
-
-
-_SURFACE = ModelConfig(
-    input_points=2048, output_points=4096, k=16, score_edge_channels=(64, 64, 128), score_embed=256,
-    score_head=(128,), up_channels=128, decoder="local", children=16, child_offset=0.8, child_reach_z=1.5,
-    dynamic_graph=False, use_intensity=True)
-
-PRESETS: dict[str, ModelConfig] = {
-    # The paper's network (input 1024, output 2048, Tables 1-4 widths, all seeds generated): ~6 M parameters.
-    # It takes the patch in the sensor frame; frame="centroid" is the other choice (see normalise).
-    "paper": ModelConfig(),
-    # CPU- and test-sized: input 256, output 512, checkpoint with Adam state ~3 MB; half the seeds taken from
-    # the input (with 70-200 training patches, seeds generated from the code alone stay a blob).
-    "small": ModelConfig(
-        input_points=256, output_points=512, k=16,
-        score_edge_channels=(32, 32, 64), score_embed=128, score_head=(64,),
-        sa=((128, 0.25, 16, (32, 32, 64)), (32, 0.5, 16, (64, 64, 128))), sa_global=(128,),
-        code_dim=128, num_seeds=32, input_seeds=16, seed_channels=32, ratios=(2, 2, 4), up_channels=48),
-    # The local surface decoder (millipcd.model.local): the score predictor's EdgeConv features (on a
-    # static xyz graph, with each point's relative log intensity) grow 16 children within 0.8 m
-    # horizontally and 1.5 m vertically of every confident coarse point. The shipped architecture of weights
-    # 0.3.0 and 0.4.0 (MODEL_CARD.md has the variants measured against it).
-    "surface": _SURFACE,
-    # The shipped weights 0.5.0: the same with 16 more children that reach ±2.0 m x ±2.5 m (walls, floor and
-    # ceiling further from an echo), kept from a score of 0.7 (training selects parents by rank, so the
-    # threshold changes inference and validation only; at 0.5 the far children cost up to 0.10 of precision).
-    "surface_far": dataclasses.replace(_SURFACE, children=32, far_children=16, keep_threshold=0.5),
-}
-
-
-def preset(name: str, **overrides) -> ModelConfig:
-    """A copy of ``PRESETS[name]`` with fields replaced; ``output_points`` alone re-derives ``ratios``."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r} (expected one of {sorted(PRESETS)})")
-    base = PRESETS[name].to_dict()
-    if "output_points" in overrides and "ratios" not in overrides:
-        overrides["ratios"] = upsampling_ratios(overrides["output_points"],
-                                                overrides.get("num_seeds", base["num_seeds"]))
-    base.update(overrides)
-    return ModelConfig.from_dict(base)
 
 
 def normalise(points: torch.Tensor, frame: str = "centroid", frame_scale: float = 3.0
@@ -237,35 +74,31 @@ def select_input_seeds(x: torch.Tensor, score: torch.Tensor | None, n: int) -> t
 
 
 class MilliPCD(nn.Module):
-    """Noise-Aware Shape Reconstructor: score predictor → feature extractor → seeds → upsampling.
+    """Noise-Aware Shape Reconstructor, what both decoders share. ``MilliPCD(config)`` builds the network of
+    ``config``'s decoder (:class:`GlobalMilliPCD` or :class:`LocalMilliPCD`; ``isinstance(net, MilliPCD)``).
 
-    ``forward(points float [B, N, 3] m) -> dict``: ``score [B, N]`` (None without the score predictor),
-    ``seeds [B, S, 3]`` m, ``stages`` list of ``[B, S·r1·…·ri, 3]`` m, ``dense [B, N_out, 3]`` m.
-    Coordinates go in and out in metres in the input's frame; normalisation is internal.
+    ``forward(points float [B, N, 3] m, intensity [B, N] | None) -> dict``: ``score [B, N]`` (None without the
+    score predictor), ``seeds [B, S, 3]`` m, ``stages`` list of ``[B, ·, 3]`` m, ``dense [B, N_out, 3]`` m, and
+    what the decoder adds. Coordinates go in and out in metres in the input's frame; normalisation is internal.
     """
+
+    config: ModelConfig
+
+    def __new__(cls, config: ModelConfig | None = None, *args, **kwargs):
+        if cls is MilliPCD:
+            if not isinstance(config, ModelConfig):
+                raise TypeError(f"MilliPCD(config): a GlobalConfig or LocalConfig, got {type(config).__name__}")
+            cls = NETWORKS[config.decoder]
+        return super().__new__(cls)
 
     def __init__(self, config: ModelConfig):
         super().__init__()
-        self.config = c = config
-        self.score = (ScorePredictor(c.score_edge_channels, c.score_embed, c.score_head, c.k, c.norm,
-                                     c.dynamic_graph, 1 if c.use_intensity else 0) if c.use_score else None)
-        if c.decoder == "local":
-            unit = c.frame_scale if c.frame == "sensor" else 1.0
-            self.offsets = ChildOffsets(sum(c.score_edge_channels), c.score_embed, c.up_channels, c.children,
-                                        [[c.child_offset / unit] * 2 + [c.child_reach_z / unit]] * (c.children - c.far_children)
-                                        + [[c.far_offset / unit] * 2 + [c.far_reach_z / unit]] * c.far_children,
-                                        scores=c.child_scores)
-            self.extractor = self.seed = None
-            self.ups = nn.ModuleList()
-            return
-        self.extractor = FeatureExtractor(c.sa, c.sa_global, c.code_dim, 1 if c.use_score else 0, c.norm)
-        self.seed = SeedGenerator(c.code_dim, c.num_seeds - c.input_seeds, c.seed_channels, c.norm)
-        self.ups = nn.ModuleList()
-        prev = c.seed_channels
-        for i, r in enumerate(c.ratios):
-            self.ups.append(UpsamplingBlock(c.code_dim, c.up_channels, r, c.k, prev,
-                                            c.offset_scale / 2 ** i, c.norm))
-            prev = c.up_channels
+        self.config = config
+
+    def _score_predictor(self) -> ScorePredictor:
+        c = self.config
+        return ScorePredictor(c.score_edge_channels, c.score_embed, c.score_head, c.k, c.norm, c.dynamic_graph,
+                              1 if c.use_intensity else 0)
 
     def forward(self, points: torch.Tensor, intensity: torch.Tensor | None = None) -> dict:
         """``points [B, N, 3]`` m; ``intensity [B, N]`` (linear, any scale: only ratios within a cloud count),
@@ -278,8 +111,83 @@ class MilliPCD(nn.Module):
                 raise ValueError(f"this model needs the points' intensity [B, N] = {list(points.shape[:2])}")
             extra = relative_log_intensity(intensity)[..., None]
         x, centre, scale = normalise(points, self.config.frame, self.config.frame_scale)
-        if self.config.decoder == "local":
-            return self._forward_local(x, centre, scale, extra)
+        return self.decode(x, centre, scale, extra)
+
+    def decode(self, x: torch.Tensor, centre: torch.Tensor, scale: torch.Tensor, extra: torch.Tensor | None) -> dict:
+        """The decoder's forward on ``x [B, N, 3]`` normalised (``points = x · scale + centre``), ``extra
+        [B, N, 1]`` the relative log intensity or None; returns :meth:`forward`'s dict (metres)."""
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def kept_points(self, points: torch.Tensor, intensity: torch.Tensor | None = None, out: dict | None = None):
+        """What :meth:`reconstruct` returns for ``points [B, config.input_points, 3]`` m (torch, on the model's
+        device; eval mode is the caller's business): ``[B, N_out, 3]``, or a list of ``[n_b, 3]`` for a decoder
+        whose output size varies by cloud. ``out``: this model's forward output for these points, if at hand."""
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def reconstruct(self, points, seed: int = 0, intensity=None):
+        """Inference: coarse ``points [B, N, 3]`` or ``[N, 3]`` (m, torch or numpy) → dense
+        ``[B, N_out, 3]`` or ``[N_out, 3]``, same type as the input (numpy comes back float32).
+
+        Clouds whose N differs from ``config.input_points`` are resampled to it (without replacement
+        when N is larger, with replacement when smaller), seeded by ``seed``. Runs in eval mode on the
+        model's device and restores the previous mode. The local decoder's output has a size of its own
+        per cloud (:meth:`LocalMilliPCD.surface_points`): it returns a list of ``[n_b, 3]`` (a one-element
+        list's item for an ``[N, 3]`` input).
+        """
+        pts, single, is_numpy = as_point_batch(points)
+        inten = None
+        if intensity is not None:
+            inten = torch.as_tensor(np.asarray(intensity, np.float32) if isinstance(intensity, np.ndarray)
+                                    else intensity).reshape(pts.shape[:2])
+        n, want = pts.shape[1], self.config.input_points
+        if n != want:
+            g = torch.Generator().manual_seed(seed)
+            idx = torch.randperm(n, generator=g)[:want] if n > want else torch.randint(n, (want,), generator=g)
+            pts = pts[:, idx]
+            inten = None if inten is None else inten[:, idx]
+        device = next(self.parameters()).device
+        was_training = self.training
+        self.eval()
+        try:
+            x = pts.to(device=device, dtype=torch.float32)
+            inten = None if inten is None else inten.to(device=device, dtype=torch.float32)
+            dense = self.kept_points(x, inten)
+        finally:
+            self.train(was_training)
+
+        def back(t):
+            return t.cpu().numpy() if is_numpy else t.to(points.device)
+        if isinstance(dense, list):
+            dense = [back(d) for d in dense]
+            return dense[0] if single else dense
+        return back(dense[0] if single else dense)
+
+
+class GlobalMilliPCD(MilliPCD):
+    """The paper's decoder: score predictor → feature extractor → a shape code → seeds → upsampling blocks.
+    ``forward`` gives ``score``, ``seeds [B, num_seeds, 3]``, ``stages`` (one per block, ``[B, S·r1·…·ri, 3]``)
+    and ``dense = stages[-1]``."""
+
+    config: GlobalConfig
+
+    def __init__(self, config: GlobalConfig):
+        if not isinstance(config, GlobalConfig):
+            raise TypeError(f"GlobalMilliPCD needs a GlobalConfig, got {type(config).__name__}")
+        super().__init__(config)
+        c = config
+        self.score = self._score_predictor() if c.use_score else None
+        self.extractor = FeatureExtractor(c.sa, c.sa_global, c.code_dim, 1 if c.use_score else 0, c.norm)
+        self.seed = SeedGenerator(c.code_dim, c.num_seeds - c.input_seeds, c.seed_channels, c.norm)
+        self.ups = nn.ModuleList()
+        prev = c.seed_channels
+        for i, r in enumerate(c.ratios):
+            self.ups.append(UpsamplingBlock(c.code_dim, c.up_channels, r, c.k, prev,
+                                            c.offset_scale / 2 ** i, c.norm))
+            prev = c.up_channels
+
+    def decode(self, x, centre, scale, extra) -> dict:
         score = self.score(x, extra) if self.score is not None else None
         code = self.extractor(x, score)
         xyz, feats = self.seed(code)
@@ -293,8 +201,33 @@ class MilliPCD(nn.Module):
             stages.append(xyz * scale + centre)
         return {"score": score, "seeds": seeds * scale + centre, "stages": stages, "dense": stages[-1]}
 
-    def _forward_local(self, x, centre, scale, extra=None) -> dict:
-        """The local decoder; adds ``children [B, N, r, 3]`` m (every input point's children) to the dict."""
+    @torch.no_grad()
+    def kept_points(self, points, intensity=None, out=None) -> torch.Tensor:
+        return (self(points, intensity) if out is None else out)["dense"]
+
+
+class LocalMilliPCD(MilliPCD):
+    """The local surface decoder (:mod:`millipcd.model.local`): the score predictor's per-point features and
+    global code give every coarse point its score and ``children`` offsets. ``forward`` gives ``score``,
+    ``children [B, N, r, 3]`` m (every input point's), ``seeds`` (the ``output_points // children``
+    highest-scoring points), ``dense`` (their children, ``[B, output_points, 3]``), ``stages = [dense]`` and
+    with child scores ``child_score [B, N, r]``."""
+
+    config: LocalConfig
+
+    def __init__(self, config: LocalConfig):
+        if not isinstance(config, LocalConfig):
+            raise TypeError(f"LocalMilliPCD needs a LocalConfig, got {type(config).__name__}")
+        super().__init__(config)
+        c = config
+        self.score = self._score_predictor()
+        unit = c.frame_scale if c.frame == "sensor" else 1.0
+        bounds = ([[c.child_offset / unit] * 2 + [c.child_reach_z / unit]] * (c.children - c.far_children)
+                  + [[c.far_offset / unit] * 2 + [c.far_reach_z / unit]] * c.far_children)
+        self.offsets = ChildOffsets(sum(c.score_edge_channels), c.score_embed, c.up_channels, c.children, bounds,
+                                    scores=c.child_scores)
+
+    def decode(self, x, centre, scale, extra) -> dict:
         local, glob = self.score.features(x, extra)
         score = self.score.head_score(local, glob)
         offsets, child_score = self.offsets(local, glob)
@@ -308,13 +241,17 @@ class MilliPCD(nn.Module):
         return out
 
     @torch.no_grad()
+    def kept_points(self, points, intensity=None, out=None) -> list[torch.Tensor]:
+        return self.surface_points(points, intensity=intensity, out=out)
+
+    @torch.no_grad()
     def surface_points(self, points: torch.Tensor, threshold: float | None = None,
                        intensity: torch.Tensor | None = None, out: dict | None = None) -> list[torch.Tensor]:
-        """Local decoder, inference: for each cloud of ``points [B, N, 3]`` (m) the children of its distinct
-        input points whose score is at least ``threshold`` (default ``config.keep_threshold``, and for the far
-        children ``config.far_keep_threshold`` when set), ``[n_b, 3]``
-        m each (a cloud can keep none). Eval mode is the caller's business. ``out``: this model's forward
-        output for these points when the caller has it already."""
+        """Inference: for each cloud of ``points [B, N, 3]`` (m) the children of its distinct input points
+        whose score is at least ``threshold`` (default ``config.keep_threshold``, and for the far children
+        ``config.far_keep_threshold`` when set), ``[n_b, 3]`` m each (a cloud can keep none). Eval mode is
+        the caller's business. ``out``: this model's forward output for these points when the caller has it
+        already."""
         out = self(points, intensity) if out is None else out
         thr = self.config.keep_threshold if threshold is None else threshold
         clouds = []
@@ -338,40 +275,5 @@ class MilliPCD(nn.Module):
             clouds.append(kids[keep])
         return clouds
 
-    @torch.no_grad()
-    def reconstruct(self, points, seed: int = 0, intensity=None):
-        """Inference: coarse ``points [B, N, 3]`` or ``[N, 3]`` (m, torch or numpy) → dense
-        ``[B, N_out, 3]`` or ``[N_out, 3]``, same type as the input (numpy comes back float32).
 
-        Clouds whose N differs from ``config.input_points`` are resampled to it (without replacement
-        when N is larger, with replacement when smaller), seeded by ``seed``. Runs in eval mode on the
-        model's device and restores the previous mode. The local decoder's output has a size of its own
-        per cloud (:meth:`surface_points`): it returns a list of ``[n_b, 3]`` (a one-element list's item
-        for an ``[N, 3]`` input).
-        """
-        pts, single, is_numpy = as_point_batch(points)
-        inten = None
-        if intensity is not None:
-            inten = torch.as_tensor(np.asarray(intensity, np.float32) if isinstance(intensity, np.ndarray)
-                                    else intensity).reshape(pts.shape[:2])
-        n, want = pts.shape[1], self.config.input_points
-        if n != want:
-            g = torch.Generator().manual_seed(seed)
-            idx = torch.randperm(n, generator=g)[:want] if n > want else torch.randint(n, (want,), generator=g)
-            pts = pts[:, idx]
-            inten = None if inten is None else inten[:, idx]
-        device = next(self.parameters()).device
-        was_training = self.training
-        self.eval()
-        try:
-            x = pts.to(device=device, dtype=torch.float32)
-            inten = None if inten is None else inten.to(device=device, dtype=torch.float32)
-            dense = (self.surface_points(x, intensity=inten) if self.config.decoder == "local"
-                     else self(x, inten)["dense"])
-        finally:
-            self.train(was_training)
-        if self.config.decoder == "local":
-            dense = [d.cpu().numpy() if is_numpy else d.to(points.device) for d in dense]
-            return dense[0] if single else dense
-        out = dense[0] if single else dense
-        return out.cpu().numpy() if is_numpy else out.to(points.device)
+NETWORKS: dict[str, type[MilliPCD]] = {"global": GlobalMilliPCD, "local": LocalMilliPCD}   # decoder -> network

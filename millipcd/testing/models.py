@@ -7,7 +7,7 @@ TINY_MILLIPCD = dict(input_points=64, output_points=128, num_seeds=16, input_see
 
 
 def tiny_millipcd(**kw):
-    """A ``small``-preset MilliPCD of 64 points in, 128 out (``kw``: ModelConfig fields over those)."""
+    """A ``small``-preset MilliPCD of 64 points in, 128 out (``kw``: GlobalConfig fields over those)."""
     from millipcd.model import MilliPCD, preset
 
     return MilliPCD(preset("small", **{**TINY_MILLIPCD, **kw}))

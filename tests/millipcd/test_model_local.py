@@ -87,7 +87,7 @@ def test_local_loss_known_answers():
     parts = local_loss(shifted, points, gt, surface_distance=0.2, child_offset=0.3)
     assert parts["precision"].item() == pytest.approx(0.1, rel=1e-3)
     assert parts["coverage"].item() == pytest.approx(0.1, rel=1e-3)
-    with pytest.raises(ValueError, match="ModelConfig"):
+    with pytest.raises(ValueError, match="LocalConfig"):
         total_loss(out, points, gt)
 
 
