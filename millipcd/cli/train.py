@@ -43,17 +43,17 @@ def _check_model_options(model_options: dict, model: str, preset: str | None) ->
     if model == "deeppoint":
         from millipcd.baselines.deeppoint import DeepPointConfig
 
-        base, whose = DeepPointConfig(), "the model config"
+        base, whose, which = DeepPointConfig(), "the model config", ""
     else:
         from millipcd.model_config import PRESETS
 
-        base = PRESETS.get(preset)   # each preset is a config of its decoder, with that decoder's fields only
-        whose = f"the {base.decoder} decoder's config (--preset {preset})"
+        base = PRESETS[preset or TrainConfig.preset]   # a config of its decoder, with its fields only
+        whose, which = f"the {base.decoder} decoder's config", f"--preset {preset}; "
     names = [f.name for f in dataclasses.fields(base)]
     for key, value in model_options.items():
         if key not in names:
             raise InputError(f"--model-option {key}=...: {key!r} is not a field of {whose} "
-                             f"(fields: {', '.join(names)})")
+                             f"({which}fields: {', '.join(names)})")
         want = type(getattr(base, key, None))
         ok = {bool: lambda v: isinstance(v, bool), int: lambda v: type(v) is int,
               float: lambda v: type(v) in (int, float), str: lambda v: isinstance(v, str),

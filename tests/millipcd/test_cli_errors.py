@@ -170,8 +170,11 @@ def test_model_options_that_make_no_valid_model_are_named(tmp_path, capsys):
     from millipcd.data import write_toy_dataset
 
     data = write_toy_dataset(tmp_path / "ds", n_train=2, n_val=1, input_points=64, output_points=128, seed=0)
-    for option, text in (('input_seeds="abc"', 'input_seeds="abc": expected int'),
-                         ("frame=nosuch", "frame 'nosuch' is not one of")):
+    for option, text in (('children="abc"', 'children="abc": expected int'),
+                         ("frame=nosuch", "frame 'nosuch' is not one of"),
+                         # the default preset's decoder is the local one: the global decoder's fields are not its own
+                         ("ratios=[2,2,2]", "'ratios' is not a field of the local decoder's config (--preset surface; "
+                                            "fields: input_points,")):
         rc = main(["train", "--data", str(data), "-o", str(tmp_path / "r"), "--quiet", "--model-option", option])
         err = capsys.readouterr().err
         assert rc == 1 and len(err.strip().splitlines()) == 1, err
