@@ -39,6 +39,7 @@ print(json.dumps(sorted(m for m in heavy if m in sys.modules)))
     (["hardware", "hardware.ticfg", "hardware.dca1000", "hardware.dca1000_udp", "hardware.tlv", "hardware.iwr6843",
       "hardware.poses", "hardware.clocksync", "hardware.importer", "hardware.grid", "hardware.depthcam"], []),
     (["millipcd.cli.main"], []),                 # building the parser is light too: commands import lazily
+    (["millipcd.model_config", "millipcd.train_config"], []),   # the CLI lists the configs' fields
     (["scenes"], ["scenes", "trimesh"]),         # scenes: trimesh and numpy only
 ])
 def test_light_modules_import_no_torch_sionna_or_mitsuba(modules, allowed):
