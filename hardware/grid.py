@@ -263,3 +263,48 @@ def import_positions(folder, poses, output, config, chirp_order: str = "interlea
 
     _write(output, radar, [reader(f) for f in files], track.world_T_phone, track.t, provenance, overwrite, log)
     return {"output": str(output), "frames": len(files), "poses": str(poses), "chirp_order": chirp_order}
+
+
+def stack_rows(capture, output, rows: int = 2, overwrite: bool = False, log=print) -> Path:
+    """A Capture whose frame k is positions ``rows*k .. rows*k + rows - 1`` of the grid ``capture`` as one
+    frame of a taller virtual array: their channels side by side along the TX axis, the radar's active TX
+    repeated ``rows`` times, copy j moved by 2 j times the step between the positions (in the first one's
+    radar frame), at the first position's pose. Twice the step: moving the board moves its TX and RX, which
+    lengthens the round trip by 2 s sin(angle) for a step s, as moving the TX alone by 2 s does (the far-field
+    phase; the near-field difference is of order s^2 / R). Why: a recording with TX1 and TX3 only has one row of virtual
+    channels, so a single position has no elevation aperture and its frame-mode points spread evenly above
+    and below boresight; two positions half a wavelength apart vertically make the elevated row that TX2
+    gives every frame of the IWR6843ISK the network was trained on (with twice its elevation baseline for a
+    half-wavelength step).
+
+    The stacked positions must be consecutive frames one fixed step apart at the same orientation (the
+    vertical positions of one stop of ``import_grid``); a one-line error names the capture otherwise.
+    adc: complex64 [frame, loop, tx, rx, sample] -> [frame // rows, loop, rows * tx, rx, sample]."""
+    from millipcd.capture import Capture, CaptureWriter
+
+    capture, output = Path(capture), Path(output)
+    with Capture(capture) as cap:
+        poses = np.asarray(cap.world_T_radar)
+        radar, n = cap.radar, cap.num_frames
+        if rows < 1 or n < rows:
+            raise ValueError(f"{capture}: cannot stack {rows} rows of {n} positions")
+        steps = [np.linalg.solve(poses[k], np.append(poses[k + 1, :3, 3], 1.0))[:3]
+                 for k in range(0, n - n % rows) if k % rows != rows - 1]
+        step = steps[0] if steps else np.zeros(3)
+        same_turn = np.allclose(poses[1:, :3, :3], poses[:-1, :3, :3], atol=1e-6)
+        if steps and (not same_turn or not np.allclose(steps, step, atol=1e-5)):
+            raise ValueError(f"{capture}: positions {rows} at a time are not one fixed step apart at one "
+                             f"orientation; stack_rows needs consecutive positions of one grid stop")
+        tx = radar.tx_positions[list(radar.tx_order)]
+        stacked = radar.replace(tx_positions=np.concatenate([tx + 2 * j * step for j in range(rows)]),
+                                tx_order=tuple(range(rows * len(tx))), name=f"{radar.name} ({rows} rows)")
+        prov = {"generator": "hardware.grid.stack_rows", "source": str(capture), "rows": rows,
+                "step_m": [round(float(v), 6) for v in step], "source_provenance": cap.provenance}
+        with CaptureWriter(output, radar=stacked, source=cap.source, provenance=prov, overwrite=overwrite) as w:
+            if cap.ground_truth is not None:
+                w.set_ground_truth(cap.ground_truth)
+            for k in range(n // rows):
+                adc = np.concatenate([cap.adc[rows * k + j] for j in range(rows)], axis=1)
+                w.append(adc, float(cap.t[rows * k]), poses[rows * k])
+    log(f"{output}: {n // rows} frames of {rows} stacked positions written")
+    return output

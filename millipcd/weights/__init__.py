@@ -51,8 +51,9 @@ def pack(src, dst, data_dir=None, model_options: dict | None = None, **card) -> 
     if model_options:
         from millipcd.model import MilliPCD, ModelConfig
 
-        keep["model_config"] = {**keep["model_config"], **model_options}
-        shipped = MilliPCD(ModelConfig.from_dict(keep["model_config"])).state_dict()
+        config = ModelConfig.from_dict(keep["model_config"]).replace(**model_options)   # a field of its decoder
+        keep["model_config"] = config.to_dict()
+        shipped = MilliPCD(config).state_dict()
         if {k: v.shape for k, v in shipped.items()} != {k: v.shape for k, v in state["model"].items()}:
             raise ValueError(f"{src}: model_options {model_options} change the network's weights, not only inference")
     if data_dir is not None:

@@ -174,3 +174,42 @@ def test_vertical_step_focuses_the_chair_best_at_half_a_wavelength(full_capture)
 
     peaks = {r["factor"]: r["peak"] for r in focus_scan(full_capture, "v", [0.8, 1.0, 1.4])}
     assert peaks[1.0] > peaks[0.8] and peaks[1.0] > 1.2 * peaks[1.4]
+
+
+def test_stacked_rows_give_the_elevation_a_single_position_lacks(tmp_path):
+    """TX1 and TX3 only: one position's virtual channels lie in one row, so its image is flat in elevation;
+    two positions half a wavelength apart vertically, stacked by stack_rows, form the two-row array of the
+    IWR6843ISK and the image peaks at the target's elevation (the phase step between the rows)."""
+    from hardware.grid import stack_rows
+    from millipcd.imaging.backprojection import Backprojector
+    from millipcd.imaging.grid import ImagingConfig
+    from millipcd.radar import IWR6843ISK
+    from millipcd.testing.synthetic import write_point_target_capture
+
+    radar = IWR6843ISK.replace(tx_order=(0, 2), num_loops=2)
+    poses = grid_poses(1, 4, GRID_DEFAULTS["step_h"], HALF_WAVELENGTH_62GHZ).reshape(-1, 4, 4)
+    el = np.radians(12.0)
+    target = 2.0 * np.array([np.cos(el), 0.0, np.sin(el)])
+    src = write_point_target_capture(tmp_path / "grid.capture.h5", radar, target[None], poses)
+    out = stack_rows(src, tmp_path / "rows.capture.h5", log=lambda *_: None)
+    cfg = ImagingConfig(r_max=3.0)
+    with Capture(src) as one, Capture(out) as two:
+        assert two.num_frames == 2 and two.radar.num_tx == 4
+        assert np.allclose(two.radar.tx_positions[2:] - two.radar.tx_positions[:2], [0, 0, 2 * HALF_WAVELENGTH_62GHZ])
+        assert np.array_equal(two.adc[1][:, 2:], one.adc[3])          # frame 1's upper row is position 3
+        for cap, flat in ((one, True), (two, False)):
+            bp = Backprojector(cap.radar, cfg)
+            mag = bp.image(cap.adc[:1])[0][0].numpy()                      # [Nr, Na, Ne]
+            r, a, _ = np.unravel_index(np.argmax(mag), mag.shape)
+            profile = mag[r, a]                                            # over elevation
+            els = np.degrees(bp.grid.elevations)
+            if flat:
+                assert profile.min() > 0.9 * profile.max()
+            else:
+                assert abs(els[np.argmax(profile)] - 12.0) <= np.diff(els).max()
+                assert profile.min() < 0.5 * profile.max()
+    # two stops of three positions: the second pair would join the top of stop 1 to the bottom of stop 2
+    odd = write_point_target_capture(tmp_path / "odd.capture.h5", radar, target[None],
+                                     grid_poses(2, 3, GRID_DEFAULTS["step_h"], HALF_WAVELENGTH_62GHZ).reshape(-1, 4, 4))
+    with pytest.raises(ValueError, match="odd.capture.h5: positions 2 at a time are not one fixed step apart"):
+        stack_rows(odd, tmp_path / "pairs.capture.h5", log=lambda *_: None)
