@@ -2,18 +2,20 @@
 materials, the tracer or the receiver changed: which of them sets the statistics that miss the real recording.
 
 ``millipcd.workflows.real_grid.simulate_grid`` traces one keyframe per 16 positions (the middle one) and
-synthesises every position from its paths; this does the same for ``--per`` positions of each block of 16
-(4: 48 of the 192), in memory, at the real capture's poses (``--capture``, the ``scan.capture.h5`` that
-``examples/real_grid_scan.sh`` writes). Variants (``--variants``, comma-separated):
+synthesises every position from its paths; this runs the same loop (``sim.simulate.keyframe_blocks``, the same
+seeds) for ``--per`` positions of each block of 16 (4: 48 of the 192), in memory, at the real capture's poses
+(``--capture``, the ``scan.capture.h5`` that ``examples/real_grid_scan.sh`` writes). Variants (``--variants``,
+comma-separated):
 
-- ``base``: as ``simulate_grid`` (20000 rays, depth 2, Sionna's diffuse, the default receiver);
+- ``base``: 20000 rays, depth 2, Sionna's diffuse, the default receiver;
 - ``no_floor``: the receiver's static floor off (what the scene alone gives);
 - ``no_chair_metal``, ``no_chair``: the office chair in front without its metal parts, or without it;
 - ``scatter_xK``: every material's scattering coefficient times K (at most 1);
 - ``depth_N``: the tracer's ``max_depth`` N, receiver floor off;
 - ``fixed``: the training simulator's path set (``SimConfig.diffuse = "fixed"``: world-fixed diffuse
   points of ``sim.hidden`` instead of Sionna's single-bounce diffuse paths, plus hidden scatter and
-  through-wall image returns); ``fixed_scatter_xK``: that with the coefficients times K.
+  through-wall image returns), the path set ``simulate_grid`` (``hw grid-scan``) simulates: at ``--per 16``
+  and the same rays its frames are that capture's; ``fixed_scatter_xK``: that with the coefficients times K.
 
 Prints, per variant, the ``adcstats`` statistics (median over frames), the per-chirp peak's level and place,
 the paths of the first keyframe and the run's wall time; ends with one JSON line.
@@ -63,40 +65,30 @@ def office(variant: str):
 
 
 def run(variant, radar, room_poses, per: int, rays: int) -> dict:
-    import torch
-
     from sim.fmcw import FrontEnd, Synthesizer
     from sim.hidden import HiddenScatterers
     from sim.raytrace import RoomTracer, TraceOptions
     from sim.receiver import Receiver, noise_rms_for
-    from sim.simulate import SimConfig, keyframe_paths
+    from sim.simulate import SimConfig, keyframe_blocks
     from millipcd.imaging import adcstats
 
     depth = int(variant.split("depth_")[1]) if variant.startswith("depth_") else 2
     floor = not (variant == "no_floor" or variant.startswith("depth_"))
     fixed = variant.startswith("fixed")
     room = office(variant)
-    options = TraceOptions(rays=rays, max_depth=depth)
-    tracer = RoomTracer(room, radar.center_frequency, options)
-    hidden = HiddenScatterers(room, tracer, spacing=0.08, seed=0) if fixed else None
+    # the training simulator's path set (SimConfig() defaults) or, without it, the paths as Sionna traces them
+    config = SimConfig(trace=TraceOptions(rays=rays, max_depth=depth)) if fixed else SimConfig(
+        trace=TraceOptions(rays=rays, max_depth=depth), diffuse="sionna", hidden=False, through_wall=False)
+    tracer = RoomTracer(room, radar.center_frequency, config.trace)
+    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if fixed else None
     syn = Synthesizer(radar, FrontEnd(adc_noise_rms=noise_rms_for(radar.sample_rate), receiver=Receiver(floor=floor)))
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
     frames, n_paths = [], []
     t0 = time.time()
-    try:
-        for key in range(8, len(room_poses), 16):
-            paths = tracer.trace(room_poses[key, :3, 3], seed=int(key))
-            if fixed:   # as sim.simulate with SimConfig() defaults
-                paths, _ = keyframe_paths(paths, hidden, room_poses[key], SimConfig(trace=options))
-            n_paths.append(len(paths))
-            for f in range(key - 8, min(key + 8, len(room_poses)), 16 // per):
-                g = torch.Generator().manual_seed(int(f))
-                frames.append(syn.frame(paths, room_poses[f], np.zeros(3), generator=g))
-    finally:
-        torch.set_num_threads(threads)
+    for _, paths, _, adc in keyframe_blocks(tracer, hidden, syn, room_poses, config, 16, stride=16 // per):
+        n_paths.append(len(paths))
+        frames.append(adc)
     wall = time.time() - t0
-    x = np.stack(frames)
+    x = np.concatenate(frames)
     st = [adcstats.all_stats(f) for f in x]
     per_chirp = (np.abs(adcstats.range_spectrum(x)) ** 2).reshape(-1, x.shape[-1])
     top = np.bincount(per_chirp.argmax(-1), minlength=x.shape[-1])

@@ -157,6 +157,37 @@ def _trace_seed(seed: int, block: int) -> int:
     return int(np.random.SeedSequence([seed, block]).generate_state(1)[0] % (2 ** 31))
 
 
+def keyframe_blocks(tracer, hidden: HiddenScatterers | None, syn: Synthesizer, room_T_radar, config: SimConfig,
+                    keyframe_every: int, stride: int = 1):
+    """The keyframe loop at given poses of a radar that stands still at each (a grid scan; ``simulate`` runs
+    the handheld walk's, threaded and resumable): for each block of ``keyframe_every`` consecutive poses of
+    ``room_T_radar`` float64 [F, 4, 4] (the room's frame), one trace at the block's middle pose (``tracer``,
+    seeded by ``config.seed`` and the block's first index), that keyframe's path set (``keyframe_paths``;
+    ``hidden=None``: the paths as traced), and every ``stride``-th pose of the block synthesised from it at its
+    own pose (``syn``, zero velocity, noise per ``config.noise`` seeded per frame as in ``simulate``). Yields
+    (key index, paths, frames: range of pose indices, adc complex64 [len(frames), loop, tx, rx, sample]); torch
+    runs on one thread meanwhile (tiny tensors: one thread is faster than two on a shared machine)."""
+    import torch
+
+    poses = np.asarray(room_T_radar, dtype=np.float64)
+    n = len(poses)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for a in range(0, n, keyframe_every):
+            block = range(a, min(a + keyframe_every, n))
+            key = block[len(block) // 2]
+            paths = tracer.trace(poses[key, :3, 3], seed=int(config.seed * 100003 + a))
+            paths, _ = keyframe_paths(paths, hidden, poses[key], config)
+            frames = block[::stride]
+            adc = np.stack([syn.frame(paths, poses[f], np.zeros(3), noise=config.noise,
+                                      generator=torch.Generator().manual_seed(_noise_seed(config.seed, f)))
+                            for f in frames])
+            yield key, paths, frames, adc
+    finally:
+        torch.set_num_threads(threads)
+
+
 def visible_ground_truth(room, poses, fov, max_range) -> np.ndarray | None:
     """float32 [M, 3]: the room's ground-truth points visible from any pose (None if the room has none)."""
     if room.ground_truth is None:

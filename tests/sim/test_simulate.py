@@ -214,3 +214,37 @@ def test_default_scan_facing_the_drywall_images_the_hidden_cabinet(tmp_path):
             & (xyz[:, 2] > 0) & (xyz[:, 2] < 2.0)
         counts[name] = int(on_cabinet.sum())
     assert counts["default"] >= 10 and counts["default"] > 1.5 * counts["no_image_returns"]   # measured 22 and 10
+
+
+def test_keyframe_blocks_at_standing_poses(plate_room):
+    """The grid-scan keyframe loop: one trace per block at its middle pose, and each frame a function of its own
+    pose and index only, so every other frame (what benchmarks/grid_variants.py synthesises) is the full run's."""
+    import torch
+
+    from millipcd.radar import IWR6843ISK
+    from scenes import load as load_room
+    from sim.fmcw import Synthesizer
+    from sim.raytrace import RoomTracer, TraceOptions
+    from sim.simulate import keyframe_blocks
+
+    radar = IWR6843ISK.replace(num_loops=2)
+    room = load_room(plate_room(2.0))
+    config = SimConfig(trace=TraceOptions(rays=20_000, diffuse=False), seed=4)
+    tracer = RoomTracer(room, radar.center_frequency, config.trace)
+    syn = Synthesizer(radar)
+    poses = np.repeat(np.eye(4)[None], 7, axis=0)
+    poses[:, 1, 3] = 0.0024 * np.arange(7)           # a vertical line of lambda/2 steps, the plate 2 m ahead
+    threads = torch.get_num_threads()
+    full = list(keyframe_blocks(tracer, None, syn, poses, config, 4))
+    assert torch.get_num_threads() == threads
+    assert [b[0] for b in full] == [2, 5] and [list(b[2]) for b in full] == [[0, 1, 2, 3], [4, 5, 6]]
+    adc = np.concatenate([b[3] for b in full])
+    assert adc.shape == (7, *radar.frame_shape) and adc.dtype == np.complex64
+    half = np.concatenate([b[3] for b in keyframe_blocks(tracer, None, syn, poses, config, 4, stride=2)])
+    np.testing.assert_array_equal(half, adc[[0, 2, 4, 6]])
+    # the plate's return: the range peak at 2 m (within a bin)
+    from millipcd.imaging import range_fft
+
+    prof, _ = range_fft(adc[3], radar, pad=1)
+    k = int(np.argmax(np.abs(prof[0, 0, 0])))
+    assert abs(k - radar.beat_frequency(2.0) / radar.sample_rate * radar.num_samples) <= 1.0
