@@ -14,8 +14,10 @@ comma-separated):
 - ``depth_N``: the tracer's ``max_depth`` N, receiver floor off;
 - ``fixed``: the training simulator's path set (``SimConfig.diffuse = "fixed"``: world-fixed diffuse
   points of ``sim.hidden`` instead of Sionna's single-bounce diffuse paths, plus hidden scatter and
-  through-wall image returns), the path set ``simulate_grid`` (``hw grid-scan``) simulates: at ``--per 16``
-  and the same rays its frames are that capture's; ``fixed_scatter_xK``: that with the coefficients times K.
+  through-wall image returns), the path set ``simulate_grid`` (``hw grid-scan``) simulates: at ``--per 16``,
+  the same rays and the room read from the folder that grid-scan saves, its frames are that ``sim.capture.h5``'s
+  bit for bit (the room built in memory, as here, gives samples 0.8 % apart on the 3 x 16 grid at 5000 rays);
+  ``fixed_scatter_xK``: that with the coefficients times K.
 
 Prints, per variant, the ``adcstats`` statistics (median over frames), the per-chirp peak's level and place,
 the paths of the first keyframe and the run's wall time; ends with one JSON line.
