@@ -90,3 +90,20 @@ def test_a_narrow_room_whose_walk_doubles_back():
     assert points_in_polygon(traj.world_T_radar[:, :2, 3], room.floor_polygon).all()
     steps = np.linalg.norm(np.diff(traj.world_T_radar[:, :3, 3], axis=0), axis=1)
     assert steps.max() < 2.0 / 50   # at most 2 m/s
+
+
+def test_height_range_places_the_radar_and_rejects_a_band_it_cannot_hold(room):
+    low = handheld_trajectory(room, seconds=10, fps=50, seed=3, style=HandheldStyle(height_range=(0.5, 0.8)))
+    z = low.world_T_radar[:, 2, 3]
+    assert z.min() >= 0.5 - 0.01 and z.max() <= 0.8 + 0.01
+    assert HandheldStyle(height_range=[0.5, 1.8]).height_range == (0.5, 1.8)   # JSON lists become the tuple
+    for bad in ((1.0,), (0.05, 1.0), (1.0, 1.1)):
+        with pytest.raises(ValueError, match="height_range"):
+            HandheldStyle(height_range=bad)
+
+
+def test_dataset_build_passes_the_height_band_to_the_simulator():
+    from millipcd.workflows.dataset import BuildConfig, sim_config
+
+    cfg = BuildConfig.from_dict({**BuildConfig().to_dict(), "sim": {"style": {"height_range": [0.5, 1.8]}}})
+    assert sim_config(cfg, seed=1).style.height_range == (0.5, 1.8)

@@ -72,7 +72,7 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
         # 3. the shipped network on the capture
         if network:
             t0 = time.time()
-            dense, info = _network_cloud(cap, checkpoint, seed)
+            dense, info = _network_cloud(cap, checkpoint, seed, out)
             dense.save(out / "dense.ply")
             clouds["dense"] = dense.xyz
             metrics["dense"] = cloud_metrics(crop(dense.xyz), depth, with_emd=False)
@@ -108,9 +108,11 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
     return metrics
 
 
-def _network_cloud(cap, checkpoint, seed: int):
+def _network_cloud(cap, checkpoint, seed: int, out: Path):
     """(dense PointCloud in the capture's world frame, info: the checkpoint and the reconstruction's figures) of
     the network (``checkpoint``, default the shipped weights) at its own patch settings."""
+    from hardware.grid import stack_rows
+    from millipcd.capture import Capture
     from millipcd.model import load_checkpoint
     from millipcd.reconstruct import reconstruct_capture
     from millipcd.weights import default_checkpoint, patch_settings
@@ -118,10 +120,21 @@ def _network_cloud(cap, checkpoint, seed: int):
     ckpt = Path(checkpoint) if checkpoint else default_checkpoint()
     model, _ = load_checkpoint(ckpt)
     settings = patch_settings(ckpt)
-    # the network takes per-position (frame-mode) coarse points, as in training, not the aperture image
-    dense, info = reconstruct_capture(cap, model, poses=settings["poses"], seed=seed, progress=False,
-                                      input_max_range=settings["input_max_range"])
-    return dense, {"checkpoint": str(ckpt), **info}
+    # The network takes per-position (frame-mode) coarse points, as in training, not the aperture image. With
+    # one row of virtual channels (TX1 and TX3) a position has no elevation aperture, so two vertically adjacent
+    # positions are imaged as one frame of a two-row array, as every frame of the ISK it was trained on is.
+    kw = dict(poses=settings["poses"], seed=seed, progress=False, input_max_range=settings["input_max_range"])
+    if len(set(np.round(cap.radar.virtual_positions[:, 2], 6))) > 1:
+        dense, info = reconstruct_capture(cap, model, **kw)
+        return dense, {"checkpoint": str(ckpt), "stacked_rows": 1, **info}
+    rows_path = out / ".rows.capture.h5"
+    try:
+        stack_rows(cap.path, rows_path, overwrite=True, log=lambda *_: None)
+        with Capture(rows_path) as rows:
+            dense, info = reconstruct_capture(rows, model, **kw)
+    finally:
+        rows_path.unlink(missing_ok=True)
+    return dense, {"checkpoint": str(ckpt), "stacked_rows": 2, **info}
 
 
 def _simulate_office(out: Path, radar, poses, seed: int, rays: int) -> tuple[Path, dict]:
