@@ -3,10 +3,14 @@
 Per-frame imaging (``millipcd.imaging.pipeline``) sums the virtual channels of one frame and merges the
 frames' detections. Here every channel of every frame is one element of a single array: for voxel p and
 channel (frame f, TX slot i, RX j), with tx and rx the antenna positions moved by the frame's
-``world_T_radar``, the (loop-averaged, phase-centred, zero-padded) range profile is sampled at
-d = (|p - tx| + |p - rx|) / 2, multiplied by w(d) exp(-j 4 pi d / lambda) and summed over all channels.
-That is Algorithm 1 with the aperture of the whole scan; it needs poses accurate to a fraction of a
+``world_T_radar``, Algorithm 1 of :mod:`millipcd.imaging.bpcore` (the core ``Backprojector`` uses too)
+samples the channel's range profile at d = (|p - tx| + |p - rx|) / 2, multiplies it by
+w(d) a_v exp(-j 4 pi d / lambda) and sums over all channels. It needs poses accurate to a fraction of a
 wavelength (4.8 mm), so it is for a rail or a grid, not a handheld phone track.
+
+The operator is too large to keep (voxels x channels x 2), so its rows are made (float64) and applied
+(float32) one chunk of voxels at a time; detection decides in float64 (``bpcore.detect_exact``), so the
+points are those of the float64 image (``image_aperture(..., exact=True)``).
 
 The image lives on a polar grid (``PolarGrid``) in a reference frame ``ref_T_world`` (default the world
 frame; ``hw import-grid`` makes the world the radar frame at the centre of the grid). Detection follows
@@ -16,17 +20,16 @@ frame; ``hw import-grid`` makes the world the radar frame at the centre of the g
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
+from millipcd.imaging import bpcore
 from millipcd.imaging.grid import ImagingConfig, PolarGrid
-from millipcd.imaging.range import torch_range_spectrum
 from millipcd.pointcloud import PointCloud
 from millipcd.radar import RadarConfig
-from millipcd.rangefft import make_window, range_axis
+from millipcd.rangefft import range_axis
 
 
 @dataclass
@@ -44,25 +47,32 @@ class ApertureImage:
     magnitude: np.ndarray
     snr: np.ndarray
     channels: int
+    # float64 decisions for a float32 image: (sigma [1], level [1], RowBounds, exact_at); None: decide on the arrays
+    float64_decisions: tuple | None = field(default=None, repr=False)
+
+    def _detect(self, config: ImagingConfig | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(magnitude, snr, point mask) [Nr, Na, Ne]: the float64 values at the points where they were computed."""
+        cfg = config or ImagingConfig()
+        mag = torch.tensor(self.magnitude).reshape(1, -1)
+        snr = torch.tensor(self.snr).reshape(1, -1)
+        if self.float64_decisions is None:
+            keep = bpcore.detect(mag.reshape((1,) + self.grid.shape), snr.reshape((1,) + self.grid.shape), cfg)
+        else:
+            keep = bpcore.detect_exact(mag, snr, *self.float64_decisions[:3], cfg, self.float64_decisions[3])
+        return tuple(x.reshape(self.grid.shape).numpy() for x in (mag, snr, keep))
 
     def detect(self, config: ImagingConfig | None = None) -> np.ndarray:
-        """bool [Nr, Na, Ne]: voxels that pass the three rules of ``ImagingConfig``."""
-        cfg = config or ImagingConfig()
-        mag = torch.as_tensor(self.magnitude)
-        keep = torch.as_tensor(self.snr) >= 10 ** (cfg.snr_db / 20)
-        keep &= mag >= mag.max() * 10 ** (-cfg.dynamic_range_db / 20)
-        if cfg.peaks:
-            pooled = torch.nn.functional.max_pool3d(mag[None, None], 3, stride=1, padding=1)[0, 0]
-            keep &= mag >= pooled
-        return keep.numpy()
+        """bool [Nr, Na, Ne]: voxels that pass the three rules of ``ImagingConfig`` (decided in float64)."""
+        return self._detect(config)[2]
 
     def points(self, config: ImagingConfig | None = None) -> PointCloud:
-        """Detected voxels as a PointCloud in the reference frame (attributes intensity, snr_db)."""
-        keep = self.detect(config)
+        """Detected voxels as a PointCloud in the reference frame (attributes intensity, snr_db: float64's,
+        rounded to float32)."""
+        mag, snr, keep = self._detect(config)
         xyz = self.grid.points()[keep]
         return PointCloud(xyz.astype(np.float32), {
-            "intensity": self.magnitude[keep].astype(np.float32),
-            "snr_db": (20 * np.log10(np.maximum(self.snr[keep], 1e-30))).astype(np.float32)})
+            "intensity": mag[keep].astype(np.float32),
+            "snr_db": (20 * np.log10(np.maximum(snr[keep], 1e-30))).astype(np.float32)})
 
 
 def channel_positions(radar: RadarConfig, world_T_radar, ref_T_world=None) -> tuple[np.ndarray, np.ndarray]:
@@ -77,26 +87,14 @@ def channel_positions(radar: RadarConfig, world_T_radar, ref_T_world=None) -> tu
 
 
 def aperture_taper(tx: np.ndarray, rx: np.ndarray, kind: str = "hann") -> np.ndarray:
-    """float64 [F*T*R] weights summing to 1: a separable Hann taper over the extent of the channels'
-    phase centres (tx+rx)/2 in y and in z (the aperture's sidelobes from -13 dB to about -30 dB)."""
-    c = ((tx[:, :, None, :] + rx[:, None, :, :]) / 2).reshape(-1, 3)
-    w = np.ones(len(c))
-    if kind == "hann":
-        for k in (1, 2):
-            u = np.unique(np.round(c[:, k], 6))
-            if len(u) < 3:
-                continue
-            lo, hi = c[:, k].min(), c[:, k].max()
-            step = np.min(np.diff(u))
-            w *= 0.5 - 0.5 * np.cos(2 * np.pi * (c[:, k] - lo + step) / (hi - lo + 2 * step))
-    elif kind != "none":
-        raise ValueError(f"aperture taper must be hann or none (got {kind!r})")
-    return w / w.sum()
+    """float64 [F*T*R] weights summing to 1: ``bpcore.hann_taper`` over the channels' phase centres (tx+rx)/2,
+    separable in y and in z (the aperture's sidelobes from -13 dB to about -31 dB)."""
+    return bpcore.hann_taper(((tx[:, :, None, :] + rx[:, None, :, :]) / 2).reshape(-1, 3), kind)
 
 
 def image_aperture(adc, world_T_radar, radar: RadarConfig, config: ImagingConfig | None = None,
-                   grid: PolarGrid | None = None, ref_T_world=None, taper: str = "hann", device="cpu",
-                   voxel_chunk: int = 4096) -> ApertureImage:
+                   grid: PolarGrid | None = None, ref_T_world=None, taper: str | None = None, device="cpu",
+                   voxel_chunk: int = 2048, exact: bool = False) -> ApertureImage:
     """One coherent image from all frames of ``adc``.
 
     Args:
@@ -105,59 +103,66 @@ def image_aperture(adc, world_T_radar, radar: RadarConfig, config: ImagingConfig
         config: range window, padding, loop handling and amplitude weight (``ImagingConfig``); its grid
             fields define the grid unless ``grid`` is given.
         ref_T_world: float64 [4, 4] the image's frame (default: the world frame).
-        taper: "hann" (separable over the aperture's y and z extent) or "none".
+        taper: "hann" (separable over the aperture's y and z extent) or "none"; default ``config.array_taper``.
+        exact: sum in float64 (the reference the float32 image's float64 decisions equal).
     """
     cfg = config or ImagingConfig()
     grid = grid or PolarGrid.from_config(radar, cfg)
     dev = torch.device(device)
-    x = torch.as_tensor(np.asarray(adc)).to(dev, torch.complex64)
-    if x.ndim != 5:
-        raise ValueError(f"adc must be [frame, loop, tx, rx, sample], got shape {tuple(x.shape)}")
-    x = x.mean(dim=1) if cfg.loops == "mean" else x[:, 0]                       # [F, T, R, N]
-    f_, t_, r_, n = x.shape
-    m = n * cfg.pad
-    w = make_window(cfg.window, n)
-    prof = torch_range_spectrum(x, cfg.window, cfg.pad, centre=True)
-    prof = prof.reshape(-1, m)                                                 # [V, M], V = F*T*R
-    sigma = float(prof.abs().median()) / math.sqrt(math.log(2))
-    flat = torch.cat([prof.reshape(-1), torch.zeros(1, dtype=prof.dtype, device=dev)])
+    prof = bpcore.range_profiles(adc, cfg, dev)                                # [F, T, R, M] complex128
+    f_, t_, r_, m = prof.shape
+    flat = prof.reshape(1, -1)                                                 # [1, V*M], V = F*T*R
+    sigma, level = bpcore.noise_floor(flat)
     tx, rx = channel_positions(radar, world_T_radar, ref_T_world)
     if tx.shape[0] != f_:
         raise ValueError(f"{tx.shape[0]} poses for {f_} frames")
-    tx_t = torch.as_tensor(tx, dtype=torch.float32, device=dev)                # [F, T, 3]
-    rx_t = torch.as_tensor(rx, dtype=torch.float32, device=dev)                # [F, R, 3]
-    wts = torch.as_tensor(aperture_taper(tx, rx, taper), dtype=torch.float32, device=dev)   # [V]
+    wts = aperture_taper(tx, rx, cfg.array_taper if taper is None else taper)  # [V]
     bin_width = float(range_axis(radar, cfg.pad)[1])
-    k_phase = 4 * np.pi / radar.wavelength
-    rho = float(np.sum(w ** 2 * np.cos(2 * np.pi * (np.arange(n) - (n - 1) / 2) / m)) / np.sum(w ** 2))
-    base = (torch.arange(f_ * t_ * r_, device=dev) * m)                        # [V]
-    # float32 distances: 0.5 um at 4 m, 1e-3 rad of phase
-    pts = torch.as_tensor(grid.points().reshape(-1, 3), dtype=torch.float32, device=dev)
-    mag = torch.empty(len(pts), dtype=torch.float32)
-    norm = torch.empty(len(pts), dtype=torch.float32)
+    rho = bpcore.bin_correlation(cfg.window, radar.num_samples, cfg.pad)
+    base = np.arange(f_ * t_ * r_) * m                                         # [V]
+    pts = grid.points().reshape(-1, 3)
+    x32 = flat[0].to(torch.complex64)
+
+    def rows(p):
+        """The rows of voxels p [P, 3]: (flat bin indices [P, V, 2], weights complex128 [P, V, 2], norm [P])."""
+        i0, frac, corr = bpcore.channel_terms(bpcore.distances(p, tx, rx), bin_width, m, radar.wavelength,
+                                              cfg.amplitude, wts)
+        idx = (base[None] + i0)[..., None] + np.arange(2)
+        return idx, bpcore.interpolation(corr, frac), bpcore.noise_norm(corr, frac, rho)
+
+    mag = torch.empty(len(pts), dtype=torch.float64 if exact else torch.float32)
+    norm = np.empty(len(pts))
+    l1 = np.empty(len(pts))
     for a in range(0, len(pts), voxel_chunk):
-        p = pts[a:a + voxel_chunk]                                             # [P, 3]
-        d_tx = torch.cdist(p, tx_t.reshape(-1, 3)).reshape(len(p), f_, t_)     # [P, F, T]
-        d_rx = torch.cdist(p, rx_t.reshape(-1, 3)).reshape(len(p), f_, r_)     # [P, F, R]
-        d = ((d_tx[..., :, None] + d_rx[..., None, :]) * 0.5).reshape(len(p), -1)   # [P, V]
-        b = d / bin_width
-        i0 = torch.floor(b)
-        frac = b - i0
-        idx = base[None] + i0.long().clamp_(0, m - 2)
-        s = torch.lerp(flat[idx], flat[idx + 1], frac.to(torch.complex64))    # [P, V] complex64
-        if cfg.amplitude == "paper":
-            amp = 1.0 / (4 * np.pi * d ** 2)
-        elif cfg.amplitude == "compensated":
-            amp = d * d
+        idx, vals, norm[a:a + voxel_chunk] = rows(pts[a:a + voxel_chunk])
+        l1[a:a + voxel_chunk] = np.abs(vals).reshape(len(vals), -1).sum(1)
+        idx = torch.as_tensor(idx, device=dev)
+        if exact:
+            s = _dot(torch.as_tensor(vals, device=dev), flat[0][idx])
         else:
-            amp = torch.ones_like(d)
-        amp = amp * wts[None]
-        corr = torch.polar(amp, -k_phase * d)                                  # [P, V]
-        mag[a:a + voxel_chunk] = (s * corr).sum(1).abs().cpu()
-        gain = 1 - 2 * (1 - rho) * frac * (1 - frac)                           # (1-f)^2 + f^2 + 2 f (1-f) rho
-        norm[a:a + voxel_chunk] = torch.sqrt((amp * amp * gain).sum(1)).cpu()
-    snr = mag / (sigma * norm + 1e-30)
-    return ApertureImage(grid, mag.reshape(grid.shape).numpy(), snr.reshape(grid.shape).numpy(), int(f_ * t_ * r_))
+            s = _dot(torch.as_tensor(vals, dtype=torch.complex64, device=dev), x32[idx])
+        mag[a:a + voxel_chunk] = s.abs().cpu()
+    norm32 = torch.as_tensor(norm, dtype=torch.float32)
+    snr = bpcore.snr_of(mag[None], sigma.cpu(), norm32)[0]
+    channels = int(f_ * t_ * r_)
+    if exact:
+        return ApertureImage(grid, mag.float().reshape(grid.shape).numpy(), snr.float().reshape(grid.shape).numpy(),
+                             channels)
+
+    def exact_at(fi, vox):
+        """float64 (mag, snr), rounded to float32 [K], of voxels ``vox`` [K] (of the one image: fi is 0)."""
+        idx, vals, _ = rows(pts[vox.numpy()])
+        s = _dot(torch.as_tensor(vals, device=dev), flat[0][torch.as_tensor(idx, device=dev)]).cpu()
+        return s.abs().float(), (s.abs() / (sigma.cpu()[0] * norm32[vox].double() + 1e-30)).float()
+
+    bounds = bpcore.RowBounds.of(grid.shape, norm32, torch.as_tensor(l1), terms=2 * channels)
+    return ApertureImage(grid, mag.reshape(grid.shape).numpy(), snr.reshape(grid.shape).numpy(), channels,
+                         float64_decisions=(sigma.cpu(), level.cpu(), bounds, exact_at))
+
+
+def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """[P]: sum_k a_k b_k of each row of a, b [P, V, 2] (a batched product: 3x faster than a reduction)."""
+    return (a.reshape(len(a), 1, -1) @ b.reshape(len(b), -1, 1)).reshape(len(a))
 
 
 def sharpness(image: np.ndarray) -> float:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from millipcd.imaging import Backprojector, ImagingConfig, PointCloud, image_capture, range_fft
+from millipcd.imaging import Backprojector, ImagingConfig, PointCloud, bpcore, image_capture, range_fft
 from millipcd.testing.reference_imaging import backproject_reference
 from millipcd.radar import C, IWR6843ISK
 from millipcd.testing.synthetic import look_at, point_target_adc, write_point_target_capture
@@ -166,7 +166,7 @@ def test_sparse_local_maximum_equals_dense_max_pool():
     mag = torch.as_tensor(rng.random((2,) + bp.grid.shape), dtype=torch.float32)
     candidates = mag > 0.7
     dense = candidates & (mag >= torch.nn.functional.max_pool3d(mag[:, None], 3, stride=1, padding=1)[:, 0])
-    sparse = candidates & bp._is_local_max(mag, candidates)
+    sparse = bpcore.is_local_max(mag, candidates)
     assert int(dense.sum()) > 100
     assert torch.equal(dense, sparse)
 
@@ -187,11 +187,11 @@ def test_float32_image_detects_what_the_float64_image_does(room_frames):
     keep64 = bp.detect(mag64, snr64)
     mag32, snr32 = bp.image(room_frames)
     # float32 differs, within the error bound that image_detect's margins rest on
-    from millipcd.imaging.backprojection import _GAMMA, _U
+    from millipcd.imaging.bpcore import _U
 
     level = bp.profiles(room_frames).reshape(len(room_frames), -1).abs().max(dim=1).values
     err = (mag32 - mag64).abs().reshape(len(room_frames), -1).double()
-    bound = _GAMMA * level[:, None] * bp._l1[None].double() + 4 * _U * mag64.reshape(len(room_frames), -1)
+    bound = bp._rows.gamma * level[:, None] * bp._l1[None].double() + 4 * _U * mag64.reshape(len(room_frames), -1)
     assert (err > 0).any() and bool((err <= bound).all())
     mag, snr, keep = bp.image_detect(room_frames)
     assert int(keep64.sum()) > 200
@@ -226,7 +226,7 @@ def test_neighbour_maximum_excludes_the_voxel_itself():
     mag = torch.as_tensor(rng.random((2,) + bp.grid.shape), dtype=torch.float32)
     fi = torch.tensor([0, 1, 1, 0])
     vox = torch.tensor([0, 5, bp.grid.size - 1, 31 * 9 * 7 + 9 * 4 + 3])
-    nb = bp._neighbour_max(mag, fi, vox)
+    nb = bpcore.neighbour_max(mag, fi, vox)
     padded = np.pad(mag.numpy(), ((0, 0), (1, 1), (1, 1), (1, 1)), constant_values=-np.inf)
     for k in range(len(fi)):
         r, a, e = np.unravel_index(int(vox[k]), bp.grid.shape)
