@@ -154,7 +154,8 @@ def image_aperture(adc, world_T_radar, radar: RadarConfig, config: ImagingConfig
         s = torch.empty(len(vox), dtype=torch.complex128)
         for a in range(0, len(vox), voxel_chunk):
             idx, vals, _ = rows(pts[vox[a:a + voxel_chunk].numpy()])
-            s[a:a + voxel_chunk] = _dot(torch.as_tensor(vals, device=dev), flat[0][torch.as_tensor(idx, device=dev)]).cpu()
+            idx = torch.as_tensor(idx, device=dev)
+            s[a:a + voxel_chunk] = _dot(torch.as_tensor(vals, device=dev), flat[0][idx]).cpu()
         return s.abs().float(), (s.abs() / (sigma.cpu()[0] * norm32[vox].double() + 1e-30)).float()
 
     bounds = bpcore.RowBounds.of(grid.shape, norm32, torch.as_tensor(l1), terms=2 * channels)

@@ -127,7 +127,10 @@ def channel_terms(d: np.ndarray, bin_width: float, m: int, wavelength: float, am
 
 def interpolation(corr: np.ndarray, frac: np.ndarray) -> np.ndarray:
     """complex128 [P, V, 2]: the weights of bins i0 and i0 + 1, corr (1 - frac) and corr frac."""
-    return np.stack([corr * (1 - frac), corr * frac], axis=-1)
+    out = np.empty(corr.shape + (2,), dtype=np.complex128)   # written in place: np.stack costs a copy
+    np.multiply(corr, 1 - frac, out=out[..., 0])
+    np.multiply(corr, frac, out=out[..., 1])
+    return out
 
 
 def noise_norm(corr: np.ndarray, frac: np.ndarray, rho: float) -> np.ndarray:

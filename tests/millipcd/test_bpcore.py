@@ -83,7 +83,8 @@ def test_aperture_points_are_the_float64_images():
     ref = image_aperture(adc, poses, RADAR, cfg, exact=True)
     err = np.abs(im.magnitude.astype(np.float64) - ref.magnitude)
     sigma, level, rows, _ = im.float64_decisions
-    bound = rows.gamma * float(level[0]) * rows.l1.double().numpy().reshape(im.grid.shape) + 4 * bpcore._U * ref.magnitude
+    l1 = rows.l1.double().numpy().reshape(im.grid.shape)
+    bound = rows.gamma * float(level[0]) * l1 + 4 * bpcore._U * ref.magnitude
     assert (err > 0).any() and (err <= bound).all()
     for det in (cfg, cfg.replace(dynamic_range_db=30.0)):
         keep = im.detect(det)
