@@ -52,7 +52,7 @@ class ImagingConfig:
     el_limits: tuple[float, float] = (-30.0, 30.0)
     el_step: float = 7.5
     window: str = "hann"
-    array_taper: str = "hann"           # weights across the virtual array's azimuth extent ("hann" | "none")
+    array_taper: str = "hann"           # Hann over the aperture's y, z extents ("hann" | "none"; bpcore.hann_taper)
     pad: int = 4                        # range-FFT zero padding before linear interpolation
     loops: str = "mean"                 # "mean": coherent mean over the loops of a frame; "first": loop 0
     amplitude: str = "compensated"      # "compensated" | "paper" | "none"
