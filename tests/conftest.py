@@ -14,6 +14,18 @@ REAL_CAPTURES = REPO.parent / "shared" / "testdata" / "real_captures"
 GRID_DIR = REAL_CAPTURES / "iwr6843isk_sar_grid_zhuoming34"
 
 
+def pytest_collection_modifyitems(config, items):
+    """The order pytest-xdist hands modules out in (pyproject: ``--dist loadfile --no-loadscope-reorder``,
+    one module per worker at a time, so a module-scoped fixture is built once): modules with a ``slow`` test
+    first, then by number of tests, so that no long module is left for last and the two workers finish
+    together. Within a module the order is pytest's."""
+    modules: dict = {}
+    for item in items:
+        modules.setdefault(item.nodeid.split("::")[0], []).append(item)
+    rank = {m: (not any(i.get_closest_marker("slow") for i in its), -len(its)) for m, its in modules.items()}
+    items[:] = [i for m in sorted(modules, key=lambda m: rank[m]) for i in modules[m]]
+
+
 @pytest.fixture(scope="session")
 def real_captures() -> Path:
     if not REAL_CAPTURES.is_dir():

@@ -108,10 +108,13 @@ def test_ray_build_matches_local_build(built, tmp_path):
 
 @pytest.fixture
 def ray_cluster(tmp_path_factory):
-    """A real two-CPU Ray cluster on loopback, as a user's `ray start --head` makes one: its address.
+    """A real one-CPU Ray cluster on loopback, as a user's `ray start --head` makes one: its address.
 
     ``ray start --block`` in a child process, so that ending that process (SIGTERM) stops the raylet,
-    GCS and workers it started, and nothing else (``ray stop`` would stop every Ray on the machine)."""
+    GCS and workers it started, and nothing else (``ray stop`` would stop every Ray on the machine). One CPU:
+    one worker process runs the rooms' tasks one after the other (the simulator is imported once). No log
+    monitor (the build does not forward workers' logs) and no drain on SIGTERM (Ray waits up to 30 s for a
+    draining node by default)."""
     import os
     import shutil
     import signal
@@ -128,21 +131,20 @@ def ray_cluster(tmp_path_factory):
         port = s.getsockname()[1]
     root = str(Path(__file__).resolve().parents[2])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
-           "RAY_USAGE_STATS_ENABLED": "0"}
+           "RAY_USAGE_STATS_ENABLED": "0", "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0", "PYTHONUNBUFFERED": "1"}
     temp = Path(tempfile.mkdtemp(prefix="ray-", dir="/tmp"))   # short: Ray's socket paths have a length limit
     log = tmp_path_factory.mktemp("ray-log") / "ray-start.log"
     with open(log, "w") as fh:
-        proc = subprocess.Popen([ray_bin, "start", "--head", "--block", "--num-cpus", "2", "--port", str(port),
+        proc = subprocess.Popen([ray_bin, "start", "--head", "--block", "--num-cpus", "1", "--port", str(port),
                                  "--node-ip-address", "127.0.0.1", "--include-dashboard", "false",
-                                 "--disable-usage-stats", "--temp-dir", str(temp)],
+                                 "--include-log-monitor", "false", "--disable-usage-stats", "--temp-dir", str(temp)],
                                 stdout=fh, stderr=subprocess.STDOUT, env=env, start_new_session=True)
     address = f"127.0.0.1:{port}"
     try:
-        deadline = time.time() + 120
-        while True:
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
+        # "Ray runtime started" comes once the raylet has registered: the GCS port alone opens before that,
+        # and a driver connecting then finds no node
+        deadline = time.time() + 300
+        while "Ray runtime started" not in log.read_text():
             if proc.poll() is not None or time.time() > deadline:
                 raise RuntimeError(f"ray start did not come up: {log.read_text()[-2000:]}")
             time.sleep(0.5)
@@ -158,7 +160,7 @@ def ray_cluster(tmp_path_factory):
 
 
 def test_ray_cluster_build_matches_local_build(built, tmp_path, ray_cluster):
-    """`dataset build --ray ADDRESS` against a real cluster (`ray start --head`, two CPUs, loopback): both
+    """`dataset build --ray ADDRESS` against a real cluster (`ray start --head`, one CPU, loopback): both
     rooms built there as tasks, the same dataset as the local build."""
     import ray
 
@@ -166,7 +168,7 @@ def test_ray_cluster_build_matches_local_build(built, tmp_path, ray_cluster):
     out = tmp_path / "cluster"
     try:
         m = build_dataset(out, CFG, ray_address=ray_cluster, progress=False)   # what `--ray ADDRESS` calls
-        assert ray.cluster_resources().get("CPU") == 2.0
+        assert ray.cluster_resources().get("CPU") == 1.0                      # the cluster's, not a new one
     finally:
         ray.shutdown()
     assert m["_errors"] == []
