@@ -1,7 +1,7 @@
 """benchmarks/finetune_curve.py --quick: pretrain on A, fine-tune and train from scratch on B, score B test."""
 
+import importlib.util
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -12,11 +12,21 @@ pytestmark = pytest.mark.slow
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "finetune_curve.py"
 
 
-def test_quick_curve_runs_end_to_end_and_resumes(tmp_path):
+def _curve(argv, capsys) -> dict:
+    """The benchmark's command line (its ``main``) in this process, not a fresh interpreter: the last line
+    it prints, the JSON result."""
+    spec = importlib.util.spec_from_file_location("finetune_curve", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(argv) == 0
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_quick_curve_runs_end_to_end_and_resumes(tmp_path, capsys, monkeypatch, one_torch_thread):
+    monkeypatch.setattr(sys, "path", list(sys.path))      # the benchmark puts benchmarks/ first on the path
     out = tmp_path / "ft"
-    cmd = [sys.executable, str(SCRIPT), "--out", str(out), "--quick", "--quiet", "--workers", "1"]
-    first = subprocess.run(cmd, capture_output=True, text=True, check=True)
-    result = json.loads(first.stdout.strip().splitlines()[-1])
+    argv = ["--out", str(out), "--quick", "--quiet", "--workers", "1"]
+    result = _curve(argv, capsys)
     assert [r["k"] for r in result["rows"]] == [0, 1]
     assert "scratch" not in result["rows"][0] and result["rows"][1]["scratch"]["patches"] >= 1
     # the k=1 subset trains on one B room and keeps B's test patches
@@ -30,5 +40,5 @@ def test_quick_curve_runs_end_to_end_and_resumes(tmp_path):
     assert scratch["train_config"]["init"] is None
     assert any(not torch.equal(pre["model"][k], tuned["model"][k]) for k in pre["model"])
     # every step is skipped on a second run: the same figures
-    again = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+    again = _curve(argv, capsys)
     assert json.dumps(again["rows"]) == json.dumps(result["rows"])
