@@ -80,7 +80,13 @@ def _label(name: str) -> str:
 
 
 def _digest(path: Path) -> str:
-    return hashlib.sha1(path.read_bytes()).hexdigest()[:12]
+    """The weights' hash and the fusion settings: a cached cloud is the one reconstruct makes with both."""
+    from dataclasses import asdict
+
+    from millipcd.reconstruct import FuseConfig
+
+    fuse = json.dumps(asdict(FuseConfig()), sort_keys=True).encode()
+    return hashlib.sha1(path.read_bytes() + fuse).hexdigest()[:12]
 
 
 def room_clouds(out: Path, spec: str, models, args) -> dict:

@@ -8,6 +8,11 @@ wherever the patches overlap (a detail that one patch hallucinates and its neigh
 dropped). The default is 1 (no confirmation): the local decoder's points grow from echoes, and two patches
 see an echo in different frames, so confirmation cost far more recall than it saved precision (held-out
 scan A:90002, weights 0.3.0 candidates: F@0.2 0.51 with 1, 0.39 with 2; precision 0.72 against 0.76).
+
+Then the coarse points the network was given that lie more than ``keep_coarse_beyond`` from every fused
+point are added (support 0): where the network drew nothing, the radar's own detection is the best evidence
+there is, and without it a region the score head rejects whole is simply missing (docs/network.md has the
+held-out figures).
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ class FuseConfig:
     fuse_voxel: float = 0.03       # [m]
     support_radius: float = 0.10   # [m]
     min_support: int = 1
+    keep_coarse_beyond: float | None = 0.5   # [m]; None: the network's points only
 
 
 def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None, cfg: FuseConfig = FuseConfig(),
@@ -64,6 +70,22 @@ def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None
     return PointCloud(fused[keep].astype(np.float32), {"support": support[keep].astype(np.int32)})
 
 
+def keep_unexplained_coarse(fused: PointCloud, coarse: PointCloud, world_T_radar, beyond: float,
+                            max_range: float | None = None) -> tuple[PointCloud, int]:
+    """``fused`` plus the ``coarse`` points (world frame [m]; within ``max_range`` of a pose [F, 4, 4] when
+    given, as the network's input was gated) farther than ``beyond`` [m] from every fused point, with support
+    0; and how many were added."""
+    from millipcd.metrics import gate_to_range
+
+    xyz = coarse.xyz
+    if max_range is not None:
+        xyz = xyz[gate_to_range(xyz, np.asarray(world_T_radar)[:, :3, 3], max_range)]
+    if len(fused):
+        xyz = xyz[cKDTree(fused.xyz).query(xyz, distance_upper_bound=beyond)[0] > beyond]
+    attrs = {k: np.concatenate([v, np.zeros(len(xyz), v.dtype)]) for k, v in fused.attributes.items()}
+    return PointCloud(np.concatenate([fused.xyz, xyz.astype(np.float32)]), attrs), int(len(xyz))
+
+
 def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | None = None,
                         fuse: FuseConfig = FuseConfig(), seed: int = 0, batch_size: int = 8,
                         progress: bool = True, input_max_range: float | None = None,
@@ -74,12 +96,12 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     ``input_max_range`` [m]: feed each patch only the coarse points within this distance of its poses, as
     the network was trained (``millipcd.weights.patch_settings`` of a checkpoint says). ``coarse``: the
     capture's frame-mode coarse cloud when the caller has imaged it already (else it is imaged here).
-    ``layout``: (off here so the demo and real-grid workflows score the network alone; the CLI's default is
-    on) add the room's floor (and, if configured, ceiling) planes (:func:`millipcd.layout.add_layout`) from the
-    fused and coarse clouds and the poses; ``floor_height`` [m, world z]: a known floor (e.g. a phone's
+    ``layout``: (off by default here and in the CLI) add the room's floor (and, if configured, ceiling)
+    planes (:func:`millipcd.layout.add_layout`) from the fused and coarse clouds and the poses; ``floor_height`` [m, world z]: a known floor (e.g. a phone's
     AR floor plane) instead of the estimated one.
-    Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion, and with the
-    layout its ``layout`` dict: floor / ceiling heights and points added).
+    ``fuse.keep_coarse_beyond``: see :func:`keep_unexplained_coarse`.
+    Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion, coarse points
+    kept, and with the layout its ``layout`` dict: floor / ceiling heights and points added).
     """
     from tqdm.auto import tqdm
 
@@ -105,8 +127,11 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     views = [cap.world_T_radar[p.frames[0]:p.frames[1]][:: max(1, cfg.poses // 8)] for _, p in patches]
     fused = fuse_patches(outputs, views, fuse)
     info = {"patches": len(patches), "skipped_patches": len(skipped), "coarse_points": len(coarse),
-            "patch_poses": cfg.poses, "dense_points_before_fusion": int(sum(len(o) for o in outputs)),
-            "dense_points": len(fused)}
+            "patch_poses": cfg.poses, "dense_points_before_fusion": int(sum(len(o) for o in outputs))}
+    if fuse.keep_coarse_beyond is not None:
+        fused, info["coarse_points_kept"] = keep_unexplained_coarse(fused, coarse, cap.world_T_radar,
+                                                                    fuse.keep_coarse_beyond, input_max_range)
+    info["dense_points"] = len(fused)
     if layout:
         from millipcd.layout import add_layout
 

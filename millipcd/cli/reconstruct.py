@@ -1,5 +1,6 @@
-"""``millipcd reconstruct CAPTURE [--checkpoint C] [--keep-threshold T] [--layout] [--floor-height Z] -o OUT.ply``:
-imaging -> patches -> network -> fused cloud (-> the floor plane, :mod:`millipcd.layout`, with --layout)."""
+"""``millipcd reconstruct CAPTURE [--checkpoint C] [--keep-threshold T] [--layout] [--floor-height Z]
+[--network-only] -o OUT.ply``: imaging -> patches -> network -> fused cloud with the coarse points it left
+unexplained (-> the floor plane, :mod:`millipcd.layout`, with --layout)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,9 @@ def register(sub):
     p.add_argument("--layout", action=argparse.BooleanOptionalAction, default=None,
                    help="add the floor plane where the poses saw floor but the network drew none (docs/layout.md; "
                         "default off: on held-out rooms it lifts floor recall but costs precision)")
+    p.add_argument("--network-only", action="store_true",
+                   help="leave out the coarse points lying more than 0.5 m from every point the network drew "
+                        "(kept by default: where the network drew nothing, the radar's detection is the evidence)")
     p.add_argument("--floor-height", type=float, default=None, metavar="Z",
                    help="known floor height [m, world z], e.g. a phone's AR floor plane; turns --layout on "
                         "(default: estimated from the path's height)")
@@ -34,7 +38,7 @@ def run(args):
     from millipcd.capture import Capture
     from millipcd.model import LocalConfig, load_checkpoint
     from millipcd.pointcloud import cloud_format
-    from millipcd.reconstruct import reconstruct_capture
+    from millipcd.reconstruct import FuseConfig, reconstruct_capture
     from millipcd.weights import default_checkpoint, patch_settings
 
     cloud_format(args.output)   # a wrong extension is an error before any work
@@ -50,11 +54,13 @@ def run(args):
         model.config.keep_threshold, model.config.far_keep_threshold = args.keep_threshold, None   # every child
     settings = patch_settings(ckpt)
     poses = args.poses if args.poses is not None else settings["poses"]
+    fuse = FuseConfig(keep_coarse_beyond=None) if args.network_only else FuseConfig()
     t0 = time.perf_counter()
     with Capture.open(args.capture) as cap:
         cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed,
                                           input_max_range=settings["input_max_range"], layout=args.layout,
-                                          floor_height=args.floor_height)   # the layout is on by default here
+                                          floor_height=args.floor_height,
+                                          fuse=fuse)
     cloud.save(args.output)
     from millipcd.errors import plural
 

@@ -146,3 +146,23 @@ def test_the_shipped_weights_are_the_surface_far_preset():
     shipped = ModelConfig.from_dict(read_checkpoint(default_checkpoint())["model_config"])
     assert shipped == preset("surface_far")
     assert (shipped.children, shipped.far_children, shipped.keep_threshold) == (32, 16, 0.5)
+
+
+def test_coarse_points_the_network_left_unexplained_are_kept_with_support_zero():
+    from millipcd.reconstruct import keep_unexplained_coarse
+
+    wall = np.stack(np.meshgrid(np.linspace(0, 2, 21), np.linspace(0, 2, 21)), -1).reshape(-1, 2)
+    fused = PointCloud(np.column_stack([np.full(len(wall), 3.0), wall]).astype(np.float32),
+                       {"support": np.full(len(wall), 2, np.int32)})
+    near = [[3.2, 1.0, 1.0], [2.7, 0.5, 0.5]]          # within 0.5 m of the drawn wall: explained
+    far = [[1.0, -2.0, 1.0], [1.2, -2.1, 1.1]]          # a surface the network drew nothing of
+    beyond = [[9.0, 0.0, 1.0]]                          # outside the network's 5 m input range
+    coarse = PointCloud(np.array(near + far + beyond, np.float32), {"intensity": np.ones(5, np.float32)})
+    poses = np.eye(4)[None].repeat(2, 0)
+    poses[1, :3, 3] = [1.0, 0.0, 1.0]
+    out, added = keep_unexplained_coarse(fused, coarse, poses, beyond=0.5, max_range=5.0)
+    assert added == 2 and len(out) == len(fused) + 2
+    assert np.allclose(out.xyz[-2:], far) and (out.attributes["support"][-2:] == 0).all()
+    assert (out.attributes["support"][:-2] == 2).all()
+    _, none = keep_unexplained_coarse(fused, PointCloud(np.array(near, np.float32)), poses, beyond=0.5)
+    assert none == 0
