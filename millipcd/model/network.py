@@ -91,7 +91,11 @@ class MilliPCD(nn.Module):
             cls = NETWORKS[config.decoder]
         return super().__new__(cls)
 
+    config_type: type = ModelConfig   # each decoder's own config class
+
     def __init__(self, config: ModelConfig):
+        if not isinstance(config, self.config_type):
+            raise TypeError(f"{type(self).__name__} needs a {self.config_type.__name__}, got {type(config).__name__}")
         super().__init__()
         self.config = config
 
@@ -171,10 +175,9 @@ class GlobalMilliPCD(MilliPCD):
     and ``dense = stages[-1]``."""
 
     config: GlobalConfig
+    config_type = GlobalConfig
 
     def __init__(self, config: GlobalConfig):
-        if not isinstance(config, GlobalConfig):
-            raise TypeError(f"GlobalMilliPCD needs a GlobalConfig, got {type(config).__name__}")
         super().__init__(config)
         c = config
         self.score = self._score_predictor() if c.use_score else None
@@ -214,10 +217,9 @@ class LocalMilliPCD(MilliPCD):
     with child scores ``child_score [B, N, r]``."""
 
     config: LocalConfig
+    config_type = LocalConfig
 
     def __init__(self, config: LocalConfig):
-        if not isinstance(config, LocalConfig):
-            raise TypeError(f"LocalMilliPCD needs a LocalConfig, got {type(config).__name__}")
         super().__init__(config)
         c = config
         self.score = self._score_predictor()

@@ -92,16 +92,21 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     assert len(dense) > 100
     # in the world frame, inside the room (a patch left in its own frame would sit around the origin)
     assert np.all(np.median(dense.xyz, 0) > gt.min(0)) and np.all(np.median(dense.xyz, 0) < gt.max(0))
+    # --network-only: the network's points without the coarse points it left unexplained (support 0), a subset
+    net = tmp_path / "net.ply"
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(net), "--no-layout", "--network-only"]) == 0
+    net_only = PointCloud.load(net)
+    assert 0 < len(net_only) < len(dense) and len(dense) - len(net_only) == (dense.attributes["support"] == 0).sum()
     # --keep-threshold: a stricter threshold keeps a subset of the same children (up to the 3 cm fusion voxels,
     # whose representatives move with what falls in them); outside (0, 1) is an error
     strict = tmp_path / "strict.ply"
     assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "0.95",
-                 "--no-layout"]) == 0
+                 "--no-layout", "--network-only"]) == 0
     kept = PointCloud.load(strict)
-    assert 0 < len(kept) < len(dense)
+    assert 0 < len(kept) < len(net_only)
     from scipy.spatial import cKDTree
 
-    assert cKDTree(dense.xyz).query(kept.xyz)[0].max() < 0.03 * 3 ** 0.5
+    assert cKDTree(net_only.xyz).query(kept.xyz)[0].max() < 0.03 * 3 ** 0.5
     with pytest.raises(SystemExit):
         main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "1"])
     # the layout stage (on with --floor-height) keeps the network's points and adds a floor: with the AR floor plane
