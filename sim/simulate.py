@@ -157,6 +157,29 @@ def _trace_seed(seed: int, block: int) -> int:
     return int(np.random.SeedSequence([seed, block]).generate_state(1)[0] % (2 ** 31))
 
 
+def trace_keyframe(tracer, hidden: HiddenScatterers | None, world_T_radar, config: SimConfig, seed: int
+                   ) -> tuple[ReturnPaths, int]:
+    """One keyframe: ``tracer``'s paths from the pose [4, 4] (the room's frame), traced with ``seed``, and
+    what ``keyframe_paths`` adds and keeps; returns (paths, hidden-scatter paths behind walls among them)."""
+    paths = tracer.trace(np.asarray(world_T_radar)[:3, 3], seed=seed)
+    return keyframe_paths(paths, hidden, world_T_radar, config)
+
+
+def synthesise_frames(syn: Synthesizer, paths: ReturnPaths, world_T_radar, velocity, frames,
+                      config: SimConfig) -> np.ndarray:
+    """complex64 [len(frames), loop, tx, rx, sample]: frames ``frames`` (indices into ``world_T_radar``
+    [F, 4, 4] and ``velocity`` [F, 3] m/s) synthesised from one keyframe's ``paths``, each with the noise of
+    its own generator (seeded by ``config.seed`` and the frame index, so a resumed or re-cut scan draws the
+    same noise)."""
+    import torch
+
+    adc = np.empty((len(frames),) + syn.radar.frame_shape, np.complex64)
+    for j, f in enumerate(frames):
+        g = torch.Generator().manual_seed(_noise_seed(config.seed, f))
+        adc[j] = syn.frame(paths, world_T_radar[f], velocity[f], generator=g, noise=config.noise)
+    return adc
+
+
 def keyframe_blocks(tracer, hidden: HiddenScatterers | None, syn: Synthesizer, room_T_radar, config: SimConfig,
                     keyframe_every: int, stride: int = 1):
     """The keyframe loop at given poses of a radar that stands still at each (a grid scan; ``simulate`` runs
@@ -174,16 +197,13 @@ def keyframe_blocks(tracer, hidden: HiddenScatterers | None, syn: Synthesizer, r
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
+        still = np.zeros((n, 3))
         for a in range(0, n, keyframe_every):
             block = range(a, min(a + keyframe_every, n))
             key = block[len(block) // 2]
-            paths = tracer.trace(poses[key, :3, 3], seed=int(config.seed * 100003 + a))
-            paths, _ = keyframe_paths(paths, hidden, poses[key], config)
+            paths, _ = trace_keyframe(tracer, hidden, poses[key], config, seed=int(config.seed * 100003 + a))
             frames = block[::stride]
-            adc = np.stack([syn.frame(paths, poses[f], np.zeros(3), noise=config.noise,
-                                      generator=torch.Generator().manual_seed(_noise_seed(config.seed, f)))
-                            for f in frames])
-            yield key, paths, frames, adc
+            yield key, paths, frames, synthesise_frames(syn, paths, poses, still, frames, config)
     finally:
         torch.set_num_threads(threads)
 
@@ -264,18 +284,14 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                 """(key, paths, stats, hidden count, seconds) of a block: Dr.Jit, on the thread that built the scene."""
                 t0 = time.perf_counter()
                 key = min(block * K + K // 2, n - 1)
-                paths = tracer.trace(traj.world_T_radar[key, :3, 3], seed=_trace_seed(config.seed, block))
-                paths, n_hidden = keyframe_paths(paths, hidden, traj.world_T_radar[key], config)
+                paths, n_hidden = trace_keyframe(tracer, hidden, traj.world_T_radar[key], config,
+                                                 seed=_trace_seed(config.seed, block))
                 return key, paths, paths.stats(), n_hidden, time.perf_counter() - t0
 
             def synthesise(frames, paths):
                 """complex64 [frames, loop, tx, rx, sample] of a block and its seconds: torch, on the worker."""
                 t0 = time.perf_counter()
-                adc = np.empty((len(frames),) + radar.frame_shape, np.complex64)
-                for j, f in enumerate(frames):
-                    g = torch.Generator().manual_seed(_noise_seed(config.seed, f))
-                    adc[j] = syn.frame(paths, traj.world_T_radar[f], traj.velocity[f], generator=g,
-                                       noise=config.noise)
+                adc = synthesise_frames(syn, paths, traj.world_T_radar, traj.velocity, frames, config)
                 return adc, time.perf_counter() - t0
 
             # Block b is synthesised (torch, one thread) on a worker while the main thread traces block b + 1:
