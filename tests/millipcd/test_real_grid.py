@@ -99,6 +99,8 @@ def test_example_script_on_a_reduced_grid(example_out):
         assert (example_out / name).is_file(), name
     m = json.loads((example_out / "metrics.json").read_text())
     assert m["frames"] == 24
+    # TX1/TX3 only: the network's input is imaged from pairs of vertically adjacent positions (3 x 8 -> 12 frames)
+    assert m["network"]["stacked_rows"] == 2 and m["network"]["patch_poses"] == 12
     for key in ("coarse", "dense"):
         for field in ("l1_chamfer", "precision_0.2", "recall_0.2", "f_0.2"):
             assert np.isfinite(m[key][field]), (key, field)

@@ -129,7 +129,11 @@ def _network_cloud(cap, checkpoint, seed: int, out: Path):
         return dense, {"checkpoint": str(ckpt), "stacked_rows": 1, **info}
     rows_path = out / ".rows.capture.h5"
     try:
-        stack_rows(cap.path, rows_path, overwrite=True, log=lambda *_: None)
+        try:
+            stack_rows(cap.path, rows_path, overwrite=True, log=lambda *_: None)
+        except ValueError as e:   # e.g. an odd number of positions per stop: single positions, said in the metrics
+            dense, info = reconstruct_capture(cap, model, **kw)
+            return dense, {"checkpoint": str(ckpt), "stacked_rows": 1, "not_stacked": str(e), **info}
         with Capture(rows_path) as rows:
             dense, info = reconstruct_capture(rows, model, **kw)
     finally:
