@@ -5,6 +5,7 @@ both ranks refuse an existing run folder (MilliPCD, then DeepPoint), then train 
 one-process references are trained here, in the test's own process."""
 
 import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -30,17 +31,21 @@ SCRIPT = textwrap.dedent(f"""
     from millipcd.train import train
     from millipcd.baselines.deeppoint import train_deeppoint
     data, existing, milli, deeppoint = sys.argv[1:5]
+
+    def say(*words):   # one write per line: the two ranks share the pipe, and print writes word by word
+        sys.stdout.write(" ".join(map(str, words)) + "\\n")
+        sys.stdout.flush()
     for name, fit in (("train", train), ("train_deeppoint", train_deeppoint)):
         try:
             fit(data, existing, epochs=1, batch_size=2, progress=False)
         except FileExistsError as e:
-            print("REFUSED", name, e, flush=True)
+            say("REFUSED", name, e)
     s = train(data, milli, epochs=2, batch_size=2, lr=1e-3, emd_points=1024, val_every=1, augment=True,
               progress=False)
-    print("SUMMARY", torch.distributed.is_initialized(), json.dumps(s), flush=True)
+    say("SUMMARY", torch.distributed.is_initialized(), json.dumps(s))
     s = train_deeppoint(data, deeppoint, epochs=2, batch_size=2, val_every=1, progress=False,
                         model_options={DEEPPOINT_OPTIONS!r})
-    print("DEEPPOINT", json.dumps(s), flush=True)
+    say("DEEPPOINT", json.dumps(s))
 """)
 
 
@@ -66,7 +71,8 @@ def _rows(run):
 def test_every_rank_refuses_an_existing_run_folder(ddp):
     _, _, proc = ddp
     for name in ("train", "train_deeppoint"):
-        refused = [line for line in proc.stdout.splitlines() if line.startswith(f"REFUSED {name} ")]
+        # one line per rank, found anywhere: torchrun's own banner on the same stdout may precede one unbroken
+        refused = re.findall(rf"REFUSED {name} [^\n]*", proc.stdout)
         assert len(refused) == 2, (name, proc.stdout, proc.stderr[-3000:])
         assert all("already holds a run" in line for line in refused)
 
