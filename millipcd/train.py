@@ -361,11 +361,22 @@ def train_loop(step: ModelStep, data_dir, run_dir, epochs: int | None = None, ba
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         raise ValueError(f"device {device!r}: CUDA is not available on this machine")
-    world, rank, local_rank = _dist_info()
-    own_group = False
-    if world > 1 and not torch.distributed.is_initialized():
+    world = _dist_info()[0]
+    # A group this call opens is closed on every way out, errors included: a process that exits with a live
+    # gloo group can abort in its C++ teardown ("terminate called without an active exception").
+    own_group = world > 1 and not torch.distributed.is_initialized()
+    if own_group:
         torch.distributed.init_process_group("nccl" if str(device).startswith("cuda") else "gloo")
-        own_group = True
+    try:
+        return _train_loop(step, data_dir, run_dir, epochs, batch_size, device, resume, progress, options)
+    finally:
+        if own_group:
+            torch.distributed.destroy_process_group()
+
+
+def _train_loop(step: ModelStep, data_dir, run_dir, epochs, batch_size, device, resume, progress, options) -> dict:
+    """:func:`train_loop` inside its process group (if any)."""
+    world, rank, local_rank = _dist_info()
     if world > 1 and str(device).startswith("cuda"):
         device = f"cuda:{local_rank}"
     device = torch.device(device)
@@ -484,8 +495,6 @@ def train_loop(step: ModelStep, data_dir, run_dir, epochs: int | None = None, ba
         if world > 1:
             torch.distributed.barrier()
     bar.close()
-    if own_group:
-        torch.distributed.destroy_process_group()
     return {"run_dir": str(run_dir), "epoch": max(cfg.epochs, start_epoch),
             "best_val_l1_chamfer": best_val["l1_chamfer"], "best_val_f": best_val["f"], "best_epoch": best_epoch,
             "final_val_l1_chamfer": None if val is None else val["l1_chamfer"],

@@ -35,17 +35,26 @@ SCRIPT = textwrap.dedent(f"""
     def say(*words):   # one write per line: the two ranks share the pipe, and print writes word by word
         sys.stdout.write(" ".join(map(str, words)) + "\\n")
         sys.stdout.flush()
-    for name, fit in (("train", train), ("train_deeppoint", train_deeppoint)):
+
+    def refuse(name, fit):
         try:
             fit(data, existing, epochs=1, batch_size=2, progress=False)
         except FileExistsError as e:
             say("REFUSED", name, e)
+    # The first refusal opens train_loop's own process group, which it must close on the way out (a process
+    # that exits with a live gloo group can abort); the script then holds one group for the rest.
+    refuse("train", train)
+    say("GROUP_LEFT_OPEN", torch.distributed.is_initialized())
+    torch.distributed.init_process_group("gloo")
+    refuse("train_deeppoint", train_deeppoint)
     s = train(data, milli, epochs=2, batch_size=2, lr=1e-3, emd_points=1024, val_every=1, augment=True,
               progress=False)
     say("SUMMARY", torch.distributed.is_initialized(), json.dumps(s))
     s = train_deeppoint(data, deeppoint, epochs=2, batch_size=2, val_every=1, progress=False,
                         model_options={DEEPPOINT_OPTIONS!r})
     say("DEEPPOINT", json.dumps(s))
+    torch.distributed.barrier()
+    torch.distributed.destroy_process_group()
 """)
 
 
@@ -75,6 +84,7 @@ def test_every_rank_refuses_an_existing_run_folder(ddp):
         refused = re.findall(rf"REFUSED {name} [^\n]*", proc.stdout)
         assert len(refused) == 2, (name, proc.stdout, proc.stderr[-3000:])
         assert all("already holds a run" in line for line in refused)
+    assert re.findall(r"GROUP_LEFT_OPEN \w+", proc.stdout) == ["GROUP_LEFT_OPEN False"] * 2, proc.stdout
 
 
 def test_two_process_ddp_equals_one_process_with_the_global_batch(ddp, tmp_path, one_torch_thread):
