@@ -6,18 +6,23 @@ three stops, so both halves have the same horizontal aperture and the same numbe
 centres lie S/2 * 2.42 mm apart (77 mm for the full grid), the largest separation two equal halves can have.
 Each half becomes a capture with the depth camera's cloud as its ground truth (the one depth image of the
 recording, cropped to the radar's view as ``millipcd hw grid-scan`` does: both halves see the same office and
-are scored against the same points), and is cut into patches (``dataset_from_captures``). For each direction
+are scored against the same points). The network takes each half as ``hw grid-scan`` feeds it the whole grid
+(``millipcd.workflows.real_grid.network_capture``, one code path): pairs of vertically adjacent positions as
+one frame of a two-row array (``hardware.grid.stack_rows``; the recording's TX1 + TX3 give a single position no
+elevation aperture), 48 frames per half of the full grid. That input is cut into patches
+(``dataset_from_captures``), imaged for the coarse cloud and reconstructed. For each direction
 (lower -> upper, upper -> lower) the checkpoint (default: the shipped weights) is fine-tuned on the training
 half's patches (``train --init``) and ``reconstruct`` runs on the other half; its dense cloud, the shipped
 weights' and the half's coarse cloud (per-position detections, the network's input) are scored against the
 depth cloud inside the camera's view (P/R/F at 0.2 m, L1-Chamfer: ``millipcd.metrics.cloud_metrics``
 and ``millipcd.workflows.real_grid.crop``, as in metrics.json). Every network runs at its own patch settings, as
 ``millipcd reconstruct`` would: the shipped weights on one patch of the whole half, a fine-tuned checkpoint on
-patches of ``--patch-poses`` frames (what it was trained on), fused.
+patches of ``--patch-poses`` frames (what it was trained on), fused; and, to tell the fine-tune from the patching,
+the shipped weights on those same patches ("shipped, fine-tune's patches").
 
     nice -n 10 .venv/bin/python benchmarks/finetune_real_grid.py --out runs/ft_real
     nice -n 10 .venv/bin/python benchmarks/finetune_real_grid.py --out runs/ft_real --capture scan.capture.h5
-    ... --checkpoint PATH        # other weights; --positions 3x16 --patch-poses 12 for a quick run
+    ... --checkpoint PATH        # other weights; --positions 3x16 --patch-poses 6 for a quick run
 
 Prints a table and the machine and ends with one JSON line. Deterministic given ``--seed`` (single-threaded
 torch reductions aside: the JSON records the thread count).
@@ -124,8 +129,9 @@ def run_tag(checkpoint: Path, epochs: int, lr: float, batch_size: int, seed: int
     return f"{checkpoint.stem}_e{epochs}_lr{lr:g}_b{batch_size}_s{seed}" + "".join(f"_freeze-{f}" for f in freeze)
 
 
-def dense(checkpoint: Path, half: Path, coarse, seed: int) -> np.ndarray:
-    """float32 [N, 3] ``reconstruct`` of a half capture with a checkpoint at its own patch settings."""
+def dense(checkpoint: Path, half: Path, coarse, seed: int, poses: int | None = None) -> np.ndarray:
+    """float32 [N, 3] ``reconstruct`` of a half's network input with a checkpoint at its own patch settings
+    (``poses``: frames per patch instead of the checkpoint's)."""
     from millipcd.capture import Capture
     from millipcd.model import load_checkpoint
     from millipcd.reconstruct import reconstruct_capture
@@ -134,7 +140,7 @@ def dense(checkpoint: Path, half: Path, coarse, seed: int) -> np.ndarray:
     model, _ = load_checkpoint(checkpoint)
     s = patch_settings(checkpoint)
     with Capture(half) as cap:
-        cloud, _ = reconstruct_capture(cap, model, poses=s["poses"], seed=seed, progress=False, coarse=coarse,
+        cloud, _ = reconstruct_capture(cap, model, poses=poses or s["poses"], seed=seed, progress=False, coarse=coarse,
                                        input_max_range=s["input_max_range"])
     return cloud.xyz
 
@@ -156,14 +162,19 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, posi
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
     from millipcd.model.checkpoint import read_checkpoint
-    from millipcd.workflows.real_grid import crop
+    from millipcd.weights import patch_settings
+    from millipcd.workflows.real_grid import crop, network_capture
 
     torch.manual_seed(seed)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     capture = capture or import_grid(recording, out, positions)
     depth = depth_cloud(recording)
-    halves = split_halves(capture, depth, out)
+    positions = split_halves(capture, depth, out)
+    # the network's input of each half, as hw grid-scan makes it of the whole grid
+    halves, stacking = {}, {}
+    for h, path in positions.items():
+        halves[h], stacking[h] = network_capture(path, out / f"{h}.rows.capture.h5")
     state = read_checkpoint(checkpoint)
     n_in, n_out = state["model_config"]["input_points"], (state.get("dataset") or {}).get("output_points") or 4096
     coarse, data = {}, {}
@@ -179,6 +190,8 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, posi
                        freeze, progress)
         scores = {"coarse": cloud_scores(crop(coarse[test_half].xyz), depth),
                   "shipped": cloud_scores(crop(dense(checkpoint, halves[test_half], coarse[test_half], seed)), depth),
+                  "shipped_patches": cloud_scores(crop(dense(checkpoint, halves[test_half], coarse[test_half], seed,
+                                                             poses=patch_settings(ft["last"])["poses"])), depth),
                   "finetuned": cloud_scores(crop(dense(ft["last"], halves[test_half], coarse[test_half], seed)),
                                             depth)}
         manifest = json.loads((data[train_half] / "dataset.json").read_text())
@@ -186,10 +199,11 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoint: Path, posi
                       "scores": {k: {f: v[f] for f in ("points", "precision", "recall", "f", "l1_chamfer")}
                                  for k, v in scores.items()},
                       **{k: v for k, v in ft.items() if k != "last"}})
-    with Capture(halves["lower"]) as cap:
-        frames_per_half = cap.num_frames
+    with Capture(positions["lower"]) as cap, Capture(halves["lower"]) as rows:
+        frames_per_half, network_frames = cap.num_frames, rows.num_frames
     return {"checkpoint": str(checkpoint), "capture": str(capture), "depth_points": int(len(depth)),
-            "frames_per_half": frames_per_half, "settings": {"epochs": epochs, "lr": lr, "patch_poses": patch_poses,
+            "frames_per_half": frames_per_half, "network_frames_per_half": network_frames,
+            "stacked_rows": stacking["lower"]["stacked_rows"], "settings": {"epochs": epochs, "lr": lr, "patch_poses": patch_poses,
                                                              "batch_size": batch_size, "seed": seed,
                                                              "freeze": list(freeze)},
             "folds": folds, "wall_s": round(time.time() - t0, 1)}
@@ -205,12 +219,14 @@ def sweep(out: Path, capture: Path | None, recording: Path, checkpoint: Path, po
     from millipcd.patches import PatchConfig
     from millipcd.train import train
     from millipcd.workflows.dataset import dataset_from_captures
+    from millipcd.workflows.real_grid import network_capture
 
     out.mkdir(parents=True, exist_ok=True)
     capture = capture or import_grid(recording, out, positions)
     depth = depth_cloud(recording)
     lower = split_halves(capture, depth, out)["lower"]
-    quarters = split_halves(lower, depth, out / "quarters")
+    quarters = {q: network_capture(p, p.parent / f"{q}.rows.capture.h5")[0]
+                for q, p in split_halves(lower, depth, out / "quarters").items()}
     state = read_checkpoint(checkpoint)
     n_in, n_out = state["model_config"]["input_points"], (state.get("dataset") or {}).get("output_points") or 4096
     data = out / "data_sweep"
@@ -250,7 +266,8 @@ def table(result: dict) -> str:
     lines = ["| train half -> scored half | cloud | points | P@0.2 | R@0.2 | F@0.2 | L1-ChD [m] |",
              "|---|---|---:|---:|---:|---:|---:|"]
     for fold in result["folds"]:
-        for name, label in (("coarse", "coarse (per-position detections)"), ("shipped", "shipped weights"),
+        for name, label in (("coarse", "coarse (the network's input)"), ("shipped", "shipped weights"),
+                            ("shipped_patches", "shipped, fine-tune's patches"),
                             ("finetuned", "fine-tuned on the other half")):
             s = fold["scores"][name]
             chd = "-" if s["l1_chamfer"] is None else f"{s['l1_chamfer']:.3f}"
@@ -272,7 +289,9 @@ def main(argv=None) -> int:
     # the defaults are the sweep's pick (docs/real_grid_scan.md): lr 1e-3, 6 epochs, the score head frozen
     ap.add_argument("--epochs", type=int, default=6)
     ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--patch-poses", type=int, default=32, help="frames per fine-tuning patch (stride: half)")
+    # 16 stacked frames = 32 positions, a third of a half
+    ap.add_argument("--patch-poses", type=int, default=16, help="frames of the network's input (a frame is two "
+                    "stacked positions) per fine-tuning patch (stride: half)")
     ap.add_argument("--batch-size", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--freeze", default="score", help="comma-separated blocks of the checkpoint kept fixed "

@@ -29,12 +29,12 @@ from millipcd.workflows.real_grid.recording import (COARSE_DYNAMIC_RANGE_DB, DEP
                                                     default_recording)
 from millipcd.workflows.real_grid.registration import (MIN_REGISTRATION_GAIN, OFFSET_BOUNDS, choose_offset,
                                                        register_offset, registered_depth)
-from millipcd.workflows.real_grid.run import run_grid_scan
+from millipcd.workflows.real_grid.run import network_capture, run_grid_scan
 from millipcd.workflows.real_grid.simulate import simulate_grid
 from millipcd.workflows.real_grid.targets import TARGETS, depth_angles, target_places
 
 __all__ = ["COARSE_DYNAMIC_RANGE_DB", "DEPTH_FILE", "FOV_DEG", "MIN_REGISTRATION_GAIN", "OFFSET_BOUNDS",
            "RECORDING_NAME", "R_MAX", "R_MIN", "TARGETS", "aperture_config", "check_grid_capture", "choose_offset",
            "compare_figure", "crop", "default_recording", "depth_angles", "depth_image", "depth_points", "focus_scan",
-           "profile_peaks", "range_profile", "register_offset", "registered_depth", "run_grid_scan", "simulate_grid",
+           "network_capture", "profile_peaks", "range_profile", "register_offset", "registered_depth", "run_grid_scan", "simulate_grid",
            "target_places", "voxel_downsample"]

@@ -108,10 +108,33 @@ def run_grid_scan(capture, out, recording=None, checkpoint=None, simulate: bool 
     return metrics
 
 
+def network_capture(capture, output) -> tuple[Path, dict]:
+    """(the capture the network takes for grid ``capture``, info ``{"stacked_rows": 1 or 2[, "not_stacked"]}``).
+
+    The network takes per-position (frame-mode) coarse points, as in training, not the aperture image. With one
+    row of virtual channels (TX1 and TX3) a position has no elevation aperture, so two vertically adjacent
+    positions are imaged as one frame of a two-row array, as every frame of the ISK it was trained on is
+    (``hardware.grid.stack_rows``, written to ``output``). A capture whose radar has elevation already is
+    returned as it is; one that cannot be paired (e.g. an odd number of positions per stop) too, with the
+    reason. ``hw grid-scan`` and ``benchmarks/finetune_real_grid.py`` both take their input from here."""
+    from hardware.grid import stack_rows
+    from millipcd.capture import Capture
+
+    capture = Path(capture)
+    with Capture(capture) as cap:
+        has_rows = len(set(np.round(cap.radar.virtual_positions[:, 2], 6))) > 1
+    if has_rows:
+        return capture, {"stacked_rows": 1}
+    try:
+        return stack_rows(capture, output, overwrite=True, log=lambda *_: None), {"stacked_rows": 2}
+    except ValueError as e:
+        return capture, {"stacked_rows": 1, "not_stacked": str(e)}
+
+
 def _network_cloud(cap, checkpoint, seed: int, out: Path):
     """(dense PointCloud in the capture's world frame, info: the checkpoint and the reconstruction's figures) of
-    the network (``checkpoint``, default the shipped weights) at its own patch settings."""
-    from hardware.grid import stack_rows
+    the network (``checkpoint``, default the shipped weights) at its own patch settings, on
+    :func:`network_capture`'s input."""
     from millipcd.capture import Capture
     from millipcd.model import load_checkpoint
     from millipcd.reconstruct import reconstruct_capture
@@ -120,25 +143,15 @@ def _network_cloud(cap, checkpoint, seed: int, out: Path):
     ckpt = Path(checkpoint) if checkpoint else default_checkpoint()
     model, _ = load_checkpoint(ckpt)
     settings = patch_settings(ckpt)
-    # The network takes per-position (frame-mode) coarse points, as in training, not the aperture image. With
-    # one row of virtual channels (TX1 and TX3) a position has no elevation aperture, so two vertically adjacent
-    # positions are imaged as one frame of a two-row array, as every frame of the ISK it was trained on is.
     kw = dict(poses=settings["poses"], seed=seed, progress=False, input_max_range=settings["input_max_range"])
-    if len(set(np.round(cap.radar.virtual_positions[:, 2], 6))) > 1:
-        dense, info = reconstruct_capture(cap, model, **kw)
-        return dense, {"checkpoint": str(ckpt), "stacked_rows": 1, **info}
     rows_path = out / ".rows.capture.h5"
     try:
-        try:
-            stack_rows(cap.path, rows_path, overwrite=True, log=lambda *_: None)
-        except ValueError as e:   # e.g. an odd number of positions per stop: single positions, said in the metrics
-            dense, info = reconstruct_capture(cap, model, **kw)
-            return dense, {"checkpoint": str(ckpt), "stacked_rows": 1, "not_stacked": str(e), **info}
-        with Capture(rows_path) as rows:
+        path, how = network_capture(cap.path, rows_path)
+        with Capture(path) as rows:
             dense, info = reconstruct_capture(rows, model, **kw)
     finally:
         rows_path.unlink(missing_ok=True)
-    return dense, {"checkpoint": str(ckpt), "stacked_rows": 2, **info}
+    return dense, {"checkpoint": str(ckpt), **how, **info}
 
 
 def _simulate_office(out: Path, radar, poses, seed: int, rays: int) -> tuple[Path, dict]:
