@@ -286,9 +286,10 @@ def main(argv=None) -> int:
     ap.add_argument("--capture", type=Path, help="an existing `hw import-grid` capture of it (default: import)")
     ap.add_argument("--positions", help="HxS: import only the centre H stops and S vertical positions")
     ap.add_argument("--checkpoint", type=Path, help="weights to fine-tune and compare (default: the shipped ones)")
-    # the defaults are the sweep's pick (docs/real_grid_scan.md): lr 1e-3, 6 epochs, the score head frozen
-    ap.add_argument("--epochs", type=int, default=6)
-    ap.add_argument("--lr", type=float, default=1e-3)
+    # the defaults are the sweep's pick for weights 0.7.0 on stacked rows (docs/real_grid_scan.md): lr 3e-3,
+    # 14 epochs, the score head frozen
+    ap.add_argument("--epochs", type=int, default=14)
+    ap.add_argument("--lr", type=float, default=3e-3)
     # 16 stacked frames = 32 positions, a third of a half
     ap.add_argument("--patch-poses", type=int, default=16, help="frames of the network's input (a frame is two "
                     "stacked positions) per fine-tuning patch (stride: half)")
