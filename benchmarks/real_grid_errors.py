@@ -16,6 +16,7 @@ reports P/R/F of each: what they do to the real recording. The simulated held-ou
 
     nice -n 10 .venv/bin/python benchmarks/real_grid_errors.py --out runs/grid_errors [--capture scan.capture.h5]
         [--checkpoint W ...]  # the first is the one the inference settings are tried on (default: shipped)
+        [--sim-capture OUT/sim.capture.h5] [--aperture-cloud OUT/coarse.ply]   # hw grid-scan's, scored alike
 
 Prints tables and ends with one JSON line. Deterministic given ``--seed``.
 """
@@ -154,7 +155,27 @@ def reconstruct(rows: Path, checkpoint: Path, seed: int, coarse=None, threshold=
     return dense.xyz
 
 
-def run(out: Path, capture: Path | None, recording: Path, checkpoints: list, seed: int) -> dict:
+def mirror_test(view: DepthView, p: np.ndarray, seed: int) -> dict:
+    """Are the false points of ``p`` [N, 3] left of +10 deg mirror images in a vertical plane y = c (the left
+    cabinet's face)? The share of them within 0.2 m of the depth cloud once mirrored, per c, against the share
+    after random shifts of 1-2 m to the right (the control)."""
+    d, _ = view.tree.query(p)
+    ghosts = p[(spherical(p)[1] > 10) & (d > 0.2)]
+    if not len(ghosts):
+        return {"points": 0}
+    mirrored = {}
+    for c in (0.5, 0.6, 0.7, 0.8, 0.9, 1.0):
+        q = ghosts.copy()
+        q[:, 1] = 2 * c - q[:, 1]
+        mirrored[f"{c:g}"] = round(float((view.tree.query(q)[0] <= 0.2).mean()), 2)
+    rng = np.random.default_rng(seed)
+    control = [round(float((view.tree.query(ghosts - [0.0, rng.uniform(1, 2), 0.0])[0] <= 0.2).mean()), 2)
+               for _ in range(5)]
+    return {"points": int(len(ghosts)), "within_0.2_mirrored_at_y": mirrored, "within_0.2_shifted": control}
+
+
+def run(out: Path, capture: Path | None, recording: Path, checkpoints: list, seed: int,
+        sim_capture: Path | None = None, aperture_cloud: Path | None = None) -> dict:
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
     from millipcd.imaging.grid import ImagingConfig
@@ -176,6 +197,24 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoints: list, see
     result["clouds"]["coarse (the network's input)"] = {"checkpoint": None, **scores(crop(coarse.xyz), view.cloud),
                                                         "where": view.classify(crop(coarse.xyz)),
                                                         "recall_by_region": view.recall_by_region(crop(coarse.xyz))}
+    result["mirror_test"] = mirror_test(view, crop(coarse.xyz), seed)
+    if aperture_cloud is not None:
+        # hw grid-scan's coarse.ply: the coherent image over all 192 positions (its angular resolution ~5 x 2 deg)
+        from millipcd.pointcloud import PointCloud
+
+        p = crop(PointCloud.load(aperture_cloud).xyz)
+        result["clouds"]["aperture image (coarse.ply)"] = {"checkpoint": None, **scores(p, view.cloud),
+                                                            "where": view.classify(p),
+                                                            "recall_by_region": view.recall_by_region(p)}
+    if sim_capture is not None:
+        # the office simulated along the same grid (hw grid-scan's sim.capture.h5), imaged the same way and scored
+        # against the real depth image: does the simulator return where the real radar does?
+        sim_rows, _ = network_capture(sim_capture, out / "sim_rows.capture.h5")
+        with Capture(sim_rows) as cap:
+            p = crop(image_capture(cap, mode="frame", progress=False).xyz)
+        result["clouds"]["coarse, simulated office"] = {"checkpoint": None, "capture": str(sim_capture),
+                                                        **scores(p, view.cloud), "where": view.classify(p),
+                                                        "recall_by_region": view.recall_by_region(p)}
     for ck in checkpoints:
         p = crop(reconstruct(rows, ck, seed, coarse))
         result["clouds"][f"dense, weights {weights_name(ck)}"] = {"checkpoint": str(ck), **scores(p, view.cloud),
@@ -230,6 +269,11 @@ def tables(result: dict) -> str:
     for name, s in v["rows"].items():
         chd = "-" if s["l1_chamfer"] is None else f"{s['l1_chamfer']:.3f}"
         lines.append(f"| {name} | {s['points']} | {s['precision']:.2f} | {s['recall']:.2f} | {s['f']:.3f} | {chd} |")
+    m = result["mirror_test"]
+    if m["points"]:
+        lines += ["", f"mirror test, {m['points']} false input points left of +10 deg: within 0.2 m of the depth "
+                  f"image once mirrored in y = c: {m['within_0.2_mirrored_at_y']}; after random shifts: "
+                  f"{m['within_0.2_shifted']}"]
     return "\n".join(lines)
 
 
@@ -242,13 +286,19 @@ def main(argv=None) -> int:
     ap.add_argument("--recording", type=Path, default=default_recording(), help="the grid recording folder")
     ap.add_argument("--capture", type=Path, help="an existing `hw import-grid` capture of it (default: import)")
     ap.add_argument("--checkpoint", type=Path, action="append", help="weights (repeatable; default: the shipped)")
+    ap.add_argument("--sim-capture", type=Path, help="hw grid-scan's sim.capture.h5: its coarse cloud scored the same "
+                    "way against the real depth image")
+    ap.add_argument("--aperture-cloud", type=Path, help="hw grid-scan's coarse.ply (the aperture image), scored "
+                    "the same way")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if not (args.recording / "depth" / "depth000001.mat").is_file():
         ap.error(f"{args.recording}: no depth/depth000001.mat (pass --recording)")
-    if args.capture is not None and not args.capture.is_file():
-        ap.error(f"{args.capture}: no such capture")
-    result = run(args.out, args.capture, args.recording, args.checkpoint or [default_checkpoint()], args.seed)
+    for path in (args.capture, args.sim_capture, args.aperture_cloud):
+        if path is not None and not path.is_file():
+            ap.error(f"{path}: no such capture")
+    result = run(args.out, args.capture, args.recording, args.checkpoint or [default_checkpoint()], args.seed,
+                 args.sim_capture, args.aperture_cloud)
     print(tables(result))
     m = machine()
     print("machine:", json.dumps(m))
