@@ -209,12 +209,21 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoints: list, see
     if sim_capture is not None:
         # the office simulated along the same grid (hw grid-scan's sim.capture.h5), imaged the same way and scored
         # against the real depth image: does the simulator return where the real radar does?
+        from millipcd.workflows.real_grid import voxel_downsample
+
         sim_rows, _ = network_capture(sim_capture, out / "sim_rows.capture.h5")
         with Capture(sim_rows) as cap:
-            p = crop(image_capture(cap, mode="frame", progress=False).xyz)
+            sim_coarse = image_capture(cap, mode="frame", progress=False)
+            sim_gt = voxel_downsample(crop(cap.ground_truth))
+        p = crop(sim_coarse.xyz)
         result["clouds"]["coarse, simulated office"] = {"checkpoint": None, "capture": str(sim_capture),
                                                         **scores(p, view.cloud), "where": view.classify(p),
                                                         "recall_by_region": view.recall_by_region(p)}
+        # the patch length on the simulated side: the office's own ground truth, the first checkpoint
+        sim_dense = {label: crop(reconstruct(sim_rows, checkpoints[0], seed, sim_coarse, poses=poses))
+                     for label, poses in (("defaults", None), ("patches of 16 frames", 16))}
+        result["sim_office_vs_its_ground_truth"] = {k: scores(v, sim_gt) for k, v in sim_dense.items()}
+        result["sim_office_dense_vs_real_depth"] = scores(sim_dense["defaults"], view.cloud)
     for ck in checkpoints:
         p = crop(reconstruct(rows, ck, seed, coarse))
         result["clouds"][f"dense, weights {weights_name(ck)}"] = {"checkpoint": str(ck), **scores(p, view.cloud),
@@ -269,6 +278,15 @@ def tables(result: dict) -> str:
     for name, s in v["rows"].items():
         chd = "-" if s["l1_chamfer"] is None else f"{s['l1_chamfer']:.3f}"
         lines.append(f"| {name} | {s['points']} | {s['precision']:.2f} | {s['recall']:.2f} | {s['f']:.3f} | {chd} |")
+    if "sim_office_vs_its_ground_truth" in result:
+        lines += ["", "| simulated office, against its own ground truth | points | P@0.2 | R@0.2 | F@0.2 | L1-ChD [m] |",
+                  "|---|---:|---:|---:|---:|---:|"]
+        for name, x in result["sim_office_vs_its_ground_truth"].items():
+            lines.append(f"| {name} | {x['points']} | {x['precision']:.2f} | {x['recall']:.2f} | {x['f']:.3f} | "
+                         f"{x['l1_chamfer']:.3f} |")
+        x = result["sim_office_dense_vs_real_depth"]
+        lines.append(f"| defaults, against the real depth image | {x['points']} | {x['precision']:.2f} | "
+                     f"{x['recall']:.2f} | {x['f']:.3f} | {x['l1_chamfer']:.3f} |")
     m = result["mirror_test"]
     if m["points"]:
         lines += ["", f"mirror test, {m['points']} false input points left of +10 deg: within 0.2 m of the depth "
