@@ -116,11 +116,21 @@ class RoomTracer:
         p = np.asarray(position, dtype=np.float64).reshape(3)
         self._tx.position = mi.Point3f(*(float(x) for x in p))
         self._rx.position = mi.Point3f(*(float(x) for x in p))
-        paths = self.solver(self.scene, max_depth=o.max_depth, samples_per_src=o.rays,
-                            max_num_paths_per_src=max(o.rays, 10_000), los=False,
-                            specular_reflection=o.specular, diffuse_reflection=o.diffuse,
-                            refraction=o.refraction, synthetic_array=True, seed=int(seed))
-        out = to_return_paths(paths, p)
+        import sionna.rt.path_solvers.path_solver as path_solver
+
+        # The solver ends by building a sionna.rt.Paths: tensors whose index arithmetic has the path count as a
+        # literal, so Dr.Jit compiled ~8 new LLVM kernels at every trace (path counts differ from pose to pose),
+        # more CPU than the trace itself. Its PathsBuffer has the same data: read that (``_SolverBuffer``).
+        built = path_solver.Paths
+        path_solver.Paths = _SolverBuffer
+        try:
+            buf = self.solver(self.scene, max_depth=o.max_depth, samples_per_src=o.rays,
+                              max_num_paths_per_src=max(o.rays, 10_000), los=False,
+                              specular_reflection=o.specular, diffuse_reflection=o.diffuse,
+                              refraction=o.refraction, synthetic_array=True, seed=int(seed))
+        finally:
+            path_solver.Paths = built
+        out = buffer_return_paths(buf.buffer, p)
         if o.multibounce_diffuse is not None:
             out = thin_multibounce_diffuse(out, o.multibounce_diffuse, seed)
         return out
@@ -152,6 +162,42 @@ def thin_multibounce_diffuse(paths: ReturnPaths, budget: int, seed: int = 0) -> 
                        paths.kind, paths.depth).select(keep)
 
 
+class _SolverBuffer:
+    """Takes the place of ``sionna.rt.Paths`` at the end of ``PathSolver.__call__`` (same arguments) and only
+    keeps the solver's ``PathsBuffer`` (``buffer``), for ``buffer_return_paths``."""
+
+    def __init__(self, scene, src_positions, tgt_positions, tx_velocities, rx_velocities, synthetic_array,
+                 paths_buffer, *antenna_positions):
+        self.buffer = paths_buffer
+
+
+def buffer_return_paths(buf, origin) -> ReturnPaths:
+    """``ReturnPaths`` from the ``PathsBuffer`` of a trace with one TX, one RX and single antennas: the values
+    and the order of ``to_return_paths`` of the ``Paths`` Sionna would build from it (``tests/sim/test_raytrace.py``
+    compares the two bitwise). Sionna puts buffer entry i at tensor index ``path_ind[i]``, the count of earlier
+    paths of its (source, target) pair (``dr.scatter_inc``); its synthetic-array phase of a single antenna at the
+    array centre is exp(0) = 1, which leaves ``a`` unchanged."""
+    import drjit as dr
+    import mitsuba as mi
+
+    n = int(buf.buffer_size)
+    if n == 0:
+        return ReturnPaths.point_scatterers(np.zeros((0, 3)), [], origin)
+    path_ind = dr.scatter_inc(dr.zeros(mi.UInt, 1), buf.target_indices + buf.source_indices)
+    a_buf = buf.a[0][0]
+    re, im, tau_b = dr.real(a_buf), dr.imag(a_buf), buf.tau
+    inter_b, vx, vy, vz = (t.array for t in (buf.interaction_types, buf.vertices_x, buf.vertices_y, buf.vertices_z))
+    dr.eval(path_ind, re, im, tau_b, inter_b, vx, vy, vz)
+    order = np.empty(n, np.int64)
+    order[np.asarray(path_ind)] = np.arange(n)                  # buffer entry at each tensor index
+    a = (np.asarray(re) + 1j * np.asarray(im))[order]
+    tau = np.asarray(tau_b, dtype=np.float64)[order]
+    depth_dim = np.asarray(inter_b).size // n
+    inter = np.asarray(inter_b).reshape(n, depth_dim)[order].T           # [D, P]
+    verts = np.stack([np.asarray(v, dtype=np.float64).reshape(n, depth_dim)[order].T for v in (vx, vy, vz)], -1)
+    return _return_paths(a, tau, np.ones(n, bool), inter, verts, origin)
+
+
 def to_return_paths(paths, origin) -> ReturnPaths:
     """Convert a Sionna ``Paths`` of one TX and one RX (single antennas) to ``ReturnPaths``."""
     a = (np.asarray(paths.a[0]) + 1j * np.asarray(paths.a[1])).reshape(-1)
@@ -161,6 +207,12 @@ def to_return_paths(paths, origin) -> ReturnPaths:
     valid = np.asarray(paths.valid).reshape(-1).astype(bool)
     inter = np.asarray(paths.interactions).reshape(-1, a.size)           # [D, P]
     verts = np.asarray(paths.vertices, dtype=np.float64).reshape(inter.shape[0], a.size, 3)
+    return _return_paths(a, tau, valid, inter, verts, origin)
+
+
+def _return_paths(a, tau, valid, inter, verts, origin) -> ReturnPaths:
+    """ReturnPaths of traced paths: a complex [P], tau float64 [P] [s], valid bool [P], inter int [D, P]
+    (interaction types by depth), verts float64 [D, P, 3] [m]."""
     depth = (inter != 0).sum(0)
     anchor = (inter != 0) & (inter != REFRACTION)                         # refraction does not bend the ray
     ok = valid & (depth > 0) & anchor.any(0) & (tau > 0) & np.isfinite(tau)

@@ -154,3 +154,24 @@ def test_thin_multibounce_diffuse_keeps_the_budget_the_power_and_the_rest():
     np.testing.assert_array_equal(out.a[~multi], p.a[n:])
     assert len(thin_multibounce_diffuse(p, 300, seed=1)) == len(out)          # deterministic per seed
     assert thin_multibounce_diffuse(p, n + 5, seed=1) is p                      # under budget: unchanged
+
+
+def test_trace_reads_the_solver_buffer_as_sionna_paths_would_give_it(box_room):
+    """RoomTracer.trace reads the solver's PathsBuffer (no sionna.rt.Paths tensors, whose kernels Dr.Jit
+    recompiled at every new path count): every field equals the conversion of Sionna's own Paths, bitwise, with
+    diffuse, multi-bounce and specular paths present."""
+    from sim.raytrace import to_return_paths
+
+    tracer = RoomTracer(load_room(box_room), RADAR.center_frequency, TraceOptions(rays=4000, multibounce_diffuse=None))
+    mi = tracer._mi
+    for p, seed in (((-0.5, 0.3, 1.2), 3), ((0.4, -0.2, 1.0), 11)):
+        new = tracer.trace(p, seed=seed)
+        tracer._tx.position = mi.Point3f(*p)
+        tracer._rx.position = mi.Point3f(*p)
+        sionna_paths = tracer.solver(tracer.scene, max_depth=2, samples_per_src=4000, max_num_paths_per_src=10_000,
+                                     los=False, specular_reflection=True, diffuse_reflection=True, refraction=True,
+                                     synthetic_array=True, seed=seed)
+        old = to_return_paths(sionna_paths, np.asarray(p, float))
+        assert len(new) > 100 and (new.kind & DIFFUSE).any() and (new.depth == 2).any()
+        for name in ("a", "tau", "origin", "first", "last", "first_slides", "last_slides", "kind", "depth"):
+            np.testing.assert_array_equal(getattr(new, name), getattr(old, name), err_msg=name)
