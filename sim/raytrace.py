@@ -111,11 +111,15 @@ class RoomTracer:
 
     def trace(self, position, seed: int = 0) -> ReturnPaths:
         """Returns seen from ``position`` (float [3], world [m]); ``seed`` drives the solver's sampling."""
+        import drjit as dr
+
         mi = self._mi
         o = self.options
         p = np.asarray(position, dtype=np.float64).reshape(3)
-        self._tx.position = mi.Point3f(*(float(x) for x in p))
-        self._rx.position = mi.Point3f(*(float(x) for x in p))
+        # opaque: a literal position would be compiled into a new kernel at every pose
+        position = dr.opaque(mi.Point3f, [float(x) for x in p])
+        self._tx.position = position
+        self._rx.position = position
         import sionna.rt.path_solvers.path_solver as path_solver
 
         # The solver ends by building a sionna.rt.Paths: tensors whose index arithmetic has the path count as a

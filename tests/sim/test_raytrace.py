@@ -175,3 +175,24 @@ def test_trace_reads_the_solver_buffer_as_sionna_paths_would_give_it(box_room):
         assert len(new) > 100 and (new.kind & DIFFUSE).any() and (new.depth == 2).any()
         for name in ("a", "tau", "origin", "first", "last", "first_slides", "last_slides", "kind", "depth"):
             np.testing.assert_array_equal(getattr(new, name), getattr(old, name), err_msg=name)
+
+
+def test_a_new_pose_and_seed_reuse_the_compiled_kernels(box_room):
+    """Nothing pose-, seed- or path-count-dependent is a literal in the trace's kernels: two traces from different
+    positions with different seeds (and path counts) launch kernels of identical IR, so each keyframe of a scan
+    runs cached kernels instead of compiling new ones (LLVM compilation cost more than the trace)."""
+    import drjit as dr
+
+    tracer = RoomTracer(load_room(box_room), RADAR.center_frequency, TraceOptions(rays=4000))
+    tracer.trace((0.1, 0.1, 1.1), seed=1)
+    hashes, counts = [], []
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        for p, seed in (((-0.5, 0.3, 1.2), 3), ((0.4, -0.2, 1.0), 11)):
+            dr.kernel_history_clear()
+            counts.append(len(tracer.trace(p, seed=seed)))
+            hashes.append([k["hash"] for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT])
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert counts[0] != counts[1] and len(hashes[0]) > 5
+    assert hashes[0] == hashes[1]
