@@ -8,7 +8,7 @@ takes the patch settings of the shipped weights (scripts/train_shipped_weights.s
 125 frames of 10 s scans, 2 loops, 2048 input and 4096 ground-truth points within 5 m).
 
     .venv/bin/python benchmarks/bench_dataset.py [--rooms 1] [--poses 250] [--patches-per-room 3] [--loops 2]
-    .venv/bin/python benchmarks/bench_dataset.py --shipped --rooms 4 --workers 2
+    .venv/bin/python benchmarks/bench_dataset.py --shipped --rooms 4 --workers 2 [--seed 0]
 """
 
 from __future__ import annotations
@@ -38,6 +38,8 @@ def main():
     ap.add_argument("--workers", type=int, default=1, help="also build --rooms rooms with this many processes")
     ap.add_argument("--shipped", action="store_true", help="the shipped weights' patch settings")
     ap.add_argument("--skip-stages", action="store_true", help="only the --workers build")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the rooms (BuildConfig.seed): rooms not built before "
+                    "on this machine also have none of their kernels in Dr.Jit's on-disk cache")
     args = ap.parse_args()
     patch_kw = {"poses": args.poses}
     if args.shipped:
@@ -58,7 +60,7 @@ def main():
     print("machine:", json.dumps(machine()))
     torch.set_num_threads(1)   # as each of dataset build's worker processes runs (one room per core)
     cfg = BuildConfig(rooms=args.rooms, patch=PatchConfig(**patch_kw), patches_per_room=args.patches_per_room,
-                      sim={"num_loops": args.loops})
+                      sim={"num_loops": args.loops}, seed=args.seed)
     totals = {"room_s": 0.0, "simulate_s": 0.0, "imaging_s": 0.0, "patches_s": 0.0}
     cpu = dict.fromkeys(totals, 0.0)   # process CPU seconds (all threads) of each stage: less load-sensitive
     n_patches = frames = 0
