@@ -194,6 +194,12 @@ class _PathEnd:
         return out.reshape(antenna.shape[:-1] + (self.anchor.shape[0],))
 
 
+def _frac(x):
+    """x - floor(x), in [0, 1): ``torch.remainder(x, 1.0)``'s values (the same correctly rounded x - floor(x)), in
+    about a fifth of its time (remainder divides)."""
+    return x - torch.floor(x)
+
+
 def _powers(cycles, count, out=None):
     """complex64 [..., count, P]: z^k for k < count, z = exp(j 2 pi cycles) (cycles float64 [..., P] in [0, 1));
     written into ``out`` when given.
@@ -353,7 +359,7 @@ class Synthesizer:
         # laid out [T, R, L, P] and [T, R, N1 | N2, P] so that every elementwise step runs over contiguous P
         t_mid = (N - 1) / (2 * r.sample_rate)
         tau = tau.permute(1, 2, 0, 3)                                                   # [T, R, L, P]
-        cycles = torch.remainder(r.center_frequency * tau - 0.5 * S * tau * tau - S * tau_ref[:, :, None] * t_mid, 1.0)
+        cycles = _frac(r.center_frequency * tau - 0.5 * S * tau * tau - S * tau_ref[:, :, None] * t_mid)
         phase = (2 * np.pi * cycles).to(torch.float32)
         a_lp = amp.to(torch.complex64) * torch.polar(torch.ones_like(phase), phase)    # [T, R, L, P]
         if self.fe.receiver.hpf:    # each return is a tone at its beat S tau_ref: the IF filter is H(S tau_ref)
@@ -361,8 +367,8 @@ class Synthesizer:
         n1_len = self._n1
         cyc_per_sample = S * tau_ref / r.sample_rate                                    # [T, R, P]
         buf = self._buffers(P)
-        e1 = _powers(torch.remainder(cyc_per_sample, 1.0), n1_len, buf["e1"])          # [T, R, N1, P]
-        e2 = _powers(torch.remainder(cyc_per_sample * n1_len, 1.0), N // n1_len, buf["e2"])  # [T, R, N2, P]
+        e1 = _powers(_frac(cyc_per_sample), n1_len, buf["e1"])                          # [T, R, N1, P]
+        e2 = _powers(_frac(cyc_per_sample * n1_len), N // n1_len, buf["e2"])            # [T, R, N2, P]
         x = torch.mul(a_lp[:, :, :, None, :], e1[:, :, None], out=buf["x"])             # [T, R, L, N1, P]
         y = torch.bmm(x.view(T * R, L * n1_len, P), e2.view(T * R, -1, P).transpose(1, 2))  # [T R, L N1, N2]
         y = y.reshape(T, R, L, n1_len, -1).transpose(-1, -2).reshape(T, R, L, N)       # n = N1 n2 + n1
