@@ -297,24 +297,36 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
             # Block b is synthesised (torch, one thread) on a worker while the main thread traces block b + 1:
             # two cores busy instead of one in turn. Dr.Jit stays on the main thread, where the scene was built:
             # ray casts from another thread crashed the LLVM backend now and then. The ground truth's
-            # visibility (Embree) runs beside the first trace and is written before the first frame (SWMR allows
-            # no new dataset after it), so a killed run keeps it.
+            # visibility (Embree) runs beside the first traces and is written before the first frame (SWMR allows
+            # no new dataset after it), so a killed run keeps it; blocks synthesised before it is ready wait in
+            # memory (the file is the same; a run killed meanwhile has written no frame yet).
             with ThreadPoolExecutor(max_workers=2, thread_name_prefix="millipcd-sim") as pool:
                 # a resumed file cut short may have lost its ground truth: make it again
                 gt_job = pool.submit(visible_ground_truth, room, traj.world_T_radar, config.gt_fov,
                                      config.gt_max_range) if start == 0 or not w.has_ground_truth else None
                 pending = None   # (frames, key, stats, n_hidden, future of synthesise)
+                # synthesised blocks not yet written: the ground truth goes first, and its visibility (a few
+                # hundred ms) may still be running; tracing and synthesis go on meanwhile instead of waiting
+                unwritten = []
 
-                def commit(frames, key, stats, n_hidden, job):
-                    nonlocal gt_job, written, t_synth, t_wait
+                def commit(frames, key, stats, n_hidden, job, wait_for_ground_truth=False):
+                    nonlocal gt_job, t_synth, t_wait
                     t0 = time.time()
                     adc, dt = job.result()
                     t_wait += time.time() - t0
                     t_synth += dt
+                    unwritten.append((frames, key, stats, n_hidden, adc))
                     if gt_job is not None:
+                        if not (wait_for_ground_truth or gt_job.done()):
+                            return
                         gt, gt_job = gt_job.result(), None
                         if gt is not None:
                             w.set_ground_truth(gt)
+                    while unwritten:
+                        write(*unwritten.pop(0))
+
+                def write(frames, key, stats, n_hidden, adc):
+                    nonlocal written
                     extras = {**stats, "hidden_paths": np.int32(n_hidden), "keyframe": np.int32(key)}
                     w.append_frames(adc, traj.t[frames], traj.recorded_T_radar[frames],
                                     {k: np.repeat(np.asarray(v)[None], len(frames), 0) for k, v in extras.items()},
@@ -334,7 +346,7 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
                         on_block(key, paths)
                     pending = (frames, key, stats, n_hidden, pool.submit(synthesise, frames, paths))
                 if pending is not None:
-                    commit(*pending)
+                    commit(*pending, wait_for_ground_truth=True)
                 if gt_job is not None and gt_job.result() is not None:   # no frame to simulate
                     w.set_ground_truth(gt_job.result())
             if bar is not None:

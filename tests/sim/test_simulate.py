@@ -248,3 +248,33 @@ def test_keyframe_blocks_at_standing_poses(plate_room):
     prof, _ = range_fft(adc[3], radar, pad=1)
     k = int(np.argmax(np.abs(prof[0, 0, 0])))
     assert abs(k - radar.beat_frequency(2.0) / radar.sample_rate * radar.num_samples) <= 1.0
+
+
+def test_tracing_goes_on_while_the_ground_truth_visibility_runs(office, tmp_path, monkeypatch):
+    """The ground truth is written before the first frame, but its visibility need not hold up the scan: blocks
+    are traced and synthesised meanwhile and written once it is ready (same file)."""
+    import threading
+
+    import sim.simulate as sim_simulate
+
+    release, returned, at_third_block = threading.Event(), threading.Event(), []
+    real = sim_simulate.visible_ground_truth
+
+    def held_visibility(*a, **k):
+        release.wait(60)              # let go by the third keyframe block (the bound only keeps a regression finite)
+        out = real(*a, **k)
+        returned.set()
+        return out
+
+    def on_block(key, paths):
+        at_third_block.append(returned.is_set())
+        if len(at_third_block) == 3:
+            release.set()
+
+    monkeypatch.setattr(sim_simulate, "visible_ground_truth", held_visibility)
+    out = tmp_path / "held.capture.h5"
+    figures = simulate(office, out, SimConfig(seconds=0.4, keyframe_every=5, seed=1), progress=False, on_block=on_block)
+    assert at_third_block[:3] == [False, False, False]
+    assert figures["frames_written"] == 20
+    with Capture.open(out) as c:
+        assert c.num_frames == 20 and c.ground_truth is not None and len(c.ground_truth) > 0
