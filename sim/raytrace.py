@@ -124,7 +124,8 @@ class RoomTracer:
 
         # The solver ends by building a sionna.rt.Paths: tensors whose index arithmetic has the path count as a
         # literal, so Dr.Jit compiled ~8 new LLVM kernels at every trace (path counts differ from pose to pose),
-        # more CPU than the trace itself. Its PathsBuffer has the same data: read that (``_SolverBuffer``).
+        # more CPU than the trace itself. Its PathsBuffer has the same data: read that (``_SolverBuffer``). The
+        # swap is module-wide for the call: Sionna runs on this one thread (see sim.simulate).
         built = path_solver.Paths
         path_solver.Paths = _SolverBuffer
         try:
