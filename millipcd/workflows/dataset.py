@@ -178,6 +178,12 @@ def _build_room(out: Path, index: int, cfg: "BuildConfig", name: str, progress: 
                 sim_done = c.num_frames >= frames and c.ground_truth is not None
         except ValueError:
             sim_done = False
+            try:
+                Capture(capture_path, truncated_ok=True).close()
+            except ValueError:
+                # a worker killed (e.g. by a segfault) before it wrote a whole frame block leaves a file that
+                # holds no frame to resume from: simulate the room again
+                capture_path.unlink()
     if not sim_done:
         simulate(room_dir, capture_path, sim_cfg, resume=capture_path.exists(), progress=progress)
     room = scenes.load(room_dir)

@@ -86,6 +86,22 @@ def test_interrupted_build_resumes_to_the_same_manifest(built, tmp_path, monkeyp
     assert not list(out.rglob("*.tmp*"))
 
 
+def test_a_capture_cut_before_its_first_frame_is_simulated_again(built, tmp_path):
+    """A worker that died while its capture held only the file's first bytes (no frame, no index) leaves a
+    file nothing can resume from: the next build simulates that room again."""
+    import os
+    import shutil
+
+    out_full, _ = built
+    out = tmp_path / "cut"
+    shutil.copytree(out_full, out)
+    shutil.rmtree(out / "patches" / "room_00001")
+    os.truncate(out / "captures" / "room_00001.capture.h5", 48)
+    m = build_dataset(out, CFG, progress=False)
+    assert m["_errors"] == []
+    _same_dataset(out_full, out)
+
+
 def test_ray_build_matches_local_build(built, tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is the optional extra millipcd[ray]")
     out_full, _ = built
