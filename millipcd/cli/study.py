@@ -1,4 +1,5 @@
-"""``millipcd study``: datasets A and B, MilliPCD and DeepPoint trained on A, Table 6 on A-test and on B.
+"""``millipcd study``: datasets A and B, MilliPCD (both decoders) and DeepPoint trained on A, Table 6 and
+P/R/F on A-test and on B.
 The options of the study's settings are generated from ``millipcd.workflows.study.StudyConfig``."""
 
 from __future__ import annotations
@@ -12,10 +13,12 @@ from millipcd.workflows.study import StudyConfig
 
 def register(sub) -> None:
     p = sub.add_parser("study", help="the paper's comparison on simulated buildings A and B (resumable)",
-                       description="Build style-A and style-B datasets, train MilliPCD (small preset) and "
-                                   "DeepPoint on A, evaluate Traditional / DeepPoint / MilliPCD on A-test and "
-                                   "on B (unseen building); writes DIR/summary.md and the reports. Rerun the "
-                                   "same command to resume; completed steps are skipped.")
+                       description="Build style-A and style-B datasets, train MilliPCD (the paper's decoder, "
+                                   "small preset), MilliPCD local (the shipped decoder, surface_far preset) and "
+                                   "DeepPoint on A, evaluate Traditional (range-gated) / DeepPoint / MilliPCD / "
+                                   "MilliPCD local on A-test and on B (unseen building): L1-ChD, EMD and "
+                                   "P/R/F; writes DIR/summary.md and the reports. Rerun the same command to "
+                                   "resume; completed steps are skipped.")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="study folder")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     actions = add_config_options(p, StudyConfig, "study settings (millipcd.workflows.study.StudyConfig)",

@@ -34,9 +34,14 @@ class Method:
     reads_intensity: bool = False
 
 
+# "millipcd" is whatever MilliPCD checkpoint is given (``millipcd evaluate --checkpoint``); "millipcd_local" is a
+# second MilliPCD column for a comparison of the two decoders (``millipcd study``: "millipcd" the paper's global
+# decoder, "millipcd_local" the shipped local one).
 LEARNED = {"deeppoint": Method("deeppoint", "DeepPoint", _load_deeppoint),
-           "millipcd": Method("millipcd", "MilliPCD", _load_millipcd, reads_intensity=True)}
+           "millipcd": Method("millipcd", "MilliPCD", _load_millipcd, reads_intensity=True),
+           "millipcd_local": Method("millipcd_local", "MilliPCD local", _load_millipcd, reads_intensity=True)}
 METHODS = ("traditional", *LEARNED)         # the columns of Table 6, in its order
+TABLE6 = ("traditional", "deeppoint", "millipcd")   # the paper's columns: always in the table ("—" if absent)
 EXTRA_METHODS = ("traditional_ungated",)   # rows of the P/R/F table, not of Table 6
 LABELS = {"traditional": "Traditional", **{m.name: m.label for m in LEARNED.values()},
           "traditional_ungated": "Traditional (ungated)"}

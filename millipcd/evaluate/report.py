@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from millipcd.evaluate.methods import EXTRA_METHODS, LABELS, METHODS
+from millipcd.evaluate.methods import EXTRA_METHODS, LABELS, METHODS, TABLE6
 from millipcd.metrics import THRESHOLDS
 
 METRICS = {"l1_chamfer": "L1-ChD", "emd": "EMD"}
@@ -14,25 +14,38 @@ PAPER = {"traditional": {"l1_chamfer": (0.460, 0.636), "emd": (0.673, 0.952)},
          "millipcd": {"l1_chamfer": (0.256, 0.405), "emd": (0.496, 0.723)}}
 
 
+MILLIPCD = ("millipcd", "millipcd_local")   # the methods whose ratios to the baselines are reported
+
+
 def median_ratios(stats: dict) -> dict:
-    """MilliPCD's median L1-ChD relative to the baselines (the paper's 0.56× and 0.78×), where present."""
-    if "millipcd" not in stats:
-        return {}
-    mine = stats["millipcd"]["l1_chamfer"]["median"]
-    return {f"millipcd_over_{m}_median_l1_chamfer": mine / stats[m]["l1_chamfer"]["median"]
-            for m in ("traditional", "deeppoint") if m in stats and stats[m]["l1_chamfer"]["median"] > 0} | {
-            f"millipcd_over_{m}_median_f_0.2": stats["millipcd"]["f_0.2"]["median"] / stats[m]["f_0.2"]["median"]
-            for m in ("traditional", "deeppoint") if m in stats and stats[m]["f_0.2"]["median"] > 0}
+    """Each MilliPCD method's median L1-ChD relative to the baselines (the paper's 0.56× and 0.78×) and its
+    median F@0.2 m relative to theirs, where present: keys ``<method>_over_<baseline>_median_<metric>``."""
+    out = {}
+    for mine in (m for m in MILLIPCD if m in stats):
+        for metric in ("l1_chamfer", "f_0.2"):
+            value = stats[mine][metric]["median"]
+            out |= {f"{mine}_over_{b}_median_{metric}": value / stats[b][metric]["median"]
+                    for b in ("traditional", "deeppoint") if b in stats and stats[b][metric]["median"] > 0}
+    return out
+
+
+def _ratio_key(key: str) -> tuple[str, str, str]:
+    """(method, baseline, metric) of a :func:`median_ratios` key."""
+    method, rest = key.split("_over_")
+    base, metric = rest.split("_median_")
+    return method, base, metric
 
 
 def table6(stats: dict) -> str:
     """The Table 6 layout in Markdown: rows median / 90th percentile of L1-ChD and EMD [m], columns
-    Traditional, DeepPoint, MilliPCD ("—" for a method not evaluated), values to 3 decimals."""
-    lines = ["| Metric [m] | " + " | ".join(LABELS[m] for m in METHODS) + " |",
-             "|---|" + "---:|" * len(METHODS)]
+    Traditional, DeepPoint, MilliPCD ("—" for a method not evaluated), then any other learned method
+    evaluated (MilliPCD local), values to 3 decimals."""
+    cols = [m for m in METHODS if m in TABLE6 or m in stats]
+    lines = ["| Metric [m] | " + " | ".join(LABELS[m] for m in cols) + " |",
+             "|---|" + "---:|" * len(cols)]
     for stat, stat_label in (("median", "Median"), ("p90", "90th percentile")):
         for key, label in METRICS.items():
-            cells = [f"{stats[m][key][stat]:.3f}" if m in stats else "—" for m in METHODS]
+            cells = [f"{stats[m][key][stat]:.3f}" if m in stats else "—" for m in cols]
             lines.append(f"| {stat_label} {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -43,13 +56,7 @@ def report_markdown(results: dict) -> str:
     text = [f"# Evaluation: `{results['data_dir']}` ({results['split']} split{style}, {results['patches']} patches)",
             "", "L1 Chamfer of the clouds as they are, exact EMD of both resampled to "
             f"{results.get('emd_points', results['output_points'])} points (seeded; millipcd.metrics.score_cloud); metres, lower is better.", "", table6(results["methods"]), ""]
-    for key, value in results["ratios"].items():
-        base = key.split("_over_")[1].split("_median")[0]
-        if key.endswith("l1_chamfer"):
-            bar = {"traditional": 0.56, "deeppoint": 0.78}[base]
-            text.append(f"- MilliPCD / {LABELS[base]} median L1-ChD: {value:.2f} (paper: {bar})")
-        else:
-            text.append(f"- MilliPCD / {LABELS[base]} median F@0.2 m: {value:.2f} (higher is better)")
+    text += ratio_lines(results["ratios"])
     gate = results.get("traditional_gate_m")
     text += ["", "Precision / recall / F: share of a cloud's points within t of the ground truth, share of the "
              "ground truth within t of the cloud, their harmonic mean (higher is better; clouds as they are, "
@@ -63,6 +70,19 @@ def report_markdown(results: dict) -> str:
              "Files: `patches.csv` (per patch), `cdf_l1_chamfer.png`, `cdf_emd.png`, `cdf_f_0.2.png`, `gallery.png`, "
              "`results.json`.", ""]
     return "\n".join(text)
+
+
+def ratio_lines(ratios: dict) -> list[str]:
+    """Markdown bullets of :func:`median_ratios`, the paper's bar beside each L1-ChD ratio."""
+    text = []
+    for key, value in ratios.items():
+        method, base, metric = _ratio_key(key)
+        if metric == "l1_chamfer":
+            bar = {"traditional": 0.56, "deeppoint": 0.78}[base]
+            text.append(f"- {LABELS[method]} / {LABELS[base]} median L1-ChD: {value:.2f} (paper: {bar})")
+        else:
+            text.append(f"- {LABELS[method]} / {LABELS[base]} median F@0.2 m: {value:.2f} (higher is better)")
+    return text
 
 
 def _checkpoints(results: dict) -> dict:

@@ -5,14 +5,20 @@ Steps, each skipped when its output is complete (so an interrupted study picks u
 
     data_A/      style-A rooms, split train:val:test (default 8:1:1)     millipcd.workflows.dataset
     data_B/      style-B rooms, all test                                 (a room is done iff its done.json exists)
-    run_millipcd/  MilliPCD, small preset                               millipcd.train (resumed from last.pt)
+    run_millipcd/  MilliPCD, the paper's global decoder (small preset)  millipcd.train (resumed from last.pt)
+    run_millipcd_local/  MilliPCD, the shipped local decoder (surface_far preset, lr 1e-3: the recipe of
+                 scripts/train_shipped_weights.sh on the study's data)  millipcd.train
     run_deeppoint/ DeepPoint                                            millipcd.baselines.deeppoint
-    eval_A/      all three methods on A's test rooms                     millipcd.evaluate (redone when a
-    eval_B/      all three methods on every B room (unseen building)     checkpoint is newer than the report)
+    eval_A/      all four methods on A's test rooms                      millipcd.evaluate (redone when a
+    eval_B/      all four methods on every B room (unseen building)      checkpoint is newer than the report)
     run_millipcd_V/, eval_A_V/   optional ablations V in ABLATIONS: no score predictor, other score
                  targets, other output sizes, other poses per patch (the last two on data_A_V/: A's
                  captures re-cut by millipcd.workflows.dataset.derive_dataset, nothing simulated again)
-    summary.md   both Table 6 tables, the paper's bars, time per step; steps.json holds the timings
+    summary.md   both Table 6 tables with P/R/F beside them, the paper's bars, time per step (the tables:
+                 :func:`study_tables`); steps.json holds the timings
+
+The four methods: Traditional (the coarse cloud, gated to the ground truth's range), DeepPoint, MilliPCD
+(global decoder) and MilliPCD local (the shipped decoder); each learned one evaluated with its run's best.pt.
 """
 
 from __future__ import annotations
@@ -67,6 +73,9 @@ class StudyConfig:
     output_points: int = field(default=2048, metadata=option("ground-truth points per patch", lo=1))
     epochs: int = field(default=80, metadata=option("MilliPCD epochs (small preset)", lo=1))
     epochs_deeppoint: int = field(default=80, metadata=option("DeepPoint epochs", lo=1))
+    # the shipped weights' recipe: 30 epochs at lr 1e-3 (scripts/train_shipped_weights.sh)
+    epochs_local: int = field(default=30, metadata=option("MilliPCD local epochs (surface_far preset)", lo=1))
+    lr_local: float = field(default=1e-3, metadata=option("MilliPCD local learning rate (Adam)", lo=0, lo_open=True))
     batch_size: int = field(default=8, metadata=option("samples per training step", lo=1))
     val_every: int = field(default=5, metadata=option("validate every N epochs", lo=1))
     workers: int = field(default=2, metadata=option("processes for dataset building and for the exact EMD", lo=1))
@@ -85,6 +94,9 @@ class StudyConfig:
         "then unused)", metavar="DIR"))
     data_b: str | None = field(default=None, metadata=option(
         "use this unseen-building dataset instead of building DIR/data_B", metavar="DIR"))
+    emd_points: int | None = field(default=None, metadata=option(
+        "resample both clouds to this many points for the evaluation's exact EMD", lo=1,
+        default_help="the ground truth's size, the paper's protocol"))
 
 
 def _build_config(cfg: StudyConfig, style: str):
@@ -139,11 +151,14 @@ def _dataset_step(out: Path, cfg: StudyConfig, style: str, progress: bool) -> di
 
 
 def _train_step(run: Path, data: Path, cfg: StudyConfig, model: str, progress: bool, **options) -> dict:
-    epochs = cfg.epochs if model == "millipcd" else cfg.epochs_deeppoint
-    if model == "millipcd":
+    """Train (or resume, or skip when complete) ``model``: "millipcd" (small preset), "millipcd_local"
+    (surface_far preset) or "deeppoint"."""
+    epochs = {"millipcd": cfg.epochs, "millipcd_local": cfg.epochs_local}.get(model, cfg.epochs_deeppoint)
+    if model.startswith("millipcd"):
         from millipcd.model import read_checkpoint as read
         from millipcd.train import train as fit
-        kwargs = {"preset": "small", "lr": cfg.lr, **options}
+        kwargs = ({"preset": "small", "lr": cfg.lr} if model == "millipcd"
+                  else {"preset": "surface_far", "lr": cfg.lr_local}) | options
     else:
         from millipcd.baselines.deeppoint import read_deeppoint_checkpoint as read, train_deeppoint as fit
         kwargs = {}
@@ -155,17 +170,20 @@ def _train_step(run: Path, data: Path, cfg: StudyConfig, model: str, progress: b
                                     device=cfg.device, val_every=cfg.val_every, progress=progress, **kwargs)}
 
 
-def _eval_step(report: Path, data: Path, checkpoints: list[Path], cfg: StudyConfig, progress: bool) -> dict:
+def _eval_step(report: Path, data: Path, checkpoints: dict[str, Path], cfg: StudyConfig, progress: bool) -> dict:
+    """Evaluate ``checkpoints`` ({method of millipcd.evaluate's registry: checkpoint}) and Traditional on
+    ``data``'s test split, unless ``report`` holds a complete evaluation newer than every checkpoint."""
     from millipcd.evaluate import evaluate
 
     done = report / "results.json"
-    if done.exists() and all(done.stat().st_mtime >= c.stat().st_mtime for c in checkpoints):
+    if (done.exists() and all(done.stat().st_mtime >= c.stat().st_mtime for c in checkpoints.values())
+            and set(json.loads(done.read_text())["methods"]) >= set(checkpoints)):
         return {"skipped": True}
-    if any(not c.exists() for c in checkpoints):   # defensive: every training writes best.pt at its first validation
-        raise FileNotFoundError(f"{[str(c) for c in checkpoints if not c.exists()][0]}: no such checkpoint")
-    evaluate(data, report, checkpoints[0], checkpoints[1] if len(checkpoints) > 1 else None, split="test",
-             gallery=cfg.gallery, seed=cfg.seed, device=cfg.device,
-             workers=cfg.workers, progress=progress)
+    missing = [str(c) for c in checkpoints.values() if not c.exists()]
+    if missing:   # defensive: every training writes best.pt at its first validation
+        raise FileNotFoundError(f"{missing[0]}: no such checkpoint")
+    evaluate(data, report, split="test", checkpoints=checkpoints, gallery=cfg.gallery, seed=cfg.seed,
+             device=cfg.device, workers=cfg.workers, progress=progress, emd_points=cfg.emd_points)
     return {"skipped": False}
 
 
@@ -176,7 +194,7 @@ _BUILD_FIELDS = {"A": ("rooms_a", "split_a", "seed"), "B": ("rooms_b", "seed_b")
 def _identity(config: dict) -> dict:
     """The settings that fix the study's files; epochs may grow (training resumes), workers and device
     change nothing, and the dataset settings of a given dataset (--data-a/--data-b) are unused."""
-    free = {"epochs", "epochs_deeppoint", "workers", "device", "ablations", "gallery"}
+    free = {"epochs", "epochs_deeppoint", "epochs_local", "workers", "device", "ablations", "gallery"}
     if config.get("data_a"):
         free |= set(_BUILD_FIELDS["A"]) - {"seed"}      # the seed still seeds the training
     if config.get("data_b"):
@@ -230,18 +248,22 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
     steps_path = out / "steps.json"
     steps = json.loads(steps_path.read_text()) if steps_path.exists() else {}
     old = steps.get("_config")
-    if old is not None and _identity(old) != _identity(asdict(cfg)):
+    # a study begun before a setting existed ran with its default (lr_local, emd_points: the new step's and
+    # the evaluation's defaults)
+    if old is not None and _identity({**asdict(StudyConfig()), **old}) != _identity(asdict(cfg)):
         raise ValueError(f"{steps_path}: the study in {out} was run with other settings ({json.dumps(old)}); "
                          "use another output folder")
     steps["_config"] = json.loads(json.dumps(asdict(cfg)))
     steps["_command"] = command = command or steps.get("_command", "")   # a resumed run keeps the first command
     data_a, data_b = data_dirs(out, cfg)
-    ck = [out / "run_millipcd" / "best.pt", out / "run_deeppoint" / "best.pt"]
+    ck = {m: out / f"run_{m}" / "best.pt" for m in ("millipcd", "deeppoint", "millipcd_local")}
     given = {"skipped": True}
     plan = [("dataset_A", lambda: given if cfg.data_a else _dataset_step(data_a, cfg, "A", progress)),
             ("dataset_B", lambda: given if cfg.data_b else _dataset_step(data_b, cfg, "B", progress)),
             ("train_millipcd", lambda: _train_step(out / "run_millipcd", data_a, cfg, "millipcd", progress)),
             ("train_deeppoint", lambda: _train_step(out / "run_deeppoint", data_a, cfg, "deeppoint", progress)),
+            ("train_millipcd_local", lambda: _train_step(out / "run_millipcd_local", data_a, cfg, "millipcd_local",
+                                                         progress)),
             ("evaluate_A", lambda: _eval_step(out / "eval_A", data_a, ck, cfg, progress)),
             ("evaluate_B", lambda: _eval_step(out / "eval_B", data_b, ck, cfg, progress))]
     for a in cfg.ablations:
@@ -252,7 +274,8 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
         plan += [(f"train_millipcd_{a}", lambda run=run, data=data, ab=ab: _train_step(run, data, cfg, "millipcd",
                                                                                    progress, **ab.train)),
                  (f"evaluate_A_{a}", lambda run=run, a=a, test=test: _eval_step(out / f"eval_A_{a}", test,
-                                                                                [run / "best.pt"], cfg, progress))]
+                                                                                {"millipcd": run / "best.pt"},
+                                                                                cfg, progress))]
     for name, fn in plan:
         t0 = time.perf_counter()
         info = fn()
@@ -266,40 +289,94 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
     return steps
 
 
-def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = "") -> str:
-    from millipcd.evaluate import LABELS, prf_table, table6
-
-    res = {k: json.loads((out / f"eval_{k}" / "results.json").read_text()) for k in ("A", "B")}
+def study_record(out, cfg: StudyConfig, steps: dict, command: str = "") -> dict:
+    """What the study's tables are made of (:func:`study_tables`), from its output files: the command, the
+    settings, each dataset's one-line description and patch counts, each evaluation's ``results.json``
+    without its per-patch rows, and the per-step wall times. ``scripts/study_tables.py`` stores it as
+    docs/study_results.json."""
+    out = Path(out)
     dirs = dict(zip("AB", data_dirs(out, cfg)))
-    counts = {k: json.loads((dirs[k] / "dataset.json").read_text())["counts"] for k in ("A", "B")}
+    evals = {}
+    for k in ("A", "B"):
+        r = json.loads((out / f"eval_{k}" / "results.json").read_text())
+        evals[k] = {key: v for key, v in r.items() if key != "per_patch"}
+    return {"command": command, "config": json.loads(json.dumps(asdict(cfg))),
+            "datasets": {k: {"describe": _describe(dirs[k]),
+                             "counts": json.loads((dirs[k] / "dataset.json").read_text())["counts"]} for k in "AB"},
+            "eval": evals,
+            "wall_s": {k: v.get("wall_s") for k, v in steps.items() if not k.startswith("_")}}
+
+
+_HEADLINE = (("l1_chamfer", "median L1-ChD [m]"), ("emd", "median EMD [m]"), ("precision_0.2", "median P@0.2"),
+             ("recall_0.2", "median R@0.2"), ("f_0.2", "median F@0.2"))
+
+
+def study_tables(record: dict) -> str:
+    """The study's results in Markdown from a :func:`study_record`: a headline table (medians on A-test and
+    on B of every method), then per dataset the Table 6 layout, the P/R/F table and the ratios to the
+    paper's bars, and the unseen-building ratio of each MilliPCD."""
+    from millipcd.evaluate import LABELS, METHODS, prf_table, table6
+    from millipcd.evaluate.report import ratio_lines
+
+    res = record["eval"]
+    cfg = record["config"]
+    methods = [m for m in METHODS if m in res["A"]["methods"]]
+    gate = res["A"].get("traditional_gate_m")
+    lines = [f"Medians over patches; A-test {res['A']['patches']} patches, B {res['B']['patches']} patches. "
+             "L1-ChD of the clouds as they are, exact EMD of both resampled to "
+             f"{res['A'].get('emd_points', res['A']['output_points'])} points (lower is better); precision / "
+             "recall / F at 0.2 m (higher is better). Traditional: the coarse cloud, "
+             + (f"gated to {gate:g} m of the patch's radar positions (the ground truth's range)." if gate
+                else "not range-gated (the patches hold no radar positions).")
+             + f" MilliPCD: the paper's global decoder (small preset, {cfg['epochs']} epochs, lr {cfg['lr']:g}); "
+             f"MilliPCD local: the shipped local decoder (surface_far preset, {cfg.get('epochs_local')} epochs, "
+             f"lr {cfg.get('lr_local', 1e-3):g}); DeepPoint {cfg['epochs_deeppoint']} epochs; all trained on A's "
+             "train rooms, each evaluated with its run's best.pt (best validation F@0.2).", "",
+             "| method | " + " | ".join(f"A {label}" for _, label in _HEADLINE) + " | "
+             + " | ".join(f"B {label}" for _, label in _HEADLINE) + " |",
+             "|---|" + "---:|" * (2 * len(_HEADLINE))]
+    for m in methods:
+        lines.append(f"| {LABELS[m]} | " + " | ".join(
+            f"{res[k]['methods'][m][key]['median']:.3f}" for k in "AB" for key, _ in _HEADLINE) + " |")
+    lines.append("")
+    for key, title in (("A", "A-test (building seen in training), Table 6 layout"),
+                       ("B", "B (unseen building, models trained on A), Section 6.2.3")):
+        r = res[key]
+        lines += [f"### {title}", "", f"{r['patches']} patches; metres, lower is better.", "",
+                  table6(r["methods"]), "",
+                  "Precision / recall / F at 0.1, 0.2, 0.3 m (higher is better; Traditional "
+                  + (f"gated to {r['traditional_gate_m']:g} m of the patch's radar positions" if r.get("traditional_gate_m")
+                     else "not range-gated: the patches hold no radar positions") + "):", "",
+                  prf_table(r["methods"]), ""] + ratio_lines(r["ratios"]) + [""]
+    for m in ("millipcd", "millipcd_local"):
+        if m in res["A"]["methods"] and m in res["B"]["methods"]:
+            a, b = (res[k]["methods"][m] for k in "AB")
+            lines.append(f"- Unseen building, {LABELS[m]}: median L1-ChD on B / on A = "
+                         f"{b['l1_chamfer']['median'] / a['l1_chamfer']['median']:.2f} (paper: at most ~1.10); "
+                         f"median F@0.2 on B / on A = {b['f_0.2']['median'] / max(a['f_0.2']['median'], 1e-12):.2f}")
+    return "\n".join(lines + [""])
+
+
+def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = "") -> str:
+    out = Path(out)
+    record = study_record(out, cfg, steps, command)
+    dirs = dict(zip("AB", data_dirs(out, cfg)))
+    counts = {k: record["datasets"][k]["counts"] for k in "AB"}
     lines = ["# MilliPCD study: simulated buildings A (seen) and B (unseen)", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
     if cfg.data_a or cfg.data_b:
-        lines += [f"Dataset A: {_describe(dirs['A'])}.", f"Dataset B: {_describe(dirs['B'])}.", ""]
+        lines += [f"Dataset A: {record['datasets']['A']['describe']}.",
+                  f"Dataset B: {record['datasets']['B']['describe']}.", ""]
     else:
         lines += [f"Datasets: A {cfg.rooms_a} rooms, patches {counts['A']}; B {cfg.rooms_b} rooms, patches "
                   f"{counts['B']}. {cfg.poses} poses per patch every {cfg.stride or cfg.poses} frames, "
                   f"{cfg.input_points} input -> {cfg.output_points} ground-truth points, {cfg.loops} chirp loops, "
                   f"{cfg.rays or 'default'} rays per pose."]
     lines += [f"Training on A's train rooms: MilliPCD small preset {cfg.epochs} epochs (Adam lr {cfg.lr:g}), "
+              f"MilliPCD local surface_far preset {cfg.epochs_local} epochs (lr {cfg.lr_local:g}), "
               f"DeepPoint {cfg.epochs_deeppoint} epochs, batch {cfg.batch_size}; evaluated with each run's best.pt.",
-              ""]
-    for key, title in (("A", "A-test (building seen in training), Table 6 layout"),
-                       ("B", "B (unseen building, models trained on A), Section 6.2.3")):
-        r = res[key]
-        lines += [f"## {title}", "", f"{r['patches']} patches; metres, lower is better.", "", table6(r["methods"]), "",
-                  "Precision / recall / F at 0.1, 0.2, 0.3 m (higher is better; Traditional "
-                  + (f"gated to {r['traditional_gate_m']:g} m of the patch's radar positions" if r.get("traditional_gate_m")
-                     else "not range-gated: the patches hold no radar positions") + "):", "",
-                  prf_table(r["methods"]), ""]
-        for name, bar in (("traditional", 0.56), ("deeppoint", 0.78)):
-            v = r["ratios"].get(f"millipcd_over_{name}_median_l1_chamfer")
-            if v is not None:
-                lines.append(f"- MilliPCD / {LABELS[name]} median L1-ChD: {v:.2f} (paper: {bar})")
-        lines.append("")
-    med_a, med_b = (res[k]["methods"]["millipcd"]["l1_chamfer"]["median"] for k in ("A", "B"))
-    lines += [f"Unseen building: MilliPCD median L1-ChD on B / on A = {med_b / med_a:.2f} (paper: at most ~1.10).", ""]
+              "", "## Results", "", study_tables(record)]
     if cfg.ablations:
         a_manifest = json.loads((dirs["A"] / "dataset.json").read_text())
         lines += ["## Ablations (MilliPCD variants; paper Fig. 12, Tables 7-9)", "",

@@ -114,8 +114,9 @@ def test_methods_come_from_the_registry(tmp_path):
     """No model is a special case of the protocol: each learned method is a registry entry."""
     from millipcd.evaluate import LABELS, LEARNED, METHODS
 
-    assert METHODS == ("traditional", "deeppoint", "millipcd")
+    assert METHODS == ("traditional", "deeppoint", "millipcd", "millipcd_local")
     assert LEARNED["millipcd"].reads_intensity and not LEARNED["deeppoint"].reads_intensity
+    assert LEARNED["millipcd_local"].reads_intensity
     assert all(LABELS[m] for m in METHODS)
     with pytest.raises(ValueError, match="no method 'nosuch'"):
         evaluate(_dataset(tmp_path / "ds"), tmp_path / "rep", checkpoints={"nosuch": "x.pt"}, progress=False)
@@ -168,7 +169,7 @@ def test_report_has_the_table6_layout_and_the_csv_numbers(checkpoints, tmp_path)
     for label, stat, key in (("Median L1-ChD", np.median, "l1_chamfer"), ("Median EMD", np.median, "emd"),
                              ("90th percentile L1-ChD", lambda v: np.percentile(v, 90), "l1_chamfer"),
                              ("90th percentile EMD", lambda v: np.percentile(v, 90), "emd")):
-        for cell, m in zip(table[label], METHODS):
+        for cell, m in zip(table[label], METHODS[:3]):
             assert float(cell) == pytest.approx(stat([float(r[f"{m}_{key}_m"]) for r in rows]), abs=5e-4)
     ratio = res["ratios"]["millipcd_over_traditional_median_l1_chamfer"]
     assert ratio == pytest.approx(res["methods"]["millipcd"]["l1_chamfer"]["median"]
@@ -236,6 +237,22 @@ def test_study_writes_both_tables_and_resumes_by_skipping(tmp_path, monkeypatch)
     assert "| train_millipcd |" in summary and "`millipcd study -o st`" in summary
     b = json.loads((tmp_path / "st" / "eval_B" / "results.json").read_text())
     assert b["patches"] == 2 and set(b["methods"]) == set(METHODS) | {"traditional_ungated"}
+    # the shipped decoder beside the paper's: its own run (the local decoder), scored in both evaluations
+    local = torch.load(tmp_path / "st" / "run_millipcd_local" / "best.pt", weights_only=False)
+    assert local["model_config"]["children"] == 32 and local["model_config"]["far_children"] == 16
+    assert local["train_config"]["preset"] == "surface_far" and local["train_config"]["lr"] == 1e-3
+    for key in ("A", "B"):
+        r = json.loads((tmp_path / "st" / f"eval_{key}" / "results.json").read_text())
+        assert Path(r["checkpoints"]["millipcd_local"]) == tmp_path / "st" / "run_millipcd_local" / "best.pt"
+        rows = r["per_patch"]
+        assert r["methods"]["millipcd_local"]["f_0.2"]["median"] == pytest.approx(
+            np.median([row["millipcd_local_f_0.2"] for row in rows]))
+        assert all(0 <= row["millipcd_local_f_0.2"] <= 1 for row in rows)
+    assert summary.count("| Metric [m] | Traditional | DeepPoint | MilliPCD | MilliPCD local |") == 2
+    rows = [line for line in summary.splitlines() if line.startswith("| MilliPCD local |")]
+    assert len(rows) == 3          # the headline table and both P/R/F tables, every cell a number
+    assert all(float(c) >= 0 for line in rows for c in line.strip("|").split("|")[1:])
+    assert "Unseen building, MilliPCD local: median L1-ChD on B / on A" in summary
     again = run_study(tmp_path / "st", cfg, progress=False)
     assert all(v["skipped"] for k, v in again.items() if not k.startswith("_"))
     assert again["train_millipcd"]["wall_s"] == steps["train_millipcd"]["wall_s"]
