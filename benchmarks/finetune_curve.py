@@ -9,6 +9,10 @@ Every step is skipped when its output exists, so an interrupted run resumes.
 
     .venv/bin/python benchmarks/finetune_curve.py --out runs/finetune           # the full curve (about an hour)
     .venv/bin/python benchmarks/finetune_curve.py --out /tmp/ft --quick         # tiny rooms, end to end
+    # a study's A dataset and its A-trained shipped decoder as the pretrained network (nothing pretrained here;
+    # B is built with A's patch settings, from-scratch runs take the checkpoint's preset and model options)
+    .venv/bin/python benchmarks/finetune_curve.py --out runs/ft --data-a runs/study/data_A \
+        --pretrained runs/study/run_millipcd_local/best.pt
 
 Prints a table (k | fine-tuned | from scratch | coarse) and ends with one JSON line.
 """
@@ -16,6 +20,7 @@ Prints a table (k | fine-tuned | from scratch | coarse) and ends with one JSON l
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -38,20 +43,43 @@ def build(out: Path, style: str, rooms: int, split, s: dict, seed: int, workers:
     from millipcd.patches import PatchConfig
     from millipcd.workflows.dataset import BuildConfig, build_dataset
 
-    cfg = BuildConfig(style=style, rooms=rooms, seed=seed, patch=PatchConfig(**s["patch"]),
+    patch = s["patch"] if isinstance(s["patch"], PatchConfig) else PatchConfig(**s["patch"])
+    cfg = BuildConfig(style=style, rooms=rooms, seed=seed, patch=patch,
                       patches_per_room=s["patches_per_room"], split=tuple(split), sim=s["sim"])
     build_dataset(out, cfg, workers=workers, progress=progress)
     return out
 
 
+def settings_of(data_a: Path, s: dict) -> dict:
+    """``s`` with the patch, scan length and simulator settings of the dataset ``data_a`` (its build.json), so
+    that B's patches are the size the network trained on A takes."""
+    from millipcd.workflows.dataset import BuildConfig
+
+    path = Path(data_a) / "build.json"
+    if not path.is_file():
+        raise SystemExit(f"{path}: no such file (--data-a takes a `millipcd dataset build` folder)")
+    b = BuildConfig.from_dict(json.loads(path.read_text()))
+    return {**s, "patch": b.patch, "patches_per_room": b.patches_per_room, "sim": b.sim}
+
+
+def architecture_of(checkpoint: Path) -> dict:
+    """The preset and model options a checkpoint was trained with (its train_config), for the from-scratch runs."""
+    from millipcd.model import read_checkpoint
+
+    tc = read_checkpoint(checkpoint)["train_config"]
+    return {"preset": tc["preset"], "model_options": dict(tc.get("model_options") or {})}
+
+
 def fit(data: Path, run: Path, epochs: int, s: dict, init=None, progress: bool = True) -> Path:
-    """The run's last.pt, trained unless it is there (the shipped recipe's optimiser: Adam 1e-3)."""
+    """The run's last.pt, trained unless it is there (the shipped recipe's optimiser: Adam 1e-3; the preset and
+    model options of ``s``, default the surface preset)."""
     from millipcd.train import train
 
     last = run / "last.pt"
     if not last.is_file():
-        train(data, run, preset="surface", epochs=epochs, batch_size=s["batch_size"], lr=1e-3,
-              val_every=max(1, epochs // 3), init=init, progress=progress)
+        train(data, run, preset=s.get("preset", "surface"), epochs=epochs, batch_size=s["batch_size"], lr=1e-3,
+              val_every=max(1, epochs // 3), init=init, progress=progress,
+              **({"model_options": s["model_options"]} if s.get("model_options") and init is None else {}))
     return last
 
 
@@ -70,14 +98,27 @@ def score(data: Path, ckpt: Path, out: Path, s: dict, workers: int) -> dict:
             "coarse_f": t["f_0.2"]["median"], "patches": res["patches"]}
 
 
-def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool = True) -> dict:
+def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool = True, data_a=None,
+        pretrained=None) -> dict:
+    """The curve in ``out``. ``data_a``: a style-A dataset to use (B is then built with its patch settings);
+    ``pretrained``: a checkpoint trained on style A to fine-tune (no pretraining here; from scratch takes its
+    preset and model options)."""
     from millipcd.workflows.dataset import subset_dataset
 
-    s = QUICK if quick else FULL
+    s = dict(QUICK if quick else FULL)
+    if data_a is not None:
+        s = settings_of(data_a, s)
+    if pretrained is not None:
+        s |= architecture_of(pretrained)
     t0 = time.time()
-    a = build(out / "data_A", "A", s["a_rooms"], (8, 1, 1) if not quick else (1, 0, 0), s, seed, workers, progress)
     b = build(out / "data_B", "B", s["b_rooms"], s["split_b"], s, seed + 1, workers, progress)
-    pre = fit(a, out / "pretrain_A", s["pretrain_epochs"], s, progress=progress)
+    if pretrained is not None:
+        pre = Path(pretrained)
+    else:
+        a = (Path(data_a) if data_a is not None else build(out / "data_A", "A", s["a_rooms"],
+                                                           (8, 1, 1) if not quick else (1, 0, 0), s, seed, workers,
+                                                           progress))
+        pre = fit(a, out / "pretrain_A", s["pretrain_epochs"], s, progress=progress)
     rows = []
     for k in ks:
         sub = out / f"data_B_k{k}"
@@ -89,7 +130,10 @@ def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool 
             scratch = fit(sub, out / f"scratch_k{k}", s["pretrain_epochs"], s, progress=progress)
             row["scratch"] = score(sub, scratch, out / f"eval_scratch_k{k}", s, workers)
         rows.append(row)
-    return {"rows": rows, "settings": {k: v for k, v in s.items()}, "wall_s": round(time.time() - t0, 1)}
+    settings = {k: (json.loads(json.dumps(dataclasses.asdict(v))) if dataclasses.is_dataclass(v) else v)
+                for k, v in s.items()}
+    return {"rows": rows, "settings": settings, "data_a": None if data_a is None else str(data_a),
+            "pretrained": None if pretrained is None else str(pretrained), "wall_s": round(time.time() - t0, 1)}
 
 
 def table(result: dict) -> str:
@@ -110,10 +154,17 @@ def main(argv=None) -> int:
     ap.add_argument("--ks", help="numbers of style-B train rooms, comma-separated (default 0,2,5,10; --quick 0,1)")
     ap.add_argument("--quick", action="store_true", help="tiny rooms and two epochs: the pipeline end to end")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--data-a", type=Path, metavar="DIR",
+                    help="use this style-A dataset (e.g. a study's data_A) instead of building one; B takes its "
+                         "patch settings")
+    ap.add_argument("--pretrained", type=Path, metavar="CKPT",
+                    help="fine-tune this A-trained checkpoint (e.g. a study's run_millipcd_local/best.pt) instead "
+                         "of pretraining; from scratch takes its preset and model options")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     ks = [int(k) for k in (args.ks or ("0,1" if args.quick else "0,2,5,10")).split(",")]
-    result = run(args.out, ks, args.quick, args.workers, progress=not args.quiet)
+    result = run(args.out, ks, args.quick, args.workers, progress=not args.quiet, data_a=args.data_a,
+                 pretrained=args.pretrained)
     print(table(result))
     print(json.dumps({"benchmark": "finetune_curve", "machine": machine(), **result}))
     return 0

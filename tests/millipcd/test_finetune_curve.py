@@ -42,3 +42,16 @@ def test_quick_curve_runs_end_to_end_and_resumes(tmp_path, capsys, monkeypatch, 
     # every step is skipped on a second run: the same figures
     again = _curve(argv, capsys)
     assert json.dumps(again["rows"]) == json.dumps(result["rows"])
+    # a given A dataset and A-trained checkpoint (a study's): nothing pretrained or built for A, B cut with A's
+    # patch settings, the given checkpoint fine-tuned, from scratch of its preset
+    out2 = tmp_path / "ft2"
+    given = _curve(["--out", str(out2), "--quick", "--quiet", "--workers", "1", "--ks", "1",
+                    "--data-a", str(out / "data_A"), "--pretrained", str(out / "pretrain_A" / "last.pt")], capsys)
+    assert not (out2 / "pretrain_A").exists() and not (out2 / "data_A").exists()
+    assert given["pretrained"] == str(out / "pretrain_A" / "last.pt") and [r["k"] for r in given["rows"]] == [1]
+    b2 = json.loads((out2 / "data_B" / "build.json").read_text())
+    assert b2["patch"] == json.loads((out / "data_A" / "build.json").read_text())["patch"]
+    tuned2 = torch.load(out2 / "finetune_k1" / "last.pt", map_location="cpu", weights_only=False)
+    scratch2 = torch.load(out2 / "scratch_k1" / "last.pt", map_location="cpu", weights_only=False)
+    assert Path(tuned2["train_config"]["init"]) == out / "pretrain_A" / "last.pt"
+    assert scratch2["train_config"]["preset"] == pre["train_config"]["preset"]
