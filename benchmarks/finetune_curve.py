@@ -99,10 +99,10 @@ def score(data: Path, ckpt: Path, out: Path, s: dict, workers: int) -> dict:
 
 
 def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool = True, data_a=None,
-        pretrained=None) -> dict:
+        pretrained=None, b_rooms: int | None = None) -> dict:
     """The curve in ``out``. ``data_a``: a style-A dataset to use (B is then built with its patch settings);
     ``pretrained``: a checkpoint trained on style A to fine-tune (no pretraining here; from scratch takes its
-    preset and model options)."""
+    preset and model options). ``b_rooms``: style-B rooms (split by ``split_b``; default the settings')."""
     from millipcd.workflows.dataset import subset_dataset
 
     s = dict(QUICK if quick else FULL)
@@ -110,6 +110,8 @@ def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool 
         s = settings_of(data_a, s)
     if pretrained is not None:
         s |= architecture_of(pretrained)
+    if b_rooms is not None:
+        s["b_rooms"] = b_rooms
     t0 = time.time()
     b = build(out / "data_B", "B", s["b_rooms"], s["split_b"], s, seed + 1, workers, progress)
     if pretrained is not None:
@@ -154,6 +156,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ks", help="numbers of style-B train rooms, comma-separated (default 0,2,5,10; --quick 0,1)")
     ap.add_argument("--quick", action="store_true", help="tiny rooms and two epochs: the pipeline end to end")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--b-rooms", type=int, metavar="N", help="style-B rooms, split 5:1:4 (default 30; --quick 3); "
+                    "the largest k must not exceed the train rooms")
     ap.add_argument("--data-a", type=Path, metavar="DIR",
                     help="use this style-A dataset (e.g. a study's data_A) instead of building one; B takes its "
                          "patch settings")
@@ -164,7 +168,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     ks = [int(k) for k in (args.ks or ("0,1" if args.quick else "0,2,5,10")).split(",")]
     result = run(args.out, ks, args.quick, args.workers, progress=not args.quiet, data_a=args.data_a,
-                 pretrained=args.pretrained)
+                 pretrained=args.pretrained, b_rooms=args.b_rooms)
     print(table(result))
     print(json.dumps({"benchmark": "finetune_curve", "machine": machine(), **result}))
     return 0
