@@ -331,7 +331,8 @@ def study_tables(record: dict) -> str:
              + f" MilliPCD: the paper's global decoder (small preset, {cfg['epochs']} epochs, lr {cfg['lr']:g}); "
              f"MilliPCD local: the shipped local decoder (surface_far preset, {cfg.get('epochs_local')} epochs, "
              f"lr {cfg.get('lr_local', 1e-3):g}); DeepPoint {cfg['epochs_deeppoint']} epochs; all trained on A's "
-             "train rooms, each evaluated with its run's best.pt (best validation F@0.2).", "",
+             "train rooms, each evaluated with its run's best.pt (each trainer's default: MilliPCD's best "
+             "validation F@0.2, DeepPoint's best validation L1-ChD).", "",
              "| method | " + " | ".join(f"A {label}" for _, label in _HEADLINE) + " | "
              + " | ".join(f"B {label}" for _, label in _HEADLINE) + " |",
              "|---|" + "---:|" * (2 * len(_HEADLINE))]

@@ -1,0 +1,36 @@
+"""docs/study.md says what the recorded study run measured: its tables are the block scripts/study_tables.py
+renders from docs/study_results.json (the study's results.json and steps.json), not typed by hand."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("study_tables", ROOT / "scripts" / "study_tables.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_study_doc_tables_are_the_recorded_run():
+    mod = _script()
+    record = json.loads((ROOT / "docs" / "study_results.json").read_text())
+    doc = (ROOT / "docs" / "study.md").read_text()
+    assert doc.count(mod.START) == 1 and doc.count(mod.END) == 1
+    assert mod.study_block(record) in doc
+    # the record is a study of all four methods, on both buildings, Traditional range-gated
+    for key in ("A", "B"):
+        r = record["eval"][key]
+        assert set(r["methods"]) >= {"traditional", "deeppoint", "millipcd", "millipcd_local"}
+        assert r["traditional_gate_m"] == 5.0 and r["split"] == "test"
+        assert all(0 <= m["f_0.2"]["median"] <= 1 for m in r["methods"].values())
+    assert record["eval"]["A"]["patches"] == record["datasets"]["A"]["counts"]["test"]
+    assert record["eval"]["B"]["patches"] == record["datasets"]["B"]["counts"]["test"]
+    # the study's settings the doc states are the recorded ones
+    cfg = record["config"]
+    assert f"{cfg['rooms_a']} style-A rooms" in doc and f"{cfg['rooms_b']} style-B rooms" in doc
+    for png in ("study_gallery_A.png", "study_gallery_B.png"):
+        assert (ROOT / "docs" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
