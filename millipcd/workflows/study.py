@@ -53,9 +53,9 @@ ABLATIONS = {"no_score": Ablation(train={"use_score": False}),
              "poses_750": Ablation(patch={"poses": 750}, test_on="own")}
 
 
-# Default sizes: what was run for the tables of docs/study.md (scripts/train_shipped_weights.sh builds the
-# same two datasets; the times are in docs/study.md). A field's metadata (millipcd.options) makes its option of
-# millipcd study.
+# Default sizes: the paper-sized study of weights 0.2.0 (40 A / 3 B rooms); docs/study.md's tables were run with
+# --rooms-a 20 on the shared 2-core machine (its scale and times are stated there). A field's metadata
+# (millipcd.options) makes its option of millipcd study.
 @dataclass(frozen=True)
 class StudyConfig:
     rooms_a: int = field(default=40, metadata=option("style-A rooms", lo=1))
