@@ -1,3 +1,4 @@
+import importlib.util
 import warnings
 from pathlib import Path
 
@@ -12,6 +13,16 @@ warnings.filterwarnings("ignore", message="Sparse invariant checks are implicitl
 REPO = Path(__file__).resolve().parents[1]
 REAL_CAPTURES = REPO.parent / "shared" / "testdata" / "real_captures"
 GRID_DIR = REAL_CAPTURES / "iwr6843isk_sar_grid_zhuoming34"
+
+
+def load_script(relative_path: str):
+    """A script of the repository (``benchmarks/x.py``, ``scripts/y.py``) imported as a module, for tests that
+    call its functions or its ``main`` in this process."""
+    path = REPO / relative_path
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def pytest_collection_modifyitems(config, items):

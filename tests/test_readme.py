@@ -2,7 +2,6 @@
 demo run (docs/demo_metrics.json, written with the README's block by scripts/readme_figures.py) measured
 with the demo's current defaults."""
 
-import importlib.util
 import inspect
 import json
 import re
@@ -11,16 +10,14 @@ from pathlib import Path
 import pytest
 
 from millipcd.workflows.demo import run_demo, summary_text
+from tests.conftest import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 
 
 def _readme_figures():
-    spec = importlib.util.spec_from_file_location("readme_figures", ROOT / "scripts" / "readme_figures.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("scripts/readme_figures.py")
 
 
 def test_readme_demo_figures_are_the_recorded_demo_run():

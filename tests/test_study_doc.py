@@ -1,18 +1,14 @@
 """docs/study.md says what the recorded study run measured: its tables are the block scripts/study_tables.py
 renders from docs/study_results.json (the study's results.json and steps.json), not typed by hand."""
 
-import importlib.util
 import json
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.conftest import REPO as ROOT
+from tests.conftest import load_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("study_tables", ROOT / "scripts" / "study_tables.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("scripts/study_tables.py")
 
 
 def test_study_doc_tables_are_the_recorded_run():

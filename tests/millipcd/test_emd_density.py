@@ -1,22 +1,16 @@
 """benchmarks/emd_density.py: thinning and the per-patch rows against known answers."""
 
-import importlib.util
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "emd_density.py"
-
+from tests.conftest import load_script
 
 @pytest.fixture
 def bench(monkeypatch):
     monkeypatch.setattr(sys, "path", list(sys.path))      # the benchmark puts benchmarks/ first on the path
-    spec = importlib.util.spec_from_file_location("emd_density", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/emd_density.py")
 
 
 def _square(step: float, side: float = 1.0) -> np.ndarray:

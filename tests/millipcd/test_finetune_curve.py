@@ -1,6 +1,5 @@
 """benchmarks/finetune_curve.py --quick: pretrain on A, fine-tune and train from scratch on B, score B test."""
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -8,17 +7,15 @@ from pathlib import Path
 import pytest
 import torch
 
+from tests.conftest import load_script
+
 pytestmark = pytest.mark.slow
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "finetune_curve.py"
 
 
 def _curve(argv, capsys) -> dict:
     """The benchmark's command line (its ``main``) in this process, not a fresh interpreter: the last line
     it prints, the JSON result."""
-    spec = importlib.util.spec_from_file_location("finetune_curve", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(argv) == 0
+    assert load_script("benchmarks/finetune_curve.py").main(argv) == 0
     return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 
 
