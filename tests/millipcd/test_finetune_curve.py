@@ -1,6 +1,7 @@
 """benchmarks/finetune_curve.py --quick: pretrain on A, fine-tune and train from scratch on B, score B test."""
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -41,7 +42,9 @@ def test_quick_curve_runs_end_to_end_and_resumes(tmp_path, capsys, monkeypatch, 
     assert json.dumps(again["rows"]) == json.dumps(result["rows"])
     # a given A dataset and A-trained checkpoint (a study's): nothing pretrained or built for A, B cut with A's
     # patch settings, the given checkpoint fine-tuned, from scratch of its preset
+    # (B is the first run's, copied: its build resumes only if B's settings are A's, and nothing is simulated)
     out2 = tmp_path / "ft2"
+    shutil.copytree(out / "data_B", out2 / "data_B")
     given = _curve(["--out", str(out2), "--quick", "--quiet", "--workers", "1", "--ks", "1",
                     "--data-a", str(out / "data_A"), "--pretrained", str(out / "pretrain_A" / "last.pt")], capsys)
     assert not (out2 / "pretrain_A").exists() and not (out2 / "data_A").exists()
