@@ -228,7 +228,7 @@ def test_study_writes_both_tables_and_resumes_by_skipping(tmp_path, monkeypatch)
 
     monkeypatch.setattr(wd, "build_dataset", _toy_build)
     cfg = StudyConfig(rooms_a=3, rooms_b=1, split_a=(1, 1, 1), patches_per_room=2, input_points=64,
-                      output_points=128, epochs=1, epochs_deeppoint=1, batch_size=2, val_every=1, gallery=0,
+                      output_points=128, epochs=1, epochs_deeppoint=1, epochs_local=1, batch_size=2, val_every=1, gallery=0,
                       workers=1)
     steps = run_study(tmp_path / "st", cfg, command="millipcd study -o st", progress=False)
     assert not any(v["skipped"] for k, v in steps.items() if not k.startswith("_"))
@@ -279,7 +279,7 @@ def test_study_ablations_that_recut_A_train_on_their_own_data_and_test_where_the
     monkeypatch.setitem(ws.ABLATIONS, "outputs_256", ws.Ablation(patch={"output_points": 256}))
     monkeypatch.setitem(ws.ABLATIONS, "poses_500", ws.Ablation(patch={"poses": 500}, test_on="own"))
     cfg = ws.StudyConfig(rooms_a=3, rooms_b=1, split_a=(1, 1, 1), patches_per_room=2, input_points=64,
-                         output_points=128, epochs=1, epochs_deeppoint=1, batch_size=2, val_every=1, gallery=0,
+                         output_points=128, epochs=1, epochs_deeppoint=1, epochs_local=1, batch_size=2, val_every=1, gallery=0,
                          workers=1, ablations=("outputs_256", "poses_500"))
     steps = ws.run_study(tmp_path / "st", cfg, progress=False)
     st = tmp_path / "st"
@@ -319,7 +319,7 @@ def test_study_on_given_datasets_builds_nothing_and_says_what_it_used(tmp_path):
     _toy_split_dataset(tmp_path / "A", ["train", "train", "val", "test"])
     _toy_split_dataset(tmp_path / "B", ["test", "test"], seed=1)
     cfg = StudyConfig(data_a=str(tmp_path / "A"), data_b=str(tmp_path / "B"), rooms_a=1, rooms_b=0, epochs=1,
-                      epochs_deeppoint=1, batch_size=2, val_every=1, gallery=0, workers=1, lr=3e-4)
+                      epochs_deeppoint=1, epochs_local=1, batch_size=2, val_every=1, gallery=0, workers=1, lr=3e-4)
     steps = run_study(tmp_path / "st", cfg, progress=False)
     assert steps["dataset_A"]["skipped"] and steps["dataset_B"]["skipped"]
     assert not (tmp_path / "st" / "data_A").exists() and not (tmp_path / "st" / "data_B").exists()
