@@ -129,19 +129,25 @@ def run_tag(checkpoint: Path, epochs: int, lr: float, batch_size: int, seed: int
     return f"{checkpoint.stem}_e{epochs}_lr{lr:g}_b{batch_size}_s{seed}" + "".join(f"_freeze-{f}" for f in freeze)
 
 
-def dense(checkpoint: Path, half: Path, coarse, seed: int, poses: int | None = None) -> np.ndarray:
-    """float32 [N, 3] ``reconstruct`` of a half's network input with a checkpoint at its own patch settings
-    (``poses``: frames per patch instead of the checkpoint's)."""
+def dense(checkpoint: Path, half: Path, coarse, seed: int, poses: int | None = None, threshold: float | None = None,
+          keep_coarse_beyond: float | None = 0.5) -> np.ndarray:
+    """float32 [N, 3] ``reconstruct`` of a network input capture ``half`` with a checkpoint at its own patch
+    settings and ``reconstruct``'s defaults but for the named ones (``poses``: frames per patch instead of the
+    checkpoint's; ``threshold``: every child's keep threshold, as ``reconstruct --keep-threshold``;
+    ``keep_coarse_beyond``: as ``FuseConfig``'s, None for ``--network-only``)."""
     from millipcd.capture import Capture
     from millipcd.model import load_checkpoint
-    from millipcd.reconstruct import reconstruct_capture
+    from millipcd.reconstruct import FuseConfig, reconstruct_capture
     from millipcd.weights import patch_settings
 
     model, _ = load_checkpoint(checkpoint)
+    if threshold is not None:
+        model.config.keep_threshold, model.config.far_keep_threshold = threshold, None
     s = patch_settings(checkpoint)
     with Capture(half) as cap:
         cloud, _ = reconstruct_capture(cap, model, poses=poses or s["poses"], seed=seed, progress=False, coarse=coarse,
-                                       input_max_range=s["input_max_range"])
+                                       input_max_range=s["input_max_range"],
+                                       fuse=FuseConfig(keep_coarse_beyond=keep_coarse_beyond))
     return cloud.xyz
 
 

@@ -32,6 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import machine  # noqa: E402
+from finetune_real_grid import cloud_scores, dense  # noqa: E402  (one reconstruct and one score of the real grid)
 
 CELL_DEG = 1.0
 EDGE_DEG = (35.0, 20.0)     # |azimuth|, |elevation| beyond which a point is "at the edge" of the +-40 x +-25 view
@@ -128,31 +129,8 @@ def weights_name(checkpoint: Path) -> str:
 
 
 def scores(p: np.ndarray, depth: np.ndarray) -> dict:
-    from millipcd.metrics import cloud_metrics
-
-    m = cloud_metrics(p, depth, with_emd=False)
-    return {"points": m["points"], "precision": round(m["precision_0.2"], 3), "recall": round(m["recall_0.2"], 3),
-            "f": round(m["f_0.2"], 3), "l1_chamfer": None if m["l1_chamfer"] is None else round(m["l1_chamfer"], 3)}
-
-
-def reconstruct(rows: Path, checkpoint: Path, seed: int, coarse=None, threshold=None, keep_coarse_beyond=0.5,
-                poses=None):
-    """float [N, 3] the dense cloud of network input ``rows`` at ``reconstruct``'s defaults but for the named
-    settings (``threshold``: every child's keep threshold, as ``reconstruct --keep-threshold``)."""
-    from millipcd.capture import Capture
-    from millipcd.model import load_checkpoint
-    from millipcd.reconstruct import FuseConfig, reconstruct_capture
-    from millipcd.weights import patch_settings
-
-    model, _ = load_checkpoint(checkpoint)
-    if threshold is not None:
-        model.config.keep_threshold, model.config.far_keep_threshold = threshold, None
-    s = patch_settings(checkpoint)
-    with Capture(rows) as cap:
-        dense, _ = reconstruct_capture(cap, model, poses=poses or s["poses"], seed=seed, progress=False,
-                                       coarse=coarse, input_max_range=s["input_max_range"],
-                                       fuse=FuseConfig(keep_coarse_beyond=keep_coarse_beyond))
-    return dense.xyz
+    """:func:`finetune_real_grid.cloud_scores`, to 3 decimals."""
+    return {k: v if k == "points" or v is None else round(v, 3) for k, v in cloud_scores(p, depth).items()}
 
 
 def mirror_test(view: DepthView, p: np.ndarray, seed: int) -> dict:
@@ -220,30 +198,31 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoints: list, see
                                                         **scores(p, view.cloud), "where": view.classify(p),
                                                         "recall_by_region": view.recall_by_region(p)}
         # the patch length on the simulated side: the office's own ground truth, the first checkpoint
-        sim_dense = {label: crop(reconstruct(sim_rows, checkpoints[0], seed, sim_coarse, poses=poses))
+        sim_dense = {label: crop(dense(checkpoints[0], sim_rows, sim_coarse, seed, poses=poses))
                      for label, poses in (("defaults", None), ("patches of 16 frames", 16))}
         result["sim_office_vs_its_ground_truth"] = {k: scores(v, sim_gt) for k, v in sim_dense.items()}
         result["sim_office_dense_vs_real_depth"] = scores(sim_dense["defaults"], view.cloud)
+    default_dense = {}
     for ck in checkpoints:
-        p = crop(reconstruct(rows, ck, seed, coarse))
+        p = default_dense[ck] = crop(dense(ck, rows, coarse, seed))
         result["clouds"][f"dense, weights {weights_name(ck)}"] = {"checkpoint": str(ck), **scores(p, view.cloud),
                                                  "where": view.classify(p), "recall_by_region": view.recall_by_region(p)}
     # cheap inference changes, on the first checkpoint
     ck, variants = checkpoints[0], {}
-    variants["defaults"] = scores(crop(reconstruct(rows, ck, seed, coarse)), view.cloud)
+    variants["defaults"] = scores(default_dense[ck], view.cloud)
     for t in (0.6, 0.7, 0.8):
-        variants[f"keep threshold {t}"] = scores(crop(reconstruct(rows, ck, seed, coarse, threshold=t)), view.cloud)
+        variants[f"keep threshold {t}"] = scores(crop(dense(ck, rows, coarse, seed, threshold=t)), view.cloud)
     variants["--network-only (no coarse points kept)"] = scores(
-        crop(reconstruct(rows, ck, seed, coarse, keep_coarse_beyond=None)), view.cloud)
+        crop(dense(ck, rows, coarse, seed, keep_coarse_beyond=None)), view.cloud)
     for label, cfg in (("imaging snr_db 18 (default 12)", ImagingConfig(snr_db=18.0)),
                        ("imaging dynamic_range_db 15 (default 20)", ImagingConfig(dynamic_range_db=15.0))):
         with Capture(rows) as cap:
             c = image_capture(cap, mode="frame", config=cfg, progress=False)
-        variants[label] = scores(crop(reconstruct(rows, ck, seed, c)), view.cloud)
+        variants[label] = scores(crop(dense(ck, rows, c, seed)), view.cloud)
     variants["patches of 16 frames (default: the checkpoint's 250, one patch)"] = scores(
-        crop(reconstruct(rows, ck, seed, coarse, poses=16)), view.cloud)
+        crop(dense(ck, rows, coarse, seed, poses=16)), view.cloud)
     # not a setting: what removing the left sector would give, to size that region's share
-    p = crop(reconstruct(rows, ck, seed, coarse))
+    p = default_dense[ck]
     variants["oracle: defaults without azimuth > +10 deg"] = scores(p[spherical(p)[1] <= 10], view.cloud)
     result["inference_variants"] = {"checkpoint": str(ck), "rows": variants}
     return result

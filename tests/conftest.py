@@ -16,7 +16,7 @@ GRID_DIR = REAL_CAPTURES / "iwr6843isk_sar_grid_zhuoming34"
 
 
 def load_script(relative_path: str):
-    """A script of the repository (``benchmarks/x.py``, ``scripts/y.py``) imported as a module, for tests that
+    """A script of the repository (e.g. ``benchmarks/emd_density.py``) imported as a module, for tests that
     call its functions or its ``main`` in this process."""
     path = REPO / relative_path
     spec = importlib.util.spec_from_file_location(path.stem, path)
