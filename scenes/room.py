@@ -48,6 +48,7 @@ class Room:
     _ground_truth: tuple | None = field(default=None, repr=False)
     _materials: dict | None = field(default=None, repr=False)
     _mesh_files: dict | None = field(default=None, repr=False)
+    _obstacles: list | None = field(default=None, repr=False)
 
     # ---- derived geometry -------------------------------------------------------------------------
     @property
@@ -113,15 +114,24 @@ class Room:
         poly = self.floor_polygon
         ok = points_in_polygon(xy, poly)
         ok &= distance_to_segments(xy, poly, np.roll(poly, -1, axis=0)) >= clearance
-        for o in self.objects:
-            if o.outside:
-                continue
-            lo, hi = o.bounds()
-            near = np.flatnonzero(np.all((xy > lo[:2] - clearance) & (xy < hi[:2] + clearance), axis=1))
-            for p in o.parts:
-                if len(near) and p.aabb()[0][2] < WALKABLE_MAX_Z:
-                    ok[near] &= distance_to_rect(xy[near], *p.plan()) >= clearance
+        for lo, hi, plans in self._walk_obstacles():
+            near = np.flatnonzero(np.all((xy > lo - clearance) & (xy < hi + clearance), axis=1))
+            if len(near):
+                for plan in plans:
+                    ok[near] &= distance_to_rect(xy[near], *plan) >= clearance
         return ok
+
+    def _walk_obstacles(self) -> list:
+        """[(lo [2], hi [2], [plan of each part reaching below WALKABLE_MAX_Z])] of the inside objects [m], made
+        once: a walk's waypoint search asks ``walkable`` a few hundred times."""
+        if self._obstacles is None:
+            self._obstacles = []
+            for o in self.objects:
+                if not o.outside:
+                    lo, hi = o.bounds()
+                    plans = [p.plan() for p in o.parts if p.aabb()[0][2] < WALKABLE_MAX_Z]
+                    self._obstacles.append((lo[:2], hi[:2], plans))
+        return self._obstacles
 
     def gt_seed(self) -> int:
         return int(self.seed) if self.seed is not None else zlib.crc32(self.name.encode())
