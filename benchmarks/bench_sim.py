@@ -56,7 +56,18 @@ def trace_figures(room, radar, poses, rays, depth, repeats):
         power.append(float(st["path_power"][PATH_STATS_COLUMNS.index("total")]))
         diffuse.append(float(st["path_power"][PATH_STATS_COLUMNS.index("diffuse")]))
     return {"s_per_pose": float(np.median(times)), "paths": float(np.mean(counts)),
-            "power": float(np.mean(power)), "diffuse_power": float(np.mean(diffuse))}, tracer
+            "power": float(np.mean(power)), "diffuse_power": float(np.mean(diffuse))}
+
+
+def no_other_tracer() -> int:
+    """Free the tracers of the sections before (a live scene slows every other scene's traces ~2x,
+    ``sim.raytrace.SlowTraceWarning``) and return how many are still alive (0 expected)."""
+    import gc
+
+    from sim import raytrace
+
+    gc.collect()
+    return len(raytrace._LIVE)
 
 
 def main():
@@ -88,11 +99,9 @@ def main():
     torch.set_num_threads(1)
 
     figures = {"machine": info}
-    tracer = None
     for rays, depth in ((20_000, 2), (100_000, 2), (200_000, 2), (100_000, 3)):
-        f, tr = trace_figures(room, radar, poses, rays, depth, reps)
-        if rays == 20_000 and depth == 2:
-            tracer = tr
+        assert no_other_tracer() == 0, "a tracer of an earlier section is still alive"
+        f = trace_figures(room, radar, poses, rays, depth, reps)
         figures[f"trace_{rays // 1000}k_d{depth}"] = f
         print(f"trace {rays:>7} rays depth {depth}: {f['s_per_pose'] * 1e3:7.1f} ms/pose, {f['paths']:6.0f} paths, "
               f"power {f['power']:.3e} (diffuse {f['diffuse_power']:.3e})")
@@ -105,6 +114,10 @@ def main():
           f"{figures['trace_100k_d2']['diffuse_power_vs_200k']:.2f} of 2e5; a third bounce adds "
           f"{100 * figures['depth3_extra_power_share']:.1f} % of the power")
 
+    from sim.raytrace import RoomTracer
+
+    assert no_other_tracer() == 0, "a tracer of an earlier section is still alive"
+    tracer = RoomTracer(room, radar.center_frequency, TraceOptions(rays=20_000, max_depth=2))
     hidden = HiddenScatterers(room, tracer, spacing=cfg.hidden_spacing)
     t0 = time.perf_counter()
     hp = [hidden.paths(T) for T in poses[:reps]]
@@ -140,7 +153,8 @@ def main():
 
     # keyframe carry against tracing every frame: specular paths (deterministic geometry) carried from a
     # keyframe to the frames k = 1..10 frames away, compared with paths traced at those frames' own poses
-    from sim.raytrace import RoomTracer
+    del hidden, tracer
+    assert no_other_tracer() == 0, "a tracer of an earlier section is still alive"
     spec = RoomTracer(room, radar.center_frequency, TraceOptions(diffuse=False))
     walk = handheld_trajectory(room, 2.0, 50.0, seed=1)
     key = 40
@@ -163,6 +177,10 @@ def main():
     from sim.fmcw import FrontEnd
     from sim.receiver import Receiver
 
+    del spec
+    # each simulate builds and frees its own tracer: none of this process's others may be alive meanwhile
+    figures["tracers_alive_before_end_to_end"] = no_other_tracer()
+    assert figures["tracers_alive_before_end_to_end"] == 0, "a tracer of an earlier section is still alive"
     cab_dir = tmp / "cabinet_behind_drywall"
     scenes.builtin("cabinet_behind_drywall").save(cab_dir, preview=False)
     before = {"diffuse": "sionna", "through_wall": False,

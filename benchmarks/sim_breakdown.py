@@ -7,7 +7,7 @@ per frame of each part and of the whole process (all threads, Dr.Jit's pool incl
 version of the simulator (it wraps ``CaptureWriter.append`` where ``append_frames`` does not exist), so
 ``PYTHONPATH=<other checkout>`` gives the figures of another tree. Last line: one JSON object.
 
-    .venv/bin/python benchmarks/sim_breakdown.py [--seconds 3]
+    .venv/bin/python benchmarks/sim_breakdown.py [--seconds 3] [--dataset-room INDEX]
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ from _machine import machine  # noqa: E402
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--dataset-room", type=int, default=None, metavar="INDEX",
+                    help="instead of small_office: style-A room INDEX of `dataset build` at the shipped weights' "
+                         "settings (2 loops, 500 frames), --seconds ignored")
     args = ap.parse_args()
     import millipcd.capture as capture
     import scenes
@@ -60,14 +63,22 @@ def main():
     wrap(simulate, "visible_ground_truth", "ground_truth")
     print("machine:", json.dumps(machine()))
     with tempfile.TemporaryDirectory() as tmp:
-        room = Path(tmp) / "small_office"
-        scenes.builtin("small_office").save(room, preview=False)
+        room = Path(tmp) / "room"
+        config = simulate.SimConfig(seconds=args.seconds)
+        if args.dataset_room is None:
+            scenes.builtin("small_office").save(room, preview=False)
+        else:
+            from millipcd.patches import PatchConfig
+            from millipcd.workflows.dataset import BuildConfig, room_seed, sim_config
+
+            build = BuildConfig(patches_per_room=2, patch=PatchConfig(poses=250), sim={"num_loops": 2})
+            config = sim_config(build, room_seed(build.seed, args.dataset_room))
+            scenes.generate(config.seed, style=build.style).save(room, preview=False)
         simulate.simulate(room, Path(tmp) / "warm.capture.h5", simulate.SimConfig(seconds=0.4), progress=False)
         cpu.clear()
         wall.clear()
         c0 = time.process_time()
-        r = simulate.simulate(room, Path(tmp) / "scan.capture.h5", simulate.SimConfig(seconds=args.seconds),
-                              progress=False)
+        r = simulate.simulate(room, Path(tmp) / "scan.capture.h5", config, progress=False)
         total = time.process_time() - c0
     n = r["frames"]
     fig = {k: {"cpu_ms_per_frame": round(1e3 * cpu[k] / n, 2), "wall_ms_per_frame": round(1e3 * wall[k] / n, 2)}

@@ -19,6 +19,8 @@ the desired behaviour (TX->RX leakage is modelled in ``sim.receiver``, ``Receive
 from __future__ import annotations
 
 import tempfile
+import warnings
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,15 +70,34 @@ def sionna_versions() -> dict[str, str]:
             "drjit": drjit.__version__, "mitsuba_variant": mitsuba.variant()}
 
 
+# Every RoomTracer alive in this process. A second live scene slows every trace of the first (measured on
+# small_office: a 3 s `simulate` took 2.4x the wall time while one more 2e4-ray tracer of the same room was
+# alive, 3.1x with four; back to normal once they were freed); Dr.Jit records Mitsuba's virtual calls over
+# every registered instance of a class, i.e. over the shapes of all live scenes.
+_LIVE: "weakref.WeakSet[RoomTracer]" = weakref.WeakSet()
+
+
+class SlowTraceWarning(RuntimeWarning):
+    """Another ``RoomTracer`` is alive in this process, which slows the traces of both."""
+
+
 class RoomTracer:
     """A room (``scenes.Room``: read from a scene folder, or built in memory) loaded into Sionna RT with a monostatic radar that can be moved and traced.
 
     >>> tracer = RoomTracer(room, frequency=radar.center_frequency)
     >>> paths = tracer.trace(position)     # ReturnPaths in the world frame
+
+    Keep one alive at a time where speed matters: while another scene is alive every trace is ~2x slower
+    (a ``SlowTraceWarning`` says so); ``del`` the old tracer (and what holds it, e.g. ``HiddenScatterers``).
     """
 
     def __init__(self, room, frequency: float, options: TraceOptions = TraceOptions()):
         from sim.device import set_mitsuba_variant
+
+        if len(_LIVE):
+            warnings.warn(f"{len(_LIVE)} other RoomTracer(s) alive in this process: every trace of each is about "
+                          "2x slower until they are freed (del them and what holds them)", SlowTraceWarning,
+                          stacklevel=2)
 
         set_mitsuba_variant()
         import mitsuba as mi
@@ -108,6 +129,7 @@ class RoomTracer:
         self.scene.add(self._tx)
         self.scene.add(self._rx)
         self.solver = rt.PathSolver(deterministic=True)   # same seed -> same paths (resume)
+        _LIVE.add(self)
 
     def trace(self, position, seed: int = 0) -> ReturnPaths:
         """Returns seen from ``position`` (float [3], world [m]); ``seed`` drives the solver's sampling."""

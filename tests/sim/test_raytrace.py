@@ -196,3 +196,28 @@ def test_a_new_pose_and_seed_reuse_the_compiled_kernels(box_room):
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert counts[0] != counts[1] and len(hashes[0]) > 5
     assert hashes[0] == hashes[1]
+
+
+def test_a_second_live_tracer_warns_and_a_freed_one_does_not(box_room):
+    """A live scene slows every other scene's traces (sim.raytrace._LIVE): creating a tracer while another
+    is alive warns; once it is freed, a new one does not."""
+    import gc
+    import warnings
+
+    from sim.raytrace import SlowTraceWarning
+
+    room = load_room(box_room)
+    gc.collect()   # tracers of earlier tests
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        first = RoomTracer(room, IWR6843ISK.center_frequency)
+        assert not [w for w in caught if w.category is SlowTraceWarning]
+        second = RoomTracer(room, IWR6843ISK.center_frequency)
+        slow = [w for w in caught if w.category is SlowTraceWarning]
+        assert len(slow) == 1 and "1 other RoomTracer" in str(slow[0].message)
+        del first, second
+        gc.collect()
+        caught.clear()
+        third = RoomTracer(room, IWR6843ISK.center_frequency)
+        assert not [w for w in caught if w.category is SlowTraceWarning]
+        del third
