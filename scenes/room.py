@@ -178,6 +178,42 @@ def _box_faces(p: Part):
         yield ctr, n, a, b, la, lb
 
 
+def _face_samples(room: Room, faces: list, spacing: float, rng, air_offset: float):
+    """(points float64 [M, 3], normals [M, 3], owner int [M]) of the jittered grids of ``faces`` [(part index,
+    face of Part.faces)], in face order, those whose probe ``air_offset`` [m] out lies in the room. All faces at
+    once (a room has thousands of small ones); the random draws are those of a face-by-face loop (ua then ub
+    per face, from one stream), so the samples are too."""
+    F = len(faces)
+    ctr, nrm, ax_a, ax_b = (np.array([f[i] for _, f in faces], float).reshape(F, 3) for i in range(4))
+    la, lb = (np.array([f[i] for _, f in faces], float) for i in (4, 5))
+    na = np.maximum(1, np.ceil(la / spacing).astype(int))
+    nb = np.maximum(1, np.ceil(lb / spacing).astype(int))
+    size = na * nb
+    start = np.concatenate([[0], np.cumsum(size)[:-1]])
+    draws = rng.random(2 * int(size.sum()))
+    f = np.repeat(np.arange(F), size)
+    j = np.arange(len(f)) - start[f]
+    ua = (j // nb[f] + draws[2 * start[f] + j]) / na[f] - 0.5          # meshgrid(ij) order: a slowest
+    ub = (j % nb[f] + draws[2 * start[f] + size[f] + j]) / nb[f] - 0.5
+    on = np.ones(len(f), bool)
+    for i, (_, face) in enumerate(faces):
+        if face[6] is not None:   # a non-rectangular face: keep the cells' samples inside its outline
+            s = slice(start[i], start[i] + size[i])
+            on[s] = points_in_polygon(np.stack([ua[s] * la[i], ub[s] * lb[i]], axis=1), face[6])
+    f, ua, ub = f[on], ua[on], ub[on]
+    q = ctr[f] + (ua * la[f])[:, None] * ax_a[f] + (ub * lb[f])[:, None] * ax_b[f]
+    probe = q + air_offset * nrm[f]
+    inside = np.zeros(len(q), bool)
+    for c in range(0, len(q), 1 << 18):   # the crossing test holds [points, polygon corners] arrays
+        s = slice(c, c + (1 << 18))
+        inside[s] = points_in_polygon(probe[s, :2], room.floor_polygon)
+    inside &= (probe[:, 2] > 0) & (probe[:, 2] < room.height)
+    for box in room.air:
+        inside |= box.contains(probe)
+    owner = np.array([k for k, _ in faces], int)
+    return q[inside], nrm[f[inside]], owner[f[inside]]
+
+
 def sample_ground_truth(room: Room, spacing: float | None = None, contact_tol: float = 1e-3,
                         air_offset: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
     """Jittered-grid samples (one per ``spacing``² cell) on inward-visible part faces; see the module docstring.
@@ -188,41 +224,22 @@ def sample_ground_truth(room: Room, spacing: float | None = None, contact_tol: f
     rng = np.random.default_rng(room.gt_seed())
     solid = room.parts  # occluders include outside objects (a cabinet against the outside of a wall)
     outside = {id(p) for o in room.objects if o.outside for p in o.parts}
-    pts, nrm, owner = [], [], []  # owner: index into solid of the part a point was sampled on
-    for k, p in enumerate(solid):
-        if id(p) in outside:
-            continue
-        for ctr, n, a, b, la, lb, outline in p.faces():
-            na, nb = max(1, int(np.ceil(la / spacing))), max(1, int(np.ceil(lb / spacing)))
-            ia, ib = np.meshgrid(np.arange(na), np.arange(nb), indexing="ij")
-            ua = (ia.ravel() + rng.random(na * nb)) / na - 0.5
-            ub = (ib.ravel() + rng.random(na * nb)) / nb - 0.5
-            if outline is not None:  # a non-rectangular face: keep the cells' samples inside its outline
-                on = points_in_polygon(np.stack([ua * la, ub * lb], axis=1), outline)
-                ua, ub = ua[on], ub[on]
-            q = ctr + np.outer(ua * la, a) + np.outer(ub * lb, b)
-            probe = q + air_offset * n
-            inside = points_in_polygon(probe[:, :2], room.floor_polygon) & (probe[:, 2] > 0) & (probe[:, 2] < room.height)
-            for box in room.air:
-                inside |= box.contains(probe)
-            q = q[inside]
-            pts.append(q)
-            nrm.append(np.broadcast_to(n, q.shape))
-            owner.append(np.full(len(q), k))
-    P, N, part_of = np.concatenate(pts), np.concatenate(nrm), np.concatenate(owner)
+    faces = [(k, f) for k, p in enumerate(solid) if id(p) not in outside for f in p.faces()]
+    P, N, part_of = _face_samples(room, faces, spacing, rng, air_offset)
     probe = P + air_offset * N
     keep = np.ones(len(P), bool)
     # covered (on or in another part), or facing another part closer than air_offset; points are sorted by x
     # so that each part only tests the points within its x extent
     for Q, tol in ((P, contact_tol), (probe, 0.0)):
         order = np.argsort(Q[:, 0], kind="stable")
-        xs = Q[order, 0]
+        # sorted copies: each part's x window is a contiguous view of them, not a gather
+        ys, zs, xs, owner = Q[order, 1], Q[order, 2], Q[order, 0], part_of[order]
         for k, p in enumerate(solid):
             lo, hi = p.aabb()
             a, b = np.searchsorted(xs, lo[0] - tol, "left"), np.searchsorted(xs, hi[0] + tol, "right")
-            idx = order[a:b]
-            q = Q[idx]
-            idx = idx[np.all((q[:, 1:] >= lo[1:] - tol) & (q[:, 1:] <= hi[1:] + tol), axis=1) & (part_of[idx] != k)]
+            y, z = ys[a:b], zs[a:b]
+            near = (y >= lo[1] - tol) & (y <= hi[1] + tol) & (z >= lo[2] - tol) & (z <= hi[2] + tol) & (owner[a:b] != k)
+            idx = order[a:b][near]
             if len(idx):
                 keep[idx[p.contains(Q[idx], tol)]] = False
     return P[keep].astype(np.float32), N[keep].astype(np.float32)
