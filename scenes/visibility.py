@@ -7,7 +7,7 @@ Strategy, so that ~750 poses x ~10^5 points take seconds:
    ``position_tolerance`` [m] or turned more than ``angle_tolerance_deg`` from the last key pose; the
    other poses are represented by their key pose (a 50 fps hand-held scan has ~5-20x fewer key poses).
    The field-of-view edges are thus exact to within the tolerance.
-2. For each key pose, only points not yet known to be visible are tested: field of view and range
+2. For each key pose, only points not yet known to be visible are tested (a list that shrinks as they are seen): field of view and range
    first (cheap, vectorised), then one ray per remaining candidate from the radar to the point.
 Rays use trimesh's ``RayMeshIntersector``: Embree (package ``embreex``, ~2-3 M rays/s) when installed,
 else trimesh's pure-numpy engine, which is ~200x slower (fine for tests, slow for full patches).
@@ -95,10 +95,16 @@ def visible_points(room_or_mesh, poses: np.ndarray, fov=(60.0, 30.0), max_range:
         from tqdm import tqdm
 
         it = tqdm(keys, desc="visibility", unit="pose")
+    # the points not yet seen, and their float32 copies, shrink as points are seen (no pass over all M per pose)
+    todo, todo32 = np.arange(len(points)), points32
     for k in it:
-        todo = np.flatnonzero(~visible)
         if len(todo) == 0:
             break
-        cand = todo[in_field_of_view(points32[todo], poses[k], fov, max_range)]
-        visible[cand[unoccluded(inter, poses[k, :3, 3], points[cand], eps)]] = True
+        cand = np.flatnonzero(in_field_of_view(todo32, poses[k], fov, max_range))
+        seen = cand[unoccluded(inter, poses[k, :3, 3], points[todo[cand]], eps)]
+        if len(seen):
+            visible[todo[seen]] = True
+            rest = np.ones(len(todo), bool)
+            rest[seen] = False
+            todo, todo32 = todo[rest], todo32[rest]
     return visible
