@@ -8,7 +8,8 @@ Strategy, so that ~750 poses x ~10^5 points take seconds:
    other poses are represented by their key pose (a 50 fps hand-held scan has ~5-20x fewer key poses).
    The field-of-view edges are thus exact to within the tolerance.
 2. For each key pose, only points not yet known to be visible are tested (a list that shrinks as they are seen): field of view and range
-   first (cheap, vectorised), then one ray per remaining candidate from the radar to the point.
+   first (cheap, vectorised), then one ray per remaining candidate from the radar to the point, except where
+   the triangle that occluded the point from an earlier key pose surely still does (``_still_occluded``).
 Rays use trimesh's ``RayMeshIntersector``: Embree (package ``embreex``, ~2-3 M rays/s) when installed,
 else trimesh's pure-numpy engine, which is ~200x slower (fine for tests, slow for full patches).
 """
@@ -48,17 +49,54 @@ def _intersector(mesh: trimesh.Trimesh):
 def unoccluded(intersector, origin: np.ndarray, points: np.ndarray, eps: float = 0.01) -> np.ndarray:
     """bool [M]: no surface lies between ``origin [3]`` and ``points [M, 3]`` closer than ``eps`` [m] to the point
     (points lie on surfaces themselves, so their own surface is hit at their own distance)."""
+    return _first_hits(intersector, origin, points, eps)[0]
+
+
+def _first_hits(intersector, origin: np.ndarray, points: np.ndarray, eps: float = 0.01):
+    """(unoccluded bool [M] as :func:`unoccluded`, index int [M] of the triangle that occludes each point, -1
+    where none does)."""
+    tri = np.full(len(points), -1)
     if len(points) == 0:
-        return np.zeros(0, bool)
+        return np.zeros(0, bool), tri
     d = points - origin
     dist = np.linalg.norm(d, axis=1)
     d = d / dist[:, None]
     origins = np.broadcast_to(origin, d.shape).copy()
-    loc, ray_idx, _ = intersector.intersects_location(origins, d, multiple_hits=False)
+    loc, ray_idx, tri_idx = intersector.intersects_location(origins, d, multiple_hits=False)
     first = np.full(len(points), np.inf)
     if len(ray_idx):
         first[ray_idx] = np.linalg.norm(loc - origins[ray_idx], axis=1)
-    return first >= dist - eps
+        tri[ray_idx] = tri_idx
+    free = first >= dist - eps
+    tri[free] = -1
+    return free, tri
+
+
+# A triangle that occluded a point from one key pose is tried first from the next (it usually still does; a ray
+# cast costs ~10x this test). It decides only where it is certain, far from its edges and from the tolerance,
+# beyond the ray caster's float32 error: what it calls occluded, the ray cast would have too.
+_SURE_BARY, _SURE_T = 1e-4, 1e-4   # barycentric margin; distance margin [m]
+
+
+def _still_occluded(triangles: np.ndarray, origin: np.ndarray, points: np.ndarray, eps: float) -> np.ndarray:
+    """bool [M]: triangle ``triangles[i] [3, 3]`` surely crosses the segment from ``origin`` to ``points[i]``
+    more than ``eps`` [m] before the point (Moller-Trumbore, float64)."""
+    d = points - origin
+    dist = np.linalg.norm(d, axis=1)
+    d = d / dist[:, None]
+    v0 = triangles[:, 0]
+    e1, e2 = triangles[:, 1] - v0, triangles[:, 2] - v0
+    pvec = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pvec)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tvec = origin - v0
+    u = np.einsum("ij,ij->i", tvec, pvec) * inv
+    qvec = np.cross(tvec, e1)
+    v = np.einsum("ij,ij->i", d, qvec) * inv
+    t = np.einsum("ij,ij->i", e2, qvec) * inv
+    m = _SURE_BARY
+    return ok & (u >= m) & (v >= m) & (u + v <= 1 - m) & (t > _SURE_T) & (t < dist - eps - _SURE_T)
 
 
 def visible_points(room_or_mesh, poses: np.ndarray, fov=(60.0, 30.0), max_range: float = 10.0, points: np.ndarray | None = None,
@@ -95,16 +133,26 @@ def visible_points(room_or_mesh, poses: np.ndarray, fov=(60.0, 30.0), max_range:
         from tqdm import tqdm
 
         it = tqdm(keys, desc="visibility", unit="pose")
-    # the points not yet seen, and their float32 copies, shrink as points are seen (no pass over all M per pose)
-    todo, todo32 = np.arange(len(points)), points32
+    # the points not yet seen, their float32 copies and the triangle that last occluded each (-1: none yet) shrink
+    # as points are seen (no pass over all M per pose)
+    todo, todo32, blocker = np.arange(len(points)), points32, np.full(len(points), -1)
+    triangles = np.asarray(mesh.triangles, np.float64)
     for k in it:
         if len(todo) == 0:
             break
+        origin = poses[k, :3, 3]
         cand = np.flatnonzero(in_field_of_view(todo32, poses[k], fov, max_range))
-        seen = cand[unoccluded(inter, poses[k, :3, 3], points[todo[cand]], eps)]
+        known = np.flatnonzero(blocker[cand] >= 0)
+        k_idx = cand[known]
+        cast_mask = np.ones(len(cand), bool)
+        cast_mask[known[_still_occluded(triangles[blocker[k_idx]], origin, points[todo[k_idx]], eps)]] = False
+        cast = cand[cast_mask]
+        free, tri = _first_hits(inter, origin, points[todo[cast]], eps)
+        blocker[cast] = tri
+        seen = cast[free]
         if len(seen):
             visible[todo[seen]] = True
             rest = np.ones(len(todo), bool)
             rest[seen] = False
-            todo, todo32 = todo[rest], todo32[rest]
+            todo, todo32, blocker = todo[rest], todo32[rest], blocker[rest]
     return visible

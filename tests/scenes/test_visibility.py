@@ -101,3 +101,42 @@ def test_hand_held_scan_of_the_office(office):
     assert desk_top.sum() > 2000 and m[desk_top].mean() > 0.5
     ceiling = P[:, 2] > 2.99
     assert m[ceiling].mean() < m[walls].mean()
+
+
+def test_a_remembered_occluder_decides_only_where_it_surely_blocks():
+    """_still_occluded: a triangle across the segment blocks; one beside it, beyond the point, within the 1 cm
+    tolerance of it, or hit within the margin of an edge does not decide (the ray is cast instead)."""
+    from scenes.visibility import _still_occluded
+
+    origin = np.zeros(3)
+    point = np.array([[4.0, 0.0, 0.0]])
+
+    def wall(x, y0=-1.0, z0=-1.0, size=2.0):   # a triangle in the plane x = const
+        return np.array([[[x, y0, z0], [x, y0 + size, z0], [x, y0, z0 + size]]])
+
+    assert _still_occluded(wall(2.0, -0.5, -0.5), origin, point, 0.01).tolist() == [True]
+    assert _still_occluded(wall(2.0, 0.5, 0.5), origin, point, 0.01).tolist() == [False]       # beside the ray
+    assert _still_occluded(wall(5.0, -0.5, -0.5), origin, point, 0.01).tolist() == [False]     # behind the point
+    assert _still_occluded(wall(3.995, -0.5, -0.5), origin, point, 0.01).tolist() == [False]   # within eps of it
+    assert _still_occluded(wall(2.0, -1e-6, -0.5), origin, point, 0.01).tolist() == [False]    # on an edge
+
+
+def test_remembered_occluders_give_the_masks_of_a_ray_per_candidate(office):
+    """visible_points (occluders remembered from pose to pose) equals casting a ray for every candidate at every
+    key pose, on a hand-held turn through the office."""
+    pytest.importorskip("embreex", reason="needs Embree for speed")
+    from scenes.visibility import _intersector, in_field_of_view, key_poses, unoccluded
+
+    t = np.linspace(0, 6, 300)
+    poses = np.stack([pose(2.5 + 0.4 * np.cos(0.5 * ti), 2.0 + 0.4 * np.sin(0.5 * ti), 1.2 + 0.2 * np.sin(ti),
+                           yaw_deg=np.rad2deg(0.6 * ti)) for ti in t])
+    P32 = office.ground_truth[0]
+    P = P32.astype(np.float64)
+    inter = _intersector(office.mesh())
+    ref = np.zeros(len(P), bool)
+    for k in key_poses(poses):   # the field of view in float32, as visible_points tests it
+        cand = np.flatnonzero(~ref & in_field_of_view(P32, poses[k], (60.0, 30.0), 10.0))
+        ref[cand[unoccluded(inter, poses[k, :3, 3], P[cand])]] = True
+    got = visible_points(office, poses)
+    assert 0.2 < ref.mean() < 0.9
+    np.testing.assert_array_equal(got, ref)
