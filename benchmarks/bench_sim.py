@@ -105,7 +105,7 @@ def main():
           f"{figures['trace_100k_d2']['diffuse_power_vs_200k']:.2f} of 2e5; a third bounce adds "
           f"{100 * figures['depth3_extra_power_share']:.1f} % of the power")
 
-    hidden = HiddenScatterers(room, tracer, spacing=cfg.hidden_spacing)
+    hidden = HiddenScatterers(room, tracer, spacing=cfg.hidden_spacing, incidence_roughness=cfg.incidence_roughness)
     t0 = time.perf_counter()
     hp = [hidden.paths(T) for T in poses[:reps]]
     figures["hidden_s_per_pose"] = (time.perf_counter() - t0) / reps

@@ -196,9 +196,11 @@ def permittivity(itu: str, frequency_hz: float = 61.5e9) -> tuple[float, float]:
 
 # Global parameters the literature leaves open, fitted on the grid recording by benchmarks/calibrate_materials.py
 # (the same for every room): a common factor on the rms heights below, and the scattering lobe of every
-# rough material ((pattern, alpha_r, alpha_i, lambda_), Sionna's names).
+# rough material ((pattern, alpha_r, alpha_i, lambda_), Sionna's names). Fitted with the world-fixed scatter
+# points' incidence-dependent roughness on (``SimConfig.incidence_roughness``): a pure backscattering lobe
+# (lambda_ = 0; with the fixed S it was lambda_ = 0.1, the rest of the power then going to grazing floors).
 ROUGHNESS_SCALE = 3.0
-LOBE = ("backscattering", 1, 20, 0.1)
+LOBE = ("backscattering", 1, 20, 0.0)
 
 
 def rough(itu: str, thickness_m: float, roughness_m: float, color, description: str,

@@ -24,7 +24,13 @@ position (``HiddenScatterers``):
   patch, sigma = 4 pi S^2 |R|^2 f_s cos(theta) dA (S the scattering coefficient, R the slab reflection
   coefficient of its material at normal incidence, f_s the material's scattering pattern back towards the
   radar, as Sionna's diffuse model; Lambertian f_s = cos(theta) / pi gives 4 S^2 |R|^2 cos^2(theta) dA), times the
-  two-way transmission T^2 of every surface crossed, and a fixed random phase per point (roughness).
+  two-way transmission T^2 of every surface crossed, and a fixed random phase per point (roughness). With
+  ``incidence_roughness`` (``SimConfig``'s default) S^2 is the Rayleigh share of the point's incidence,
+  1 - exp(-(4 pi sigma cos(theta) / lambda)^2) for the material's rms height sigma (the same Kirchhoff factor
+  ``scenes.materials`` maps to S at normal incidence): a surface is as rough as its height along the ray, so
+  a floor seen at grazing incidence scatters less back than Sionna's fixed S gives (a concrete floor 1.25-2.75 m
+  from a radar 0.65 m above it, 59-76 deg incidence: 1.1-5.6 dB less; docs/simulator_realism.md, "Grazing
+  incidence"). Sionna's own diffuse paths keep the fixed S.
 
 ``tests/sim/test_hidden.py`` checks the diffuse amplitude against Sionna's own diffuse scatter on a
 visible wall, the image returns against Sionna's specular paths, and that a metal cabinet behind
@@ -45,7 +51,7 @@ class HiddenScatterers:
 
     def __init__(self, room, tracer, spacing: float = 0.05, seed: int = 0, max_range: float = 10.0,
                  max_crossings: int = 4, max_points: int = 500, min_relative_amplitude: float = 1e-3,
-                 max_visible_points: int = 600):
+                 max_visible_points: int = 600, incidence_roughness: bool = False):
         import drjit as dr
 
         self.tracer, self.max_range, self.max_crossings, self.max_points = tracer, max_range, max_crossings, max_points
@@ -86,6 +92,11 @@ class HiddenScatterers:
         # one-face transmission as Sionna applies it (slab, normal incidence; phase as Sionna's)
         self.transmission = np.array([s[2] for s in slabs])
         self.scattering = np.array([m.scattering_at(self.frequency) for m in mats])
+        # rms height of each group [m] (from S where a group has none: S^2 = 1 - exp(-(4 pi sigma / lambda)^2))
+        self.roughness = np.array([m.roughness_m if m.roughness_m is not None else
+                                   self.wavelength / (4 * np.pi) * np.sqrt(-np.log(max(1e-12, 1 - s * s)))
+                                   for m, s in zip(mats, self.scattering)])
+        self.incidence_roughness = incidence_roughness
         self._lobes = [m.monostatic for m in mats]              # f_s back towards the radar [1/sr]
         self.opaque = np.array([m.itu == "metal" for m in mats])
         # Mitsuba shape pointer -> group index, to know what a ray crossed
@@ -165,7 +176,8 @@ class HiddenScatterers:
         lobe = np.empty_like(cos)
         for gi in np.unique(g):
             lobe[g == gi] = self._lobes[gi](cos[g == gi])
-        sigma = 4 * np.pi * (self.scattering[g] * self.gamma[g]) ** 2 * lobe * cos * self.area[idx]
+        s2 = self.scattering_sq(g, cos)
+        sigma = 4 * np.pi * s2 * self.gamma[g] ** 2 * lobe * cos * self.area[idx]
         amp = self.wavelength * np.sqrt(sigma) / ((4 * np.pi) ** 1.5 * r_i ** 2) * trans[keep_m] \
             * np.exp(1j * self.phase[idx])
         crossed = np.zeros(len(self.points), int)
@@ -180,6 +192,16 @@ class HiddenScatterers:
                 p.depth[:] = 1 + 2 * crossed[i]          # each surface crossed both ways, and the scatter
                 parts.append(p)
         return ReturnPaths.concat(parts, o) if parts else empty
+
+    def scattering_sq(self, group, cos_theta) -> np.ndarray:
+        """S^2 [M] of points of ``group`` (int [M]) seen at incidence cos(theta) (float [M]): the material's S^2
+        (Sionna's, fixed), or with ``incidence_roughness`` the Rayleigh share 1 - exp(-(4 pi sigma cos(theta) /
+        lambda)^2) of the group's rms height sigma: a surface is judged by its height along the ray, so at
+        grazing incidence it is smoother and scatters less of the power back."""
+        if not self.incidence_roughness:
+            return self.scattering[group] ** 2
+        g = (4 * np.pi * self.roughness[group] * np.asarray(cos_theta) / self.wavelength) ** 2
+        return -np.expm1(-g)
 
     def _subsample(self, idx, amp, budget):
         """Keep at most ~``budget`` points (synthesis cost is linear in paths): drop the negligible ones

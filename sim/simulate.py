@@ -79,6 +79,11 @@ class SimConfig:
         "no diffuse scatter from surfaces behind walls (sim.hidden)", flag="--no-hidden"))
     # [m] between candidate scatter points on hidden surfaces
     hidden_spacing: float = field(default=0.08, metadata=NO_OPTION)
+    # world-fixed scatter points scatter the Rayleigh share 1 - exp(-(4 pi sigma cos(theta) / lambda)^2) of their
+    # material's rms height sigma at their incidence theta (sim.hidden); off: the material's fixed S at every angle
+    incidence_roughness: bool = field(default=True, metadata=option(
+        "world-fixed scatter points keep their material's scattering coefficient at every incidence instead of "
+        "the Rayleigh share of their rms height along the ray", flag="--fixed-scattering"))
     through_wall: bool = field(default=True, metadata=option(
         "no image returns of faces behind non-metal walls (sim.hidden; Sionna needs depth 5 for them)",
         flag="--no-through-wall"))
@@ -257,7 +262,8 @@ def simulate(room_dir, out_path, config: SimConfig = SimConfig(), resume: bool =
     fixed_diffuse = config.diffuse == "fixed" and config.trace.diffuse
     tracer = RoomTracer(room, radar.center_frequency, config.trace)
     behind_walls = config.hidden or config.through_wall or fixed_diffuse
-    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed) if behind_walls else None
+    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed,
+                              incidence_roughness=config.incidence_roughness) if behind_walls else None
     syn = Synthesizer(radar, config.front_end)
     n, K = len(traj), config.keyframe_every
     import drjit as dr

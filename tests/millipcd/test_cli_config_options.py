@@ -106,13 +106,16 @@ def test_nested_defaults_are_the_defaults_of_the_outer_config():
 
 def test_given_simulate_options_reach_the_config():
     from millipcd.cli.simulate import sim_config
+    from sim.simulate import SimConfig
     from sim.trajectory import PoseErrorModel
 
     cfg = sim_config(_parse([*COMMANDS["simulate"][0], "--seconds", "2", "--loops", "2", "--rays", "500",
                              "--max-depth", "3", "--keyframe-every", "1", "--no-noise", "--no-hidden",
-                             "--no-through-wall", "--sionna-diffuse", "--pose-error", "--specular-only"]))
+                             "--no-through-wall", "--sionna-diffuse", "--pose-error", "--specular-only",
+                             "--fixed-scattering"]))
     assert (cfg.seconds, cfg.num_loops, cfg.keyframe_every, cfg.noise, cfg.hidden, cfg.through_wall) == \
         (2.0, 2, 1, False, False, False)
+    assert SimConfig().incidence_roughness and not cfg.incidence_roughness
     assert (cfg.diffuse, cfg.pose_error) == ("sionna", PoseErrorModel())
     assert (cfg.trace.rays, cfg.trace.max_depth, cfg.trace.diffuse, cfg.paths) == (500, 3, False, "specular")
     assert sim_config(_parse([*COMMANDS["simulate"][0], "--diffuse-only"])).paths == "diffuse"

@@ -59,3 +59,37 @@ def test_fixed_diffuse_follows_the_material_lobe_as_sionna(tmp_path, lobe):
         - np.sum(np.abs(model.paths(np.eye(4)).a) ** 2)
     # tolerance as the Lambertian check at normal incidence in test_hidden.py (Sionna's diffuse sampling)
     assert visible / sionna_power == pytest.approx(1.0, rel=0.3)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 60.0])
+def test_incidence_roughness_scales_each_point_by_its_rayleigh_share(tmp_path, yaw):
+    """With ``incidence_roughness`` a world-fixed scatter point of rms height sigma seen at incidence theta
+    returns (1 - exp(-(4 pi sigma cos(theta) / lambda)^2)) / S^2 of its power with the material's fixed S
+    (S^2 = 1 - exp(-(4 pi sigma / lambda)^2)): the same at normal incidence, 0.31 of it at 60 degrees for
+    sigma = 0.3 mm at 62 GHz (a model that kept S would give 1)."""
+    sigma = 0.3e-3
+    mat = {**PLASTER, "roughness_m": sigma}
+    room = load_room(write_room_folder(tmp_path / f"p{yaw:g}", {"plate": (plate_mesh(2.5, yaw, 0.4, 0.4), mat)}))
+    tracer = RoomTracer(room, RADAR.center_frequency, TraceOptions(rays=1000))
+    kw = dict(spacing=0.02, max_points=10 ** 6, max_visible_points=10 ** 6, min_relative_amplitude=0.0)
+    fixed = HiddenScatterers(room, tracer, **kw).paths(np.eye(4), include_visible=True)
+    varying = HiddenScatterers(room, tracer, incidence_roughness=True, **kw).paths(np.eye(4), include_visible=True)
+    assert np.array_equal(fixed.first, varying.first)        # the same points (seed), only the power differs
+    # the front face's points: within 1 mm of its plane and 1 cm inside its edges (the side faces meet it
+    # there), the plate turned by yaw about (2.5, 0, 0)
+    n = np.array([-np.cos(np.radians(yaw)), -np.sin(np.radians(yaw)), 0.0])
+    t = np.array([-n[1], n[0], 0.0])
+    q = fixed.first - [2.5, 0, 0]
+    front = (np.abs(q @ n) < 1e-3) & (np.abs(q @ t) < 0.19) & (np.abs(q[:, 2]) < 0.19)
+    assert front.sum() > 100
+    p = fixed.first[front]
+    cos = np.abs(p @ n) / np.linalg.norm(p, axis=1)
+    lam = 299_792_458.0 / RADAR.center_frequency
+    s2 = 1 - np.exp(-(4 * np.pi * sigma / lam) ** 2)
+    expected = (1 - np.exp(-(4 * np.pi * sigma * cos / lam) ** 2)) / s2
+    ratio = np.abs(varying.a[front]) ** 2 / np.abs(fixed.a[front]) ** 2
+    np.testing.assert_allclose(ratio, expected, rtol=1e-3)
+    if yaw == 60.0:
+        assert np.median(ratio) == pytest.approx(0.31, abs=0.03)
+    else:
+        assert np.median(ratio) == pytest.approx(1.0, abs=0.01)

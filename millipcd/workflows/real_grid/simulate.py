@@ -30,7 +30,8 @@ def simulate_grid(room_dir, out_path, radar, world_T_radar, room_T_world, seed: 
     room_poses = room_T_world @ poses
     config = SimConfig(trace=TraceOptions(rays=rays), seed=seed, noise=noise)
     tracer = RoomTracer(room, radar.center_frequency, config.trace)
-    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=seed)
+    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=seed,
+                              incidence_roughness=config.incidence_roughness)
     # thermal noise at this recording's sample rate (FrontEnd's default is the 7.2 Msps preset's)
     front_end = FrontEnd(adc_noise_rms=noise_rms_for(radar.sample_rate))
     syn = Synthesizer(radar, front_end)
