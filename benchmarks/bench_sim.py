@@ -118,7 +118,7 @@ def main():
 
     assert no_other_tracer() == 0, "a tracer of an earlier section is still alive"
     tracer = RoomTracer(room, radar.center_frequency, TraceOptions(rays=20_000, max_depth=2))
-    hidden = HiddenScatterers(room, tracer, spacing=cfg.hidden_spacing)
+    hidden = HiddenScatterers(room, tracer, spacing=cfg.hidden_spacing, incidence_roughness=cfg.incidence_roughness)
     t0 = time.perf_counter()
     hp = [hidden.paths(T) for T in poses[:reps]]
     figures["hidden_s_per_pose"] = (time.perf_counter() - t0) / reps
