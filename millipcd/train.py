@@ -20,6 +20,7 @@ uninterrupted one.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import os
 import sys
@@ -347,6 +348,25 @@ def _value(v) -> float:
     return v.item() if isinstance(v, torch.Tensor) else float(v)
 
 
+_GROUPS_OPENED = itertools.count(1)
+
+
+def _open_group(backend: str) -> None:
+    """Open the default process group (``env://``, as torchrun sets it) under a store prefix of its own.
+
+    torch names a default group made again after ``destroy_process_group`` as it named the one destroyed, so
+    its rendezvous can read the addresses that group left in torchrun's store and connect to a peer's closed
+    port ("Gloo connectFullMesh failed ... Connection refused", or a hang): 1 of 2 two-process launches that
+    opened, closed and opened a group failed here. Every rank opens groups in the same order, so the count
+    agrees across ranks.
+    """
+    from torch.distributed.rendezvous import rendezvous
+
+    store, rank, size = next(rendezvous("env://"))
+    store = torch.distributed.PrefixStore(f"millipcd-train-{next(_GROUPS_OPENED)}", store)
+    torch.distributed.init_process_group(backend, store=store, rank=rank, world_size=size)
+
+
 def train_loop(step: ModelStep, data_dir, run_dir, epochs: int | None = None, batch_size: int | None = None,
                device: str = "cpu", resume: bool = False, progress: bool = True, options: dict | None = None) -> dict:
     """Train (or resume) the model of ``step`` in ``run_dir``; the one training loop of the project (MilliPCD:
@@ -366,7 +386,7 @@ def train_loop(step: ModelStep, data_dir, run_dir, epochs: int | None = None, ba
     # gloo group can abort in its C++ teardown ("terminate called without an active exception").
     own_group = world > 1 and not torch.distributed.is_initialized()
     if own_group:
-        torch.distributed.init_process_group("nccl" if str(device).startswith("cuda") else "gloo")
+        _open_group("nccl" if str(device).startswith("cuda") else "gloo")
     try:
         return _train_loop(step, data_dir, run_dir, epochs, batch_size, device, resume, progress, options)
     finally:

@@ -52,7 +52,10 @@ def test_specularity_on_the_cabinet_behind_drywall(cabinet_room, tmp_path, capsy
     assert np.mean(xyz[:, 0] > 4.05) > 0.5                                     # behind the wall's inner face
     assert np.all(counts["specular"] == 0) and np.all(counts["through_wall"] > 0)
     shares = f["path_power_shares"]
-    assert set(shares) == {"specular", "diffuse", "through_wall"} and 0 < shares["through_wall"] < shares["specular"]
+    # the cabinet's returns cross the plasterboard twice: a share of a per cent or so of all the power (0.5 % with
+    # the fixed S, 0.6 % with the incidence-dependent roughness), next to ~0.5 % specular and the rest diffuse
+    assert set(shares) == {"specular", "diffuse", "through_wall"}
+    assert 0 < shares["through_wall"] < 0.03 and 0 < shares["specular"] < shares["diffuse"]
 
 
 def test_specularity_bad_room_dir_is_one_line(tmp_path, capsys):

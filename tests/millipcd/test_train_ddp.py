@@ -41,12 +41,14 @@ SCRIPT = textwrap.dedent(f"""
             fit(data, existing, epochs=1, batch_size=2, progress=False)
         except FileExistsError as e:
             say("REFUSED", name, e)
-    # The first refusal opens train_loop's own process group, which it must close on the way out (a process
-    # that exits with a live gloo group can abort); the script then holds one group for the rest.
+    # Each refusal opens train_loop's own process group, which it must close on the way out (a process that
+    # exits with a live gloo group can abort); the second opens one after the first was closed (a default group
+    # made again read the first one's addresses from torchrun's store: refused connections, or a hang). The
+    # script then holds one group for the rest.
     refuse("train", train)
+    refuse("train_deeppoint", train_deeppoint)
     say("GROUP_LEFT_OPEN", torch.distributed.is_initialized())
     torch.distributed.init_process_group("gloo")
-    refuse("train_deeppoint", train_deeppoint)
     s = train(data, milli, epochs=2, batch_size=2, lr=1e-3, emd_points=1024, val_every=1, augment=True,
               progress=False)
     say("SUMMARY", torch.distributed.is_initialized(), json.dumps(s))
