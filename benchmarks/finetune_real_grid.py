@@ -136,18 +136,12 @@ def dense(checkpoint: Path, half: Path, coarse, seed: int, poses: int | None = N
     checkpoint's; ``threshold``: every child's keep threshold, as ``reconstruct --keep-threshold``;
     ``keep_coarse_beyond``: as ``FuseConfig``'s, None for ``--network-only``)."""
     from millipcd.capture import Capture
-    from millipcd.model import load_checkpoint
-    from millipcd.reconstruct import FuseConfig, reconstruct_capture
-    from millipcd.weights import patch_settings
+    from millipcd.reconstruct import FuseConfig, reconstruct_with_checkpoint
 
-    model, _ = load_checkpoint(checkpoint)
-    if threshold is not None:
-        model.config.keep_threshold, model.config.far_keep_threshold = threshold, None
-    s = patch_settings(checkpoint)
     with Capture(half) as cap:
-        cloud, _ = reconstruct_capture(cap, model, poses=poses or s["poses"], seed=seed, progress=False, coarse=coarse,
-                                       input_max_range=s["input_max_range"],
-                                       fuse=FuseConfig(keep_coarse_beyond=keep_coarse_beyond))
+        cloud, _ = reconstruct_with_checkpoint(cap, checkpoint, poses=poses or None, keep_threshold=threshold, seed=seed,
+                                               progress=False, coarse=coarse,
+                                               fuse=FuseConfig(keep_coarse_beyond=keep_coarse_beyond))
     return cloud.xyz
 
 

@@ -86,6 +86,38 @@ def keep_unexplained_coarse(fused: PointCloud, coarse: PointCloud, world_T_radar
     return PointCloud(np.concatenate([fused.xyz, xyz.astype(np.float32)]), attrs), int(len(xyz))
 
 
+def reconstruct_with_checkpoint(cap, checkpoint=None, *, poses: int | None = None,
+                                keep_threshold: float | None = None, device: str = "cpu",
+                                **kwargs) -> tuple[PointCloud, dict]:
+    """:func:`reconstruct_capture` with a checkpoint (default: the shipped weights) at the patch settings it was
+    trained with (``millipcd.weights.patch_settings``): its frames per patch unless ``poses`` is given, and its
+    input range. ``cap``: a Capture, or a capture file's path (opened after the checkpoint is read, so that a
+    bad checkpoint is the error a user sees first). ``keep_threshold``: every child's keep threshold (the local
+    decoder's; ``reconstruct --keep-threshold``). Other keywords go to :func:`reconstruct_capture`. Returns
+    (cloud, info with ``checkpoint``: its path)."""
+    from pathlib import Path
+
+    from millipcd.capture import Capture
+    from millipcd.model import LocalConfig, load_checkpoint
+    from millipcd.weights import default_checkpoint, patch_settings
+
+    ckpt = Path(checkpoint) if checkpoint is not None else default_checkpoint()
+    model, _ = load_checkpoint(ckpt, device=device)
+    if keep_threshold is not None:
+        if not isinstance(model.config, LocalConfig):
+            raise ValueError(f"{ckpt}: a keep threshold is for the local decoder; this checkpoint has the "
+                             f"{model.config.decoder} decoder")
+        model.config.keep_threshold, model.config.far_keep_threshold = keep_threshold, None   # every child
+    settings = patch_settings(ckpt)
+    kwargs.update(poses=settings["poses"] if poses is None else poses, input_max_range=settings["input_max_range"])
+    if isinstance(cap, (str, Path)):
+        with Capture.open(cap) as opened:
+            cloud, info = reconstruct_capture(opened, model, **kwargs)
+    else:
+        cloud, info = reconstruct_capture(cap, model, **kwargs)
+    return cloud, {"checkpoint": str(ckpt), **info}
+
+
 def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | None = None,
                         fuse: FuseConfig = FuseConfig(), seed: int = 0, batch_size: int = 8,
                         progress: bool = True, input_max_range: float | None = None,

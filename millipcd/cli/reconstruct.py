@@ -35,32 +35,18 @@ def register(sub):
 def run(args):
     import time
 
-    from millipcd.capture import Capture
-    from millipcd.model import LocalConfig, load_checkpoint
     from millipcd.pointcloud import cloud_format
-    from millipcd.reconstruct import FuseConfig, reconstruct_capture
-    from millipcd.weights import default_checkpoint, patch_settings
+    from millipcd.reconstruct import FuseConfig, reconstruct_with_checkpoint
 
     cloud_format(args.output)   # a wrong extension is an error before any work
     if args.floor_height is not None and args.layout is False:
         raise ValueError("--floor-height is for the layout stage; drop --no-layout")
     args.layout = bool(args.layout) or args.floor_height is not None
-    ckpt = args.checkpoint or default_checkpoint()
-    model, cfg = load_checkpoint(ckpt, device=args.device)
-    if args.keep_threshold is not None:
-        if not isinstance(model.config, LocalConfig):
-            raise ValueError(f"{ckpt}: --keep-threshold is for the local decoder; this checkpoint has the "
-                             f"{model.config.decoder} decoder")
-        model.config.keep_threshold, model.config.far_keep_threshold = args.keep_threshold, None   # every child
-    settings = patch_settings(ckpt)
-    poses = args.poses if args.poses is not None else settings["poses"]
     fuse = FuseConfig(keep_coarse_beyond=None) if args.network_only else FuseConfig()
     t0 = time.perf_counter()
-    with Capture.open(args.capture) as cap:
-        cloud, info = reconstruct_capture(cap, model, poses=poses, seed=args.seed,
-                                          input_max_range=settings["input_max_range"], layout=args.layout,
-                                          floor_height=args.floor_height,
-                                          fuse=fuse)
+    cloud, info = reconstruct_with_checkpoint(args.capture, args.checkpoint, poses=args.poses,
+                                              keep_threshold=args.keep_threshold, device=args.device, seed=args.seed,
+                                              layout=args.layout, floor_height=args.floor_height, fuse=fuse)
     cloud.save(args.output)
     from millipcd.errors import plural
 

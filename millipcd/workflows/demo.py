@@ -78,10 +78,9 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
     import scenes
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
-    from millipcd.model import load_checkpoint
-    from millipcd.reconstruct import reconstruct_capture
+    from millipcd.reconstruct import reconstruct_with_checkpoint
     from millipcd.viz import render_clouds
-    from millipcd.weights import default_checkpoint, patch_settings
+    from millipcd.weights import default_checkpoint
     from sim.simulate import SimConfig, simulate
 
     out = Path(out)
@@ -119,10 +118,7 @@ def run_demo(out, room: str = "small_office", seconds: float = 8.0, seed: int = 
         with stage("imaging"):
             coarse = image_capture(cap, mode="frame", progress=progress)
         with stage("network"):
-            model, _ = load_checkpoint(ckpt)
-            settings = patch_settings(ckpt)
-            dense, info = reconstruct_capture(cap, model, poses=settings["poses"], seed=seed, progress=progress,
-                                              input_max_range=settings["input_max_range"], coarse=coarse)
+            dense, info = reconstruct_with_checkpoint(cap, ckpt, seed=seed, progress=progress, coarse=coarse)
     if len(coarse) == 0 or len(dense) == 0:
         raise RuntimeError(f"{scan}: imaging or the network produced no points")
     with stage("outputs"):   # ~15 s: exact EMDs and two renderings, so each part says when it starts

@@ -136,22 +136,16 @@ def _network_cloud(cap, checkpoint, seed: int, out: Path):
     the network (``checkpoint``, default the shipped weights) at its own patch settings, on
     :func:`network_capture`'s input."""
     from millipcd.capture import Capture
-    from millipcd.model import load_checkpoint
-    from millipcd.reconstruct import reconstruct_capture
-    from millipcd.weights import default_checkpoint, patch_settings
+    from millipcd.reconstruct import reconstruct_with_checkpoint
 
-    ckpt = Path(checkpoint) if checkpoint else default_checkpoint()
-    model, _ = load_checkpoint(ckpt)
-    settings = patch_settings(ckpt)
-    kw = dict(poses=settings["poses"], seed=seed, progress=False, input_max_range=settings["input_max_range"])
     rows_path = out / ".rows.capture.h5"
     try:
         path, how = network_capture(cap.path, rows_path)
         with Capture(path) as rows:
-            dense, info = reconstruct_capture(rows, model, **kw)
+            dense, info = reconstruct_with_checkpoint(rows, checkpoint or None, seed=seed, progress=False)
     finally:
         rows_path.unlink(missing_ok=True)
-    return dense, {"checkpoint": str(ckpt), **how, **info}
+    return dense, {"checkpoint": info.pop("checkpoint"), **how, **info}
 
 
 def _simulate_office(out: Path, radar, poses, seed: int, rays: int) -> tuple[Path, dict]:
