@@ -356,9 +356,8 @@ def _open_group(backend: str) -> None:
 
     torch names a default group made again after ``destroy_process_group`` as it named the one destroyed, so
     its rendezvous can read the addresses that group left in torchrun's store and connect to a peer's closed
-    port ("Gloo connectFullMesh failed ... Connection refused", or a hang): 1 of 2 two-process launches that
-    opened, closed and opened a group failed here. Every rank opens groups in the same order, so the count
-    agrees across ranks.
+    port ("Gloo connectFullMesh failed ... Connection refused", or a hang; CHANGELOG.md has the figures). Every
+    rank opens groups in the same order, so the count agrees across ranks.
     """
     from torch.distributed.rendezvous import rendezvous
 

@@ -7,9 +7,10 @@ Strategy, so that ~750 poses x ~10^5 points take seconds:
    ``position_tolerance`` [m] or turned more than ``angle_tolerance_deg`` from the last key pose; the
    other poses are represented by their key pose (a 50 fps hand-held scan has ~5-20x fewer key poses).
    The field-of-view edges are thus exact to within the tolerance.
-2. For each key pose, only points not yet known to be visible are tested (a list that shrinks as they are seen): field of view and range
-   first (cheap, vectorised), then one ray per remaining candidate from the radar to the point, except where
-   the triangle that occluded the point from an earlier key pose surely still does (``_still_occluded``).
+2. For each key pose, only points not yet known to be visible are tested (a list that shrinks as they are
+   seen): field of view and range first (cheap, vectorised), then one ray per remaining candidate from the
+   radar to the point, except where the triangle that occluded the point from an earlier key pose surely
+   still does (``_still_occluded``).
 Rays use trimesh's ``RayMeshIntersector``: Embree (package ``embreex``, ~2-3 M rays/s) when installed,
 else trimesh's pure-numpy engine, which is ~200x slower (fine for tests, slow for full patches).
 """

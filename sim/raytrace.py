@@ -70,10 +70,8 @@ def sionna_versions() -> dict[str, str]:
             "drjit": drjit.__version__, "mitsuba_variant": mitsuba.variant()}
 
 
-# Every RoomTracer alive in this process. A second live scene slows every trace of the first (measured on
-# small_office: a 3 s `simulate` took 2.4x the wall time while one more 2e4-ray tracer of the same room was
-# alive, 3.1x with four; back to normal once they were freed); Dr.Jit records Mitsuba's virtual calls over
-# every registered instance of a class, i.e. over the shapes of all live scenes.
+# Every RoomTracer alive in this process: a second live scene slows every trace of the first ~2x (figures in
+# docs/performance.md; our reading: Dr.Jit records Mitsuba's virtual calls over the shapes of all live scenes).
 _LIVE: "weakref.WeakSet[RoomTracer]" = weakref.WeakSet()
 
 
