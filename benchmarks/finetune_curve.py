@@ -13,8 +13,14 @@ Every step is skipped when its output exists, so an interrupted run resumes.
     # B is built with A's patch settings, from-scratch runs take the checkpoint's preset and model options)
     .venv/bin/python benchmarks/finetune_curve.py --out runs/ft --data-a runs/study/data_A \
         --pretrained runs/study/run_millipcd_local/best.pt
+    # the shipped recipe's 50 style-A rooms (scripts/train_shipped_weights.sh), pretrained here with the shipped
+    # weights' preset and model options (the model card's table)
+    .venv/bin/python benchmarks/finetune_curve.py --out runs/ft --data-a runs/nA \
+        --architecture-of millipcd/weights/millipcd_surface_sim_AB.pt --b-rooms 30
 
-Prints a table (k | fine-tuned | from scratch | coarse) and ends with one JSON line.
+``--freeze score --finetune-lr 3e-3 --tag _frozen`` runs a fine-tune variant beside the default one (the data,
+the pretrained network and the from-scratch runs are shared). Prints a table (k | fine-tuned | from scratch |
+the paired per-patch differences | coarse) and ends with one JSON line.
 """
 
 from __future__ import annotations
@@ -72,13 +78,15 @@ def architecture_of(checkpoint: Path) -> dict:
 
 def fit(data: Path, run: Path, epochs: int, s: dict, init=None, progress: bool = True) -> Path:
     """The run's last.pt, trained unless it is there (the shipped recipe's optimiser: Adam 1e-3; the preset and
-    model options of ``s``, default the surface preset)."""
+    model options of ``s``, default the surface preset). A fine-tune (``init``) takes ``s``'s ``finetune_lr``
+    and keeps its ``freeze`` blocks fixed."""
     from millipcd.train import train
 
     last = run / "last.pt"
     if not last.is_file():
-        train(data, run, preset=s.get("preset", "surface"), epochs=epochs, batch_size=s["batch_size"], lr=1e-3,
-              val_every=max(1, epochs // 3), init=init, progress=progress,
+        tune = {"lr": s.get("finetune_lr", 1e-3), "freeze": tuple(s.get("freeze", ()))} if init is not None else {}
+        train(data, run, preset=s.get("preset", "surface"), epochs=epochs, batch_size=s["batch_size"],
+              **({"lr": 1e-3} | tune), val_every=max(1, epochs // 3), init=init, progress=progress,
               **({"model_options": s["model_options"]} if s.get("model_options") and init is None else {}))
     return last
 
@@ -95,14 +103,28 @@ def score(data: Path, ckpt: Path, out: Path, s: dict, workers: int) -> dict:
     m, t = res["methods"]["millipcd"], res["methods"]["traditional"]
     return {"f": m["f_0.2"]["median"], "precision": m["precision_0.2"]["median"],
             "recall": m["recall_0.2"]["median"], "l1_chamfer": m["l1_chamfer"]["median"],
-            "coarse_f": t["f_0.2"]["median"], "patches": res["patches"]}
+            "coarse_f": t["f_0.2"]["median"], "patches": res["patches"],
+            "per_patch_f": {p["file"]: p["millipcd_f_0.2"] for p in res["per_patch"]}}
+
+
+def paired(a: dict, b: dict) -> dict:
+    """``a`` against ``b`` on the test patches both scored: the mean of the per-patch F@0.2 differences a - b
+    and on how many patches a is higher (a median of a few dozen patches can move while most patches do not)."""
+    keys = sorted(set(a["per_patch_f"]) & set(b["per_patch_f"]))
+    d = [a["per_patch_f"][k] - b["per_patch_f"][k] for k in keys]
+    return {"mean_df": round(sum(d) / max(len(d), 1), 4), "higher": sum(x > 0 for x in d), "patches": len(d)}
 
 
 def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool = True, data_a=None,
-        pretrained=None, b_rooms: int | None = None) -> dict:
+        pretrained=None, b_rooms: int | None = None, architecture_of_ckpt=None, freeze=(),
+        finetune_lr: float = 1e-3, tag: str = "") -> dict:
     """The curve in ``out``. ``data_a``: a style-A dataset to use (B is then built with its patch settings);
     ``pretrained``: a checkpoint trained on style A to fine-tune (no pretraining here; from scratch takes its
-    preset and model options). ``b_rooms``: style-B rooms (split by ``split_b``; default the settings')."""
+    preset and model options). ``b_rooms``: style-B rooms (split by ``split_b``; default the settings').
+    ``architecture_of_ckpt``: pretrain and train from scratch with this checkpoint's preset and model options
+    (e.g. the shipped weights') without using its weights. ``freeze``, ``finetune_lr``: the fine-tunes' frozen
+    blocks and learning rate; ``tag`` names their run folders (``finetune<tag>_k<k>``) so variants share the
+    data, the pretrained network and the from-scratch runs."""
     from millipcd.workflows.dataset import subset_dataset
 
     s = dict(QUICK if quick else FULL)
@@ -110,8 +132,11 @@ def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool 
         s = settings_of(data_a, s)
     if pretrained is not None:
         s |= architecture_of(pretrained)
+    elif architecture_of_ckpt is not None:
+        s |= architecture_of(architecture_of_ckpt)
     if b_rooms is not None:
         s["b_rooms"] = b_rooms
+    s |= {"freeze": list(freeze), "finetune_lr": float(finetune_lr)}
     t0 = time.time()
     b = build(out / "data_B", "B", s["b_rooms"], s["split_b"], s, seed + 1, workers, progress)
     if pretrained is not None:
@@ -125,13 +150,20 @@ def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool 
     for k in ks:
         sub = out / f"data_B_k{k}"
         subset_dataset(b, sub, k)
-        tuned = pre if k == 0 else fit(sub, out / f"finetune_k{k}", s["finetune_epochs"], s, init=pre,
+        tuned = pre if k == 0 else fit(sub, out / f"finetune{tag}_k{k}", s["finetune_epochs"], s, init=pre,
                                        progress=progress)
-        row = {"k": k, "finetuned": score(sub, tuned, out / f"eval_finetune_k{k}", s, workers)}
+        row = {"k": k, "finetuned": score(sub, tuned, out / f"eval_finetune{'' if k == 0 else tag}_k{k}", s,
+                                          workers)}
         if k > 0:
             scratch = fit(sub, out / f"scratch_k{k}", s["pretrain_epochs"], s, progress=progress)
             row["scratch"] = score(sub, scratch, out / f"eval_scratch_k{k}", s, workers)
+            row["vs_scratch"] = paired(row["finetuned"], row["scratch"])
+        row["vs_pretrained"] = paired(row["finetuned"], rows[0]["finetuned"]) if rows and rows[0]["k"] == 0 else None
         rows.append(row)
+    for r in rows:
+        for d in ("finetuned", "scratch"):
+            if d in r:
+                r[d].pop("per_patch_f")
     settings = {k: (json.loads(json.dumps(dataclasses.asdict(v))) if dataclasses.is_dataclass(v) else v)
                 for k, v in s.items()}
     return {"rows": rows, "settings": settings, "data_a": None if data_a is None else str(data_a),
@@ -142,11 +174,16 @@ def table(result: dict) -> str:
     def cell(d):
         return "-" if d is None else f"{d['f']:.3f} (P {d['precision']:.2f} R {d['recall']:.2f})"
 
-    lines = ["| B rooms k | fine-tuned from A: F@0.2 | from scratch on k: F@0.2 | coarse F@0.2 | test patches |",
-             "|---:|---|---|---:|---:|"]
+    def vs(d):
+        return "-" if not d else f"{d['mean_df']:+.3f} ({d['higher']}/{d['patches']})"
+
+    lines = ["| B rooms k | fine-tuned from A: F@0.2 | from scratch on k: F@0.2 | fine-tuned - scratch, per patch "
+             "(higher on) | fine-tuned - k=0, per patch | coarse F@0.2 | test patches |",
+             "|---:|---|---|---|---|---:|---:|"]
     for r in result["rows"]:
-        lines.append(f"| {r['k']} | {cell(r['finetuned'])} | {cell(r.get('scratch'))} | "
-                     f"{r['finetuned']['coarse_f']:.3f} | {r['finetuned']['patches']} |")
+        lines.append(f"| {r['k']} | {cell(r['finetuned'])} | {cell(r.get('scratch'))} | {vs(r.get('vs_scratch'))} "
+                     f"| {vs(r.get('vs_pretrained'))} | {r['finetuned']['coarse_f']:.3f} | "
+                     f"{r['finetuned']['patches']} |")
     return "\n".join(lines)
 
 
@@ -164,11 +201,22 @@ def main(argv=None) -> int:
     ap.add_argument("--pretrained", type=Path, metavar="CKPT",
                     help="fine-tune this A-trained checkpoint (e.g. a study's run_millipcd_local/best.pt) instead "
                          "of pretraining; from scratch takes its preset and model options")
+    ap.add_argument("--architecture-of", type=Path, metavar="CKPT",
+                    help="pretrain and train from scratch with this checkpoint's preset and model options (e.g. "
+                         "the shipped weights'), not its weights")
+    ap.add_argument("--freeze", default="", metavar="BLOCKS",
+                    help="blocks the fine-tunes keep fixed, comma-separated (score, extractor, seed; default none)")
+    ap.add_argument("--finetune-lr", type=float, default=1e-3, metavar="LR", help="the fine-tunes' learning rate")
+    ap.add_argument("--tag", default="", help="suffix of the fine-tunes' run folders, for a variant beside "
+                                              "another in the same --out")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
+    if args.pretrained is not None and args.architecture_of is not None:
+        ap.error("--architecture-of is for a network pretrained here; --pretrained brings its own")
     ks = [int(k) for k in (args.ks or ("0,1" if args.quick else "0,2,5,10")).split(",")]
     result = run(args.out, ks, args.quick, args.workers, progress=not args.quiet, data_a=args.data_a,
-                 pretrained=args.pretrained, b_rooms=args.b_rooms)
+                 pretrained=args.pretrained, b_rooms=args.b_rooms, architecture_of_ckpt=args.architecture_of,
+                 freeze=[b for b in args.freeze.split(",") if b], finetune_lr=args.finetune_lr, tag=args.tag)
     print(table(result))
     print(json.dumps({"benchmark": "finetune_curve", "machine": machine(), **result}))
     return 0

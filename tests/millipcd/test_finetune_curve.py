@@ -40,6 +40,15 @@ def test_quick_curve_runs_end_to_end_and_resumes(tmp_path, capsys, monkeypatch, 
     # every step is skipped on a second run: the same figures
     again = _curve(argv, capsys)
     assert json.dumps(again["rows"]) == json.dumps(result["rows"])
+    # a variant beside it (score head frozen, another rate): its own fine-tune folder, the same data, pretrained
+    # network and from-scratch run; the frozen block keeps the pretrained weights, the others move
+    frozen = _curve(argv + ["--ks", "1", "--freeze", "score", "--finetune-lr", "3e-3", "--tag", "_frozen"], capsys)
+    assert frozen["rows"][0]["scratch"] == result["rows"][1]["scratch"]
+    ft = torch.load(out / "finetune_frozen_k1" / "last.pt", map_location="cpu", weights_only=False)
+    assert list(ft["train_config"]["freeze"]) == ["score"] and ft["train_config"]["lr"] == 3e-3
+    score_keys = [k for k in pre["model"] if k.startswith("score.")]
+    assert score_keys and all(torch.equal(pre["model"][k], ft["model"][k]) for k in score_keys)
+    assert any(not torch.equal(pre["model"][k], ft["model"][k]) for k in pre["model"] if not k.startswith("score."))
     # a given A dataset and A-trained checkpoint (a study's): nothing pretrained or built for A, B cut with A's
     # patch settings, the given checkpoint fine-tuned, from scratch of its preset
     # (B is the first run's, copied: its build resumes only if B's settings are A's, and nothing is simulated)
