@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# How millipcd/weights/millipcd_surface_sim_AB.pt (weights 0.7.0) was made (see millipcd/weights/MODEL_CARD.md),
+# How millipcd/weights/millipcd_surface_sim_AB.pt (weights 0.8.0) was made (see millipcd/weights/MODEL_CARD.md),
 # on the project's 2-core CPU machine, with the simulator of this checkout (rough rooms, multi-part furniture,
 # clutter, the IF high-pass filter): about 30 min of simulation and patch cutting for the 138 rooms (2 workers,
 # 10-15 s a room), 20 min of training, 15 min of held-out scans. Every step resumes (or is skipped) when run again.
@@ -21,15 +21,15 @@ $M dataset build -o $R/hB --style B --rooms 22 --seed 1 $PATCH --workers 2
 
 # the local surface decoder (preset surface) with 16 of its 32 children reaching ±2.0 m x ±2.5 m (far_children:
 # the floor, ceiling and walls further from an echo), 30 epochs; the shipped weights are the last epoch (last.pt),
-# shipped with keep threshold 0.5 (the training threshold): on the 39 validation patches F@0.2 0.769 / 0.727 /
-# 0.683 at 0.5 / 0.6 / 0.7 (model card)
+# shipped with keep threshold 0.5 (the training threshold), chosen on the validation patches of weights 0.7.0
+# (F@0.2 0.769 / 0.727 / 0.683 at 0.5 / 0.6 / 0.7; model card)
 [ -e $R/scratch/last.pt ] || $M train --data $R/nAll -o $R/scratch --preset surface --epochs 30 --batch-size 8 \
     --lr 1e-3 --val-every 3 --model-option children=32 --model-option far_children=16
 
 .venv/bin/python -c "
 from millipcd.weights import pack
 pack('$R/scratch/last.pt', 'millipcd/weights/millipcd_surface_sim_AB.pt', '$R/nAll', model_options={'keep_threshold': 0.5},
-     weights_version='0.7.0', ground_truth_max_range_m=5.0,
+     weights_version='0.8.0', ground_truth_max_range_m=5.0,
      selected='the last epoch (30) of the fixed-length run; keep threshold 0.5, chosen on the validation split')"
 # the threshold on the validation patches: --keep-threshold is an inference setting, packed copies compare it
 $M evaluate --data $R/nAll --split val -o $R/val --emd-points 256 --gallery 0
