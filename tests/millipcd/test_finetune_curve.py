@@ -64,3 +64,12 @@ def test_quick_curve_runs_end_to_end_and_resumes(tmp_path, capsys, monkeypatch, 
     scratch2 = torch.load(out2 / "scratch_k1" / "last.pt", map_location="cpu", weights_only=False)
     assert Path(tuned2["train_config"]["init"]) == out / "pretrain_A" / "last.pt"
     assert scratch2["train_config"]["preset"] == pre["train_config"]["preset"]
+
+
+def test_paired_comparison_is_per_patch(monkeypatch):
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    paired = load_script("benchmarks/finetune_curve.py").paired
+    a = {"per_patch_f": {"p0": 0.8, "p1": 0.5, "p2": 0.7, "only_a": 1.0}}
+    b = {"per_patch_f": {"p0": 0.6, "p1": 0.6, "p2": 0.7, "only_b": 0.0}}
+    # only the patches both scored; a tie is not "higher"
+    assert paired(a, b) == {"mean_df": round((0.2 - 0.1 + 0.0) / 3, 4), "higher": 1, "patches": 3}
