@@ -19,7 +19,8 @@ Every step is skipped when its output exists, so an interrupted run resumes.
         --architecture-of millipcd/weights/millipcd_surface_sim_AB.pt --b-rooms 30
 
 ``--freeze score --finetune-lr 3e-3 --tag _frozen`` runs a fine-tune variant beside the default one (the data,
-the pretrained network and the from-scratch runs are shared). Prints a table (k | fine-tuned | from scratch |
+the pretrained network and the from-scratch runs are shared); ``--train-seed 1`` another seed of the fine-tunes
+and from-scratch runs beside the first. Prints a table (k | fine-tuned | from scratch |
 the paired per-patch differences | coarse) and ends with one JSON line.
 """
 
@@ -87,6 +88,7 @@ def fit(data: Path, run: Path, epochs: int, s: dict, init=None, progress: bool =
         tune = {"lr": s.get("finetune_lr", 1e-3), "freeze": tuple(s.get("freeze", ()))} if init is not None else {}
         train(data, run, preset=s.get("preset", "surface"), epochs=epochs, batch_size=s["batch_size"],
               **({"lr": 1e-3} | tune), val_every=max(1, epochs // 3), init=init, progress=progress,
+              seed=s.get("train_seed", 0),
               **({"model_options": s["model_options"]} if s.get("model_options") and init is None else {}))
     return last
 
@@ -117,14 +119,15 @@ def paired(a: dict, b: dict) -> dict:
 
 def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool = True, data_a=None,
         pretrained=None, b_rooms: int | None = None, architecture_of_ckpt=None, freeze=(),
-        finetune_lr: float = 1e-3, tag: str = "") -> dict:
+        finetune_lr: float = 1e-3, tag: str = "", train_seed: int = 0) -> dict:
     """The curve in ``out``. ``data_a``: a style-A dataset to use (B is then built with its patch settings);
     ``pretrained``: a checkpoint trained on style A to fine-tune (no pretraining here; from scratch takes its
     preset and model options). ``b_rooms``: style-B rooms (split by ``split_b``; default the settings').
     ``architecture_of_ckpt``: pretrain and train from scratch with this checkpoint's preset and model options
     (e.g. the shipped weights') without using its weights. ``freeze``, ``finetune_lr``: the fine-tunes' frozen
     blocks and learning rate; ``tag`` names their run folders (``finetune<tag>_k<k>``) so variants share the
-    data, the pretrained network and the from-scratch runs."""
+    data, the pretrained network and the from-scratch runs. ``train_seed``: the seed of the fine-tunes and
+    from-scratch runs (not of the pretraining); another seed runs in folders of its own (``..._seed<N>``)."""
     from millipcd.workflows.dataset import subset_dataset
 
     s = dict(QUICK if quick else FULL)
@@ -136,7 +139,8 @@ def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool 
         s |= architecture_of(architecture_of_ckpt)
     if b_rooms is not None:
         s["b_rooms"] = b_rooms
-    s |= {"freeze": list(freeze), "finetune_lr": float(finetune_lr)}
+    s |= {"freeze": list(freeze), "finetune_lr": float(finetune_lr), "train_seed": int(train_seed)}
+    again = f"_seed{train_seed}" if train_seed else ""
     t0 = time.time()
     b = build(out / "data_B", "B", s["b_rooms"], s["split_b"], s, seed + 1, workers, progress)
     if pretrained is not None:
@@ -150,13 +154,13 @@ def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool 
     for k in ks:
         sub = out / f"data_B_k{k}"
         subset_dataset(b, sub, k)
-        tuned = pre if k == 0 else fit(sub, out / f"finetune{tag}_k{k}", s["finetune_epochs"], s, init=pre,
+        tuned = pre if k == 0 else fit(sub, out / f"finetune{tag}{again}_k{k}", s["finetune_epochs"], s, init=pre,
                                        progress=progress)
-        row = {"k": k, "finetuned": score(sub, tuned, out / f"eval_finetune{'' if k == 0 else tag}_k{k}", s,
+        row = {"k": k, "finetuned": score(sub, tuned, out / f"eval_finetune{'' if k == 0 else tag + again}_k{k}", s,
                                           workers)}
         if k > 0:
-            scratch = fit(sub, out / f"scratch_k{k}", s["pretrain_epochs"], s, progress=progress)
-            row["scratch"] = score(sub, scratch, out / f"eval_scratch_k{k}", s, workers)
+            scratch = fit(sub, out / f"scratch{again}_k{k}", s["pretrain_epochs"], s, progress=progress)
+            row["scratch"] = score(sub, scratch, out / f"eval_scratch{again}_k{k}", s, workers)
             row["vs_scratch"] = paired(row["finetuned"], row["scratch"])
         row["vs_pretrained"] = paired(row["finetuned"], rows[0]["finetuned"]) if rows and rows[0]["k"] == 0 else None
         rows.append(row)
@@ -209,6 +213,8 @@ def main(argv=None) -> int:
     ap.add_argument("--finetune-lr", type=float, default=1e-3, metavar="LR", help="the fine-tunes' learning rate")
     ap.add_argument("--tag", default="", help="suffix of the fine-tunes' run folders, for a variant beside "
                                               "another in the same --out")
+    ap.add_argument("--train-seed", type=int, default=0, metavar="N",
+                    help="seed of the fine-tunes and from-scratch runs (another seed beside the first, same data)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     if args.pretrained is not None and args.architecture_of is not None:
@@ -216,7 +222,8 @@ def main(argv=None) -> int:
     ks = [int(k) for k in (args.ks or ("0,1" if args.quick else "0,2,5,10")).split(",")]
     result = run(args.out, ks, args.quick, args.workers, progress=not args.quiet, data_a=args.data_a,
                  pretrained=args.pretrained, b_rooms=args.b_rooms, architecture_of_ckpt=args.architecture_of,
-                 freeze=[b for b in args.freeze.split(",") if b], finetune_lr=args.finetune_lr, tag=args.tag)
+                 freeze=[b for b in args.freeze.split(",") if b], finetune_lr=args.finetune_lr, tag=args.tag,
+                 train_seed=args.train_seed)
     print(table(result))
     print(json.dumps({"benchmark": "finetune_curve", "machine": machine(), **result}))
     return 0

@@ -49,6 +49,11 @@ def test_quick_curve_runs_end_to_end_and_resumes(tmp_path, capsys, monkeypatch, 
     score_keys = [k for k in pre["model"] if k.startswith("score.")]
     assert score_keys and all(torch.equal(pre["model"][k], ft["model"][k]) for k in score_keys)
     assert any(not torch.equal(pre["model"][k], ft["model"][k]) for k in pre["model"] if not k.startswith("score."))
+    # a second training seed: fine-tune and from-scratch runs of its own beside the first seed's
+    seeded = _curve(argv + ["--ks", "1", "--train-seed", "1"], capsys)
+    s1 = torch.load(out / "scratch_seed1_k1" / "last.pt", map_location="cpu", weights_only=False)
+    assert s1["train_config"]["seed"] == 1 and (out / "finetune_seed1_k1" / "last.pt").is_file()
+    assert seeded["rows"][0]["scratch"]["patches"] == result["rows"][1]["scratch"]["patches"]
     # a given A dataset and A-trained checkpoint (a study's): nothing pretrained or built for A, B cut with A's
     # patch settings, the given checkpoint fine-tuned, from scratch of its preset
     # (B is the first run's, copied: its build resumes only if B's settings are A's, and nothing is simulated)
