@@ -9,8 +9,9 @@ path kind makes the points: ``base`` (the default path set of ``simulate_grid``)
 ``through_wall`` (only that class, ``SimConfig.paths``), ``no_floor`` (the receiver's static floor off),
 ``no_floor_scatter`` (the diffuse paths ending on the room's floor dropped), ``fixed_scattering`` (the
 world-fixed scatter points with their material's S at every incidence instead of the Rayleigh share of their
-rms height along the ray, ``SimConfig.incidence_roughness``), ``depth_N`` (Sionna's max_depth N) and
-``vis_N`` (at most N world-fixed visible scatter points per keyframe instead of 600). ``--lobe`` sets every
+rms height along the ray, ``SimConfig.incidence_roughness``), ``depth_N`` (Sionna's max_depth N), ``vis_N``
+(at most N world-fixed visible scatter points per keyframe instead of 600) and ``floor_sigma_X`` (the floor's
+rms height X mm instead of its material's). ``--lobe`` sets every
 rough material's scattering lobe first (``calibrate_materials.py``'s ``office_with``). The per-chirp median
 range power per band is printed beside the counts, and the scene statistics of ``benchmarks/real_vs_sim.py``
 (its ``scene_stats``) of every variant against the real ones. Ends with one JSON line.
@@ -22,6 +23,8 @@ range power per band is printed beside the counts, and the scene statistics of `
 from __future__ import annotations
 
 import argparse
+import copy
+import dataclasses
 import json
 import sys
 import tempfile
@@ -36,6 +39,14 @@ from real_vs_sim import depth_cloud, grid_subset, real_grid_capture, scene_rows,
 
 AZ_EDGES = np.arange(-60, 61, 20)
 EL_EDGES = np.arange(-30, 31, 7.5)
+
+
+def _floor_sigma(token: str) -> float | None:
+    """X of a ``floor_sigma_X`` token [mm], else None."""
+    try:
+        return float(token[12:]) if token.startswith("floor_sigma_") else None
+    except ValueError:
+        return None
 
 
 def simulate(radar, poses, variant: str, rays: int, every: int, room=None) -> np.ndarray:
@@ -54,9 +65,14 @@ def simulate(radar, poses, variant: str, rays: int, every: int, room=None) -> np
     known = {"base", "specular", "diffuse", "through_wall", "no_floor", "no_floor_scatter", "fixed_scattering",
              "incidence_roughness"}
     for t in tokens - known:
-        if not (t.startswith(("depth_", "vis_")) and t.split("_")[1].isdigit()):
+        if not (t.startswith(("depth_", "vis_")) and t.split("_")[1].isdigit()) and not _floor_sigma(t):
             raise ValueError(f"grid_points: unknown variant token {t!r}")
     room = room if room is not None else scenes.builtin("grid_scan_office")
+    for t in tokens:
+        if _floor_sigma(t):
+            room = copy.deepcopy(room)
+            floor = next(p.material for p in room.parts if str(p.object).startswith("floor"))   # floor0, floor1
+            room.materials[floor] = dataclasses.replace(room.materials[floor], roughness_m=_floor_sigma(t) * 1e-3)
     paths = next((t for t in tokens if t in ("specular", "diffuse", "through_wall")), "all")
     depth = next((int(t[6:]) for t in tokens if t.startswith("depth_")), 2)
     config = SimConfig(trace=TraceOptions(rays=rays, max_depth=depth), paths=paths,

@@ -25,7 +25,8 @@ def default_recording() -> Path:
 def aperture_config(dr: float | None = None) -> ImagingConfig:
     """Imaging grid of the synthetic aperture: 0.5-4 m in range-resolution steps, +-40 deg azimuth in 2 deg
     (24-channel horizontal aperture: 4.8 deg resolution), +-25 deg elevation in 1 deg (64 vertical positions
-    at lambda/2: 1.8 deg); detection as the per-frame default (12 dB SNR, 20 dB dynamic range, local maxima)."""
+    at lambda/2, two-way: 1.2 deg at -3 dB with the Hann taper); detection as the per-frame default (12 dB SNR,
+    20 dB dynamic range, local maxima)."""
     return ImagingConfig(r_min=R_MIN, r_max=R_MAX, dr=dr, az_limits=(-FOV_DEG[0], FOV_DEG[0]), az_step=2.0,
                          el_limits=(-FOV_DEG[1], FOV_DEG[1]), el_step=1.0)
 
