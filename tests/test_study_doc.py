@@ -2,6 +2,7 @@
 renders from docs/study_results.json (the study's results.json and steps.json), not typed by hand."""
 
 import json
+import re
 
 from tests.conftest import REPO as ROOT
 from tests.conftest import load_script
@@ -25,8 +26,13 @@ def test_study_doc_tables_are_the_recorded_run():
         assert all(0 <= m["f_0.2"]["median"] <= 1 for m in r["methods"].values())
     assert record["eval"]["A"]["patches"] == record["datasets"]["A"]["counts"]["test"]
     assert record["eval"]["B"]["patches"] == record["datasets"]["B"]["counts"]["test"]
-    # the study's settings the doc states are the recorded ones
+    # the study's settings the doc states are the recorded ones: its room counts, or the given datasets'
     cfg = record["config"]
-    assert f"{cfg['rooms_a']} style-A rooms" in doc and f"{cfg['rooms_b']} style-B rooms" in doc
+    for key, style in (("a", "A"), ("b", "B")):
+        if cfg.get(f"data_{key}"):     # a given dataset: the rooms its description records
+            rooms = re.search(rf"(\d+) style-{style} rooms", record["datasets"][style]["describe"]).group(1)
+        else:
+            rooms = cfg[f"rooms_{key}"]
+        assert f"{rooms} style-{style} rooms" in doc
     for png in ("study_gallery_A.png", "study_gallery_B.png"):
         assert (ROOT / "docs" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

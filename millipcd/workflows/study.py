@@ -11,9 +11,11 @@ Steps, each skipped when its output is complete (so an interrupted study picks u
     run_deeppoint/ DeepPoint                                            millipcd.baselines.deeppoint
     eval_A/      all four methods on A's test rooms                      millipcd.evaluate (redone when a
     eval_B/      all four methods on every B room (unseen building)      checkpoint is newer than the report)
-    run_millipcd_V/, eval_A_V/   optional ablations V in ABLATIONS: no score predictor, other score
-                 targets, other output sizes, other poses per patch (the last two on data_A_V/: A's
+    run_millipcd_V/, eval_A_V/   optional ablations V of MilliPCD in ABLATIONS: no score predictor, other
+                 score targets, other output sizes, other poses per patch (the last two on data_A_V/: A's
                  captures re-cut by millipcd.workflows.dataset.derive_dataset, nothing simulated again)
+    run_millipcd_local_V/, eval_A_V/   optional ablations V of MilliPCD local: without its far children,
+                 without the intensity feature, with the paper's dynamic graph
     summary.md   both Table 6 tables with P/R/F beside them, the paper's bars, time per step (the tables:
                  :func:`study_tables`); steps.json holds the timings
 
@@ -34,14 +36,18 @@ from millipcd.options import option
 
 @dataclass(frozen=True)
 class Ablation:
-    """A MilliPCD variant of the paper's ablations (Fig. 12, Tables 7-9): ``train`` are millipcd.train
-    options; ``patch`` PatchConfig fields of a dataset re-cut from A's captures (``data_A_V/``, nothing
-    simulated again). ``test_on``: "own" scores it on its own dataset's test patches (other poses per
-    patch make other patches), "A" on A-test like the main model (another output size is resampled to A's
-    ground-truth size, as the paper compares 1024/2048/4096 outputs)."""
+    """A variant that changes one thing of a study model: of MilliPCD, the paper's ablations (Fig. 12, Tables
+    7-9), or of MilliPCD local, what each of the shipped decoder's departures from the paper buys. ``model``:
+    the method it varies ("millipcd" or "millipcd_local"), trained like it; ``train`` are millipcd.train options
+    (``model_options``: fields of the model config over the method's preset); ``patch`` PatchConfig fields of a
+    dataset re-cut from A's captures (``data_A_V/``, nothing simulated again). ``test_on``: "own" scores it on
+    its own dataset's test patches (other poses per patch make other patches), "A" on A-test like the main
+    model (another output size is resampled to A's ground-truth size, as the paper compares 1024/2048/4096
+    outputs)."""
     train: dict = field(default_factory=dict)
     patch: dict = field(default_factory=dict)
     test_on: str = "A"
+    model: str = "millipcd"
 
 
 ABLATIONS = {"no_score": Ablation(train={"use_score": False}),
@@ -50,12 +56,18 @@ ABLATIONS = {"no_score": Ablation(train={"use_score": False}),
              "outputs_1024": Ablation(patch={"output_points": 1024}),
              "outputs_4096": Ablation(patch={"output_points": 4096}),
              "poses_500": Ablation(patch={"poses": 500}, test_on="own"),
-             "poses_750": Ablation(patch={"poses": 750}, test_on="own")}
+             "poses_750": Ablation(patch={"poses": 750}, test_on="own"),
+             # the shipped decoder without its far children (all 32 within 0.8 m x 1.5 m of their parent)
+             "near_only": Ablation(model="millipcd_local", train={"model_options": {"far_children": 0}}),
+             # ... without each point's relative log intensity among its features
+             "no_intensity": Ablation(model="millipcd_local", train={"model_options": {"use_intensity": False}}),
+             # ... with the paper's dynamic EdgeConv graph (neighbours in feature space) for the static xyz one
+             "dynamic_graph": Ablation(model="millipcd_local", train={"model_options": {"dynamic_graph": True}})}
 
 
-# Default sizes: the paper-sized study of weights 0.2.0 (40 A / 3 B rooms); docs/study.md's tables were run with
-# --rooms-a 20 on the shared 2-core machine (its scale and times are stated there). A field's metadata
-# (millipcd.options) makes its option of millipcd study.
+# Default sizes: the paper-sized study of weights 0.2.0 (40 A / 3 B rooms); docs/study.md's tables were run on
+# the shipped recipe's datasets re-cut to these point counts (--data-a / --data-b; its scale and times are
+# stated there). A field's metadata (millipcd.options) makes its option of millipcd study.
 @dataclass(frozen=True)
 class StudyConfig:
     rooms_a: int = field(default=40, metadata=option("style-A rooms", lo=1))
@@ -83,7 +95,9 @@ class StudyConfig:
     seed_b: int = field(default=100, metadata=option("seed of B's rooms", lo=0))
     device: str = field(default="cpu", metadata=option("torch device of the training and evaluation"))
     ablations: tuple = field(default=(), metadata=option(
-        f"also train and evaluate these MilliPCD variants (Fig. 12, Tables 7-9): {', '.join(ABLATIONS)}; "
+        "also train and evaluate these variants of MilliPCD (Fig. 12, Tables 7-9): "
+        f"{', '.join(k for k, v in ABLATIONS.items() if v.model == 'millipcd')}, and of MilliPCD local: "
+        f"{', '.join(k for k, v in ABLATIONS.items() if v.model == 'millipcd_local')}; "
         "outputs_* and poses_* re-cut A's captures into DIR/data_A_<variant>", choices=tuple(ABLATIONS),
         metavar="VARIANT"))
     gallery: int = field(default=4, metadata=option("patches in each report's gallery.png", lo=0))
@@ -215,6 +229,11 @@ def ablation_data(out, cfg: StudyConfig, name: str) -> Path:
     return Path(out) / f"data_A_{name}" if ABLATIONS[name].patch else data_dirs(out, cfg)[0]
 
 
+def ablation_run(out, name: str) -> Path:
+    """The run folder of ablation ``name``: ``out/run_<its method>_<name>``."""
+    return Path(out) / f"run_{ABLATIONS[name].model}_{name}"
+
+
 def _derive_step(data: Path, data_a: Path, cfg: StudyConfig, name: str, progress: bool) -> dict:
     from millipcd.workflows.dataset import derive_dataset
 
@@ -267,15 +286,14 @@ def run_study(out, cfg: StudyConfig = StudyConfig(), command: str = "", progress
             ("evaluate_A", lambda: _eval_step(out / "eval_A", data_a, ck, cfg, progress)),
             ("evaluate_B", lambda: _eval_step(out / "eval_B", data_b, ck, cfg, progress))]
     for a in cfg.ablations:
-        ab, run, data = ABLATIONS[a], out / f"run_millipcd_{a}", ablation_data(out, cfg, a)
+        ab, run, data = ABLATIONS[a], ablation_run(out, a), ablation_data(out, cfg, a)
         if ab.patch:
             plan.append((f"dataset_A_{a}", lambda a=a, data=data: _derive_step(data, data_a, cfg, a, progress)))
         test = data if ab.test_on == "own" else data_a
-        plan += [(f"train_millipcd_{a}", lambda run=run, data=data, ab=ab: _train_step(run, data, cfg, "millipcd",
-                                                                                   progress, **ab.train)),
-                 (f"evaluate_A_{a}", lambda run=run, a=a, test=test: _eval_step(out / f"eval_A_{a}", test,
-                                                                                {"millipcd": run / "best.pt"},
-                                                                                cfg, progress))]
+        plan += [(f"train_{ab.model}_{a}", lambda run=run, data=data, ab=ab: _train_step(run, data, cfg, ab.model,
+                                                                                     progress, **ab.train)),
+                 (f"evaluate_A_{a}", lambda run=run, a=a, ab=ab, test=test: _eval_step(
+                     out / f"eval_A_{a}", test, {ab.model: run / "best.pt"}, cfg, progress))]
     for name, fn in plan:
         t0 = time.perf_counter()
         info = fn()
@@ -300,11 +318,30 @@ def study_record(out, cfg: StudyConfig, steps: dict, command: str = "") -> dict:
     for k in ("A", "B"):
         r = json.loads((out / f"eval_{k}" / "results.json").read_text())
         evals[k] = {key: v for key, v in r.items() if key != "per_patch"}
-    return {"command": command, "config": json.loads(json.dumps(asdict(cfg))),
-            "datasets": {k: {"describe": _describe(dirs[k]),
-                             "counts": json.loads((dirs[k] / "dataset.json").read_text())["counts"]} for k in "AB"},
-            "eval": evals,
-            "wall_s": {k: v.get("wall_s") for k, v in steps.items() if not k.startswith("_")}}
+    record = {"command": command, "config": json.loads(json.dumps(asdict(cfg))),
+              "datasets": {k: {"describe": _describe(dirs[k]),
+                               "counts": json.loads((dirs[k] / "dataset.json").read_text())["counts"]} for k in "AB"},
+              "eval": evals,
+              "wall_s": {k: v.get("wall_s") for k, v in steps.items() if not k.startswith("_")}}
+    ablations = {}
+    main_rows = {row["file"]: row for row in json.loads((out / "eval_A" / "results.json").read_text())["per_patch"]}
+    for name in cfg.ablations:
+        path = out / f"eval_A_{name}" / "results.json"
+        if not path.exists():
+            continue
+        r, ab = json.loads(path.read_text()), ABLATIONS[name]
+        ablations[name] = {"model": ab.model, "patches": r["patches"],
+                           "train_patches": json.loads((ablation_data(out, cfg, name) / "dataset.json").read_text())
+                           ["counts"]["train"],
+                           "methods": {m: r["methods"][m] for m in (ab.model, "traditional")}}
+        if ab.test_on == "A":           # the main model's patches: F@0.2 compared patch by patch
+            key = f"{ab.model}_f_0.2"
+            d = [row[key] - main_rows[row["file"]][key] for row in r["per_patch"] if row["file"] in main_rows]
+            ablations[name]["f_0.2_minus_main"] = {"mean": sum(d) / len(d), "higher_on": sum(x > 0 for x in d),
+                                                   "patches": len(d)}
+    if ablations:
+        record["ablations"] = ablations
+    return record
 
 
 _HEADLINE = (("l1_chamfer", "median L1-ChD [m]"), ("emd", "median EMD [m]"), ("precision_0.2", "median P@0.2"),
@@ -355,13 +392,54 @@ def study_tables(record: dict) -> str:
             lines.append(f"- Unseen building, {LABELS[m]}: median L1-ChD on B / on A = "
                          f"{b['l1_chamfer']['median'] / a['l1_chamfer']['median']:.2f} (paper: at most ~1.10); "
                          f"median F@0.2 on B / on A = {b['f_0.2']['median'] / max(a['f_0.2']['median'], 1e-12):.2f}")
+    if record.get("ablations"):
+        lines += ["", ablation_tables(record)]
     return "\n".join(lines + [""])
+
+
+_MAIN_ROW = {"millipcd": "main (exp score)", "millipcd_local": "main (far children, intensity, static graph)"}
+
+
+def ablation_tables(record: dict) -> str:
+    """One table per varied method of a :func:`study_record`'s ablations: its main model's row (A-test of the
+    main evaluation), then each variant's, on the patches the variant is scored on."""
+    from millipcd.evaluate import LABELS
+
+    a_train = record["datasets"]["A"]["counts"]["train"]
+    main = record["eval"]["A"]
+    lines = ["### Ablations: each variant changes one thing of its method and is trained the same way", "",
+             "Other output sizes are scored on A-test, resampled to its ground-truth size; other poses per patch "
+             "make other patches (re-cut from the same captures: fewer, longer ones), so those are scored on their "
+             "own test patches, with the coarse cloud of the same patches beside them (and no per-patch comparison "
+             "with the main model). Metres for L1-ChD and EMD.",
+             ""]
+    for model in ("millipcd", "millipcd_local"):
+        names = [n for n, v in record["ablations"].items() if v["model"] == model]
+        if not names or model not in main["methods"]:
+            continue
+        lines += [f"{LABELS[model]}:", "",
+                  "| variant | train patches | test patches | Traditional median L1-ChD | median L1-ChD | "
+                  "90th pct L1-ChD | median EMD | 90th pct EMD | Traditional median F@0.2 | median P@0.2 | "
+                  "median R@0.2 | median F@0.2 | F@0.2 - main's, mean per patch (higher on) |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        rows = [(_MAIN_ROW[model], {"train_patches": a_train, "patches": main["patches"], "methods": main["methods"]})]
+        rows += [(n, v) for n, v in record["ablations"].items() if n in names]
+        for name, v in rows:
+            st, trad = v["methods"][model], v["methods"]["traditional"]
+            d = v.get("f_0.2_minus_main")
+            paired = f"{d['mean']:+.3f} ({d['higher_on']}/{d['patches']})" if d else "—"
+            lines.append(f"| {name} | {v['train_patches']} | {v['patches']} | {trad['l1_chamfer']['median']:.3f} | "
+                         + " | ".join(f"{st[k][q]:.3f}" for k in ("l1_chamfer", "emd") for q in ("median", "p90"))
+                         + f" | {trad['f_0.2']['median']:.3f} | "
+                         + " | ".join(f"{st[k]['median']:.3f}" for k in ("precision_0.2", "recall_0.2", "f_0.2"))
+                         + f" | {paired} |")
+        lines.append("")
+    return "\n".join(lines)
 
 
 def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = "") -> str:
     out = Path(out)
     record = study_record(out, cfg, steps, command)
-    dirs = dict(zip("AB", data_dirs(out, cfg)))
     counts = {k: record["datasets"][k]["counts"] for k in "AB"}
     lines = ["# MilliPCD study: simulated buildings A (seen) and B (unseen)", ""]
     if command:
@@ -378,29 +456,6 @@ def summary_markdown(out: Path, cfg: StudyConfig, steps: dict, command: str = ""
               f"MilliPCD local surface_far preset {cfg.epochs_local} epochs (lr {cfg.lr_local:g}), "
               f"DeepPoint {cfg.epochs_deeppoint} epochs, batch {cfg.batch_size}; evaluated with each run's best.pt.",
               "", "## Results", "", study_tables(record)]
-    if cfg.ablations:
-        a_manifest = json.loads((dirs["A"] / "dataset.json").read_text())
-        lines += ["## Ablations (MilliPCD variants; paper Fig. 12, Tables 7-9)", "",
-                  "Each variant changes one thing of the main model (exponential score target, "
-                  f"{a_manifest['output_points']} outputs, {a_manifest.get('poses', cfg.poses)} poses per patch) "
-                  "and is trained the same way. Other output sizes are scored on A-test, resampled to its "
-                  "ground-truth size; other poses per patch make other patches (re-cut from the same captures: "
-                  "fewer, longer ones), so those are scored on their own test patches, with the traditional "
-                  "cloud of the same patches beside them.", "",
-                  "| variant | train patches | test patches | Traditional median L1-ChD | median L1-ChD | "
-                  "90th pct L1-ChD | median EMD | 90th pct EMD | Traditional median F@0.2 | median P@0.2 | "
-                  "median R@0.2 | median F@0.2 |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-        variants = [("main (exp score)", out / "eval_A", dirs["A"])] + [
-            (v, out / f"eval_A_{v}", ablation_data(out, cfg, v)) for v in cfg.ablations]
-        for name, path, data in variants:
-            r = json.loads((path / "results.json").read_text())
-            st, trad = r["methods"]["millipcd"], r["methods"]["traditional"]["l1_chamfer"]["median"]
-            n_train = json.loads((data / "dataset.json").read_text())["counts"]["train"]
-            lines.append(f"| {name} | {n_train} | {r['patches']} | {trad:.3f} | " + " | ".join(
-                f"{st[k][q]:.3f}" for k in ("l1_chamfer", "emd") for q in ("median", "p90"))
-                + f" | {r['methods']['traditional']['f_0.2']['median']:.3f} | "
-                + " | ".join(f"{st[k]['median']:.3f}" for k in ("precision_0.2", "recall_0.2", "f_0.2")) + " |")
-        lines.append("")
     lines += ["## Time per step (wall clock of the run that did it)", "", "| step | wall [s] |", "|---|---:|"]
     given = {"dataset_A": cfg.data_a, "dataset_B": cfg.data_b}
     lines += [f"| {k} | " + ("given" if given.get(k) else f"{v['wall_s']:.0f}" if "wall_s" in v else "—") + " |"

@@ -280,7 +280,7 @@ def test_study_ablations_that_recut_A_train_on_their_own_data_and_test_where_the
     monkeypatch.setitem(ws.ABLATIONS, "poses_500", ws.Ablation(patch={"poses": 500}, test_on="own"))
     cfg = ws.StudyConfig(rooms_a=3, rooms_b=1, split_a=(1, 1, 1), patches_per_room=2, input_points=64,
                          output_points=128, epochs=1, epochs_deeppoint=1, epochs_local=1, batch_size=2, val_every=1, gallery=0,
-                         workers=1, ablations=("outputs_256", "poses_500"))
+                         workers=1, ablations=("outputs_256", "poses_500", "near_only"))
     steps = ws.run_study(tmp_path / "st", cfg, progress=False)
     st = tmp_path / "st"
     assert not steps["dataset_A_outputs_256"]["skipped"] and "dataset_A_no_score" not in steps
@@ -294,9 +294,27 @@ def test_study_ablations_that_recut_A_train_on_their_own_data_and_test_where_the
     assert p500["build"]["patch"]["poses"] == 500 and p500["counts"]["train"] == 1          # 500-frame captures: one patch a room
     r500 = json.loads((st / "eval_A_poses_500" / "results.json").read_text())
     assert Path(r500["data_dir"]) == st / "data_A_poses_500" and r500["patches"] == 1
+    # a variant of the shipped decoder: its preset and lr with the one model option changed, scored on A-test
+    near = torch.load(st / "run_millipcd_local_near_only" / "best.pt", weights_only=False)
+    assert (near["model_config"]["children"], near["model_config"]["far_children"]) == (32, 0)
+    assert near["train_config"]["preset"] == "surface_far" and near["train_config"]["lr"] == 1e-3
+    r_near = json.loads((st / "eval_A_near_only" / "results.json").read_text())
+    assert {m for m, c in r_near["checkpoints"].items() if c} == {"millipcd_local"} and Path(r_near["data_dir"]) == st / "data_A"
     summary = (st / "summary.md").read_text()
     assert "| outputs_256 | 2 | 2 |" in summary and "| poses_500 | 1 | 1 |" in summary
     assert "| main (exp score) | 2 | 2 |" in summary
+    local = summary[summary.index("MilliPCD local:\n"):]
+    assert "| main (far children, intensity, static graph) | 2 | 2 |" in local and "| near_only | 2 | 2 |" in local
+    f_near = r_near["methods"]["millipcd_local"]["f_0.2"]["median"]
+    assert f"| {f_near:.3f} |" in local.split("| near_only |")[1].splitlines()[0]
+    # the variants scored on A-test are compared with the main model patch by patch; the poses one is not
+    record = ws.study_record(st, cfg, steps)
+    main = {row["file"]: row["millipcd_local_f_0.2"]
+            for row in json.loads((st / "eval_A" / "results.json").read_text())["per_patch"]}
+    d = [row["millipcd_local_f_0.2"] - main[row["file"]] for row in r_near["per_patch"]]
+    assert record["ablations"]["near_only"]["f_0.2_minus_main"] == {
+        "mean": pytest.approx(np.mean(d)), "higher_on": sum(x > 0 for x in d), "patches": 2}
+    assert "f_0.2_minus_main" not in record["ablations"]["poses_500"]
     again = ws.run_study(st, cfg, progress=False)
     assert all(v["skipped"] for k, v in again.items() if not k.startswith("_"))
 
