@@ -65,11 +65,11 @@ def simulate(radar, poses, variant: str, rays: int, every: int, room=None) -> np
     known = {"base", "specular", "diffuse", "through_wall", "no_floor", "no_floor_scatter", "fixed_scattering",
              "incidence_roughness"}
     for t in tokens - known:
-        if not (t.startswith(("depth_", "vis_")) and t.split("_")[1].isdigit()) and not _floor_sigma(t):
+        if not (t.startswith(("depth_", "vis_")) and t.split("_")[1].isdigit()) and _floor_sigma(t) is None:
             raise ValueError(f"grid_points: unknown variant token {t!r}")
     room = room if room is not None else scenes.builtin("grid_scan_office")
     for t in tokens:
-        if _floor_sigma(t):
+        if _floor_sigma(t) is not None:
             room = copy.deepcopy(room)
             floor = next(p.material for p in room.parts if str(p.object).startswith("floor"))   # floor0, floor1
             room.materials[floor] = dataclasses.replace(room.materials[floor], roughness_m=_floor_sigma(t) * 1e-3)
