@@ -112,9 +112,10 @@ def score(data: Path, ckpt: Path, out: Path, s: dict, workers: int) -> dict:
 def paired(a: dict, b: dict) -> dict:
     """``a`` against ``b`` on the test patches both scored: the mean of the per-patch F@0.2 differences a - b
     and on how many patches a is higher (a median of a few dozen patches can move while most patches do not)."""
-    keys = sorted(set(a["per_patch_f"]) & set(b["per_patch_f"]))
-    d = [a["per_patch_f"][k] - b["per_patch_f"][k] for k in keys]
-    return {"mean_df": round(sum(d) / max(len(d), 1), 4), "higher": sum(x > 0 for x in d), "patches": len(d)}
+    from millipcd.evaluate import paired_difference
+
+    d = paired_difference(a["per_patch_f"], b["per_patch_f"])
+    return {"mean_df": round(d["mean"], 4), "higher": d["higher_on"], "patches": d["patches"]}
 
 
 def run(out: Path, ks, quick: bool, workers: int, seed: int = 0, progress: bool = True, data_a=None,

@@ -23,11 +23,13 @@ statistics, counted in ``empty``). ``evaluate`` writes to its output folder:
     gallery.png        a few patches: ground truth, then each method, from one viewpoint per patch
 
 Modules, one job each: :mod:`~millipcd.evaluate.protocol` (``evaluate``, ``gate_patch_input``), :mod:`~millipcd.evaluate.methods` (the registry of methods: ``METHODS``, ``LABELS``,
-``LEARNED``), :mod:`~millipcd.evaluate.report` (``table6``, ``prf_table``, ``report_markdown``) and
+``LEARNED``), :mod:`~millipcd.evaluate.report` (``table6``, ``prf_table``, ``report_markdown``,
+``paired_difference``) and
 :mod:`~millipcd.evaluate.plots` (``plot_cdf``, ``render_gallery``).
 """
 
 from millipcd.evaluate.methods import EXTRA_METHODS, LABELS, LEARNED, METHODS, Method  # noqa: F401
 from millipcd.evaluate.plots import plot_cdf, render_gallery  # noqa: F401
 from millipcd.evaluate.protocol import evaluate, gate_patch_input  # noqa: F401
-from millipcd.evaluate.report import METRICS, PAPER, PRF, median_ratios, prf_table, report_markdown, table6  # noqa: F401
+from millipcd.evaluate.report import (METRICS, PAPER, PRF, median_ratios, paired_difference, prf_table,  # noqa: F401
+                                      report_markdown, table6)

@@ -29,6 +29,15 @@ def median_ratios(stats: dict) -> dict:
     return out
 
 
+def paired_difference(a: dict, b: dict) -> dict:
+    """``a`` against ``b``, each {patch file: value}, on the patches both scored: the mean of the per-patch
+    differences a - b, on how many patches a is higher (a tie is not), and how many patches were compared.
+    A median over a few dozen patches can move while most patches do not; this says which way they moved."""
+    keys = sorted(set(a) & set(b))
+    d = [a[k] - b[k] for k in keys]
+    return {"mean": sum(d) / max(len(d), 1), "higher_on": sum(x > 0 for x in d), "patches": len(d)}
+
+
 def _ratio_key(key: str) -> tuple[str, str, str]:
     """(method, baseline, metric) of a :func:`median_ratios` key."""
     method, rest = key.split("_over_")

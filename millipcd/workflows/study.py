@@ -323,8 +323,10 @@ def study_record(out, cfg: StudyConfig, steps: dict, command: str = "") -> dict:
                                "counts": json.loads((dirs[k] / "dataset.json").read_text())["counts"]} for k in "AB"},
               "eval": evals,
               "wall_s": {k: v.get("wall_s") for k, v in steps.items() if not k.startswith("_")}}
+    from millipcd.evaluate import paired_difference
+
     ablations = {}
-    main_rows = {row["file"]: row for row in json.loads((out / "eval_A" / "results.json").read_text())["per_patch"]}
+    main_rows = (json.loads((out / "eval_A" / "results.json").read_text())["per_patch"] if cfg.ablations else [])
     for name in cfg.ablations:
         path = out / f"eval_A_{name}" / "results.json"
         if not path.exists():
@@ -336,9 +338,8 @@ def study_record(out, cfg: StudyConfig, steps: dict, command: str = "") -> dict:
                            "methods": {m: r["methods"][m] for m in (ab.model, "traditional")}}
         if ab.test_on == "A":           # the main model's patches: F@0.2 compared patch by patch
             key = f"{ab.model}_f_0.2"
-            d = [row[key] - main_rows[row["file"]][key] for row in r["per_patch"] if row["file"] in main_rows]
-            ablations[name]["f_0.2_minus_main"] = {"mean": sum(d) / len(d), "higher_on": sum(x > 0 for x in d),
-                                                   "patches": len(d)}
+            ablations[name]["f_0.2_minus_main"] = paired_difference({row["file"]: row[key] for row in r["per_patch"]},
+                                                                    {row["file"]: row[key] for row in main_rows})
     if ablations:
         record["ablations"] = ablations
     return record
