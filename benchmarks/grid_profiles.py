@@ -7,9 +7,21 @@ bin), the per-chirp peak level in given range windows, and, along range in ``--s
 median over chirps and channels of the per-chirp profile (its maximum in the window) and the median of the
 coherent (loop-mean) profile (its median in the window) [dBFS]. Bins N/2..N-1 are listed at k * range_bin:
 the ISK's complex 1x band holds positive beats up to fs (10.2 m for the grid); the top and the bottom of
-the band are the IF filters' edges. Ends with one JSON line.
+the band are the IF filters' edges.
+
+``--where R`` also images each capture over its whole grid in range, azimuth and elevation (the coherent
+image of ``millipcd.imaging.aperture.image_aperture``, 2 deg steps, -70..70 deg in azimuth and -30..30 deg in
+elevation, where the grid's 64 vertical positions lambda/2 apart are unambiguous) and says where the power
+beyond ``R`` m sits: the strongest local maxima with their place in the office (the radar at
+``scenes.grid_office.RADAR_IN_ROOM``), and whether that power is a copy of nearer returns. Two copies are
+tested, each by the median image level at the source of the 0.5 % strongest far voxels against the median
+of all voxels there: the **double trip** (radar -> target -> the radar's own mount -> target -> radar; its
+path is twice the direct one at every position, so it images at 2 r with sin(az) and sin(el) doubled), and
+the **mirror** in a wall plane x = X of the room frame (``--mirror``; a target's image seen through a
+specular wall lies at 2 X - x). Ends with one JSON line.
 
     .venv/bin/python benchmarks/grid_profiles.py real=OUT/scan.capture.h5 sim=OUT/sim.capture.h5 [--step 0.25]
+        [--where 4.4 --mirror 3.2]
 """
 
 from __future__ import annotations
@@ -57,10 +69,87 @@ def profiles(path) -> dict:
             "per_chirp_median": np.median(per, 0), "coherent_median": np.median(coh, 0)}
 
 
+def image_rae(adc, poses, radar, ranges, az_deg, el_deg) -> np.ndarray:
+    """float64 [Nr, Na, Ne]: the coherent image power of ``adc`` complex [F, L, T, R, N] over its whole
+    aperture (``poses`` float [F, 4, 4]) at ``ranges`` [m] x ``az_deg`` x ``el_deg`` [deg]."""
+    from millipcd.imaging.aperture import image_aperture
+    from millipcd.imaging.grid import PolarGrid
+    from millipcd.workflows.real_grid.recording import aperture_config
+
+    grid = PolarGrid(np.asarray(ranges), np.deg2rad(az_deg), np.deg2rad(el_deg))
+    return image_aperture(adc, poses, radar, aperture_config(), grid=grid).magnitude.astype(np.float64) ** 2
+
+
+def to_xyz(rae) -> np.ndarray:
+    """[..., 3] (range [m], azimuth [deg], elevation [deg]) -> [..., 3] radar-frame xyz [m]."""
+    r, a, e = rae[..., 0], np.radians(rae[..., 1]), np.radians(rae[..., 2])
+    return np.stack([r * np.cos(e) * np.cos(a), r * np.cos(e) * np.sin(a), r * np.sin(e)], -1)
+
+
+def to_rae(xyz) -> np.ndarray:
+    """[..., 3] radar-frame xyz [m] -> [..., 3] (range [m], azimuth [deg], elevation [deg])."""
+    r = np.linalg.norm(xyz, axis=-1)
+    return np.stack([r, np.degrees(np.arctan2(xyz[..., 1], xyz[..., 0])), np.degrees(np.arcsin(xyz[..., 2] / r))], -1)
+
+
+def double_trip_source(rae) -> np.ndarray:
+    """[..., 3]: the direct (r, az, el) whose double trip images at ``rae`` (NaN where none can)."""
+    s = np.sin(np.radians(rae[..., 1:])) / 2
+    return np.concatenate([rae[..., :1] / 2, np.degrees(np.arcsin(s))], -1)
+
+
+def mirror_source(rae, plane_x: float) -> np.ndarray:
+    """[..., 3]: the (r, az, el) of the target whose image in the wall plane x = ``plane_x`` [m] (radar
+    frame) lies at ``rae``."""
+    p = to_xyz(rae)
+    p[..., 0] = 2 * plane_x - p[..., 0]
+    return to_rae(p)
+
+
+def where_far(images: dict, r, az, el, far: float, mirror_x: float, top: int = 8) -> dict:
+    """Per capture: the strongest local maxima beyond ``far`` m and the tests of the module docstring."""
+    from scipy.interpolate import RegularGridInterpolator
+    from scipy.ndimage import maximum_filter
+
+    from scenes.grid_office import RADAR_IN_ROOM
+
+    out = {}
+    R, A, E = np.meshgrid(r[r >= far], az, el, indexing="ij")
+    rae = np.stack([R, A, E], -1)
+    for name, p in images.items():
+        db = _db(p)
+        peak = (db == maximum_filter(db, size=(5, 3, 3))) & (r >= far)[:, None, None]
+        order = np.argsort(np.where(peak, db, -np.inf), axis=None)[::-1][:top]
+        maxima = []
+        for i, j, k in zip(*np.unravel_index(order, db.shape)):
+            xyz = to_xyz(np.array([r[i], az[j], el[k]])) + np.asarray(RADAR_IN_ROOM)
+            maxima.append({"r_m": round(float(r[i]), 2), "az_deg": float(az[j]), "el_deg": float(el[k]),
+                           "db": round(float(db[i, j, k]), 1), "room_xyz_m": [round(float(v), 2) for v in xyz]})
+        level = RegularGridInterpolator((r, az, el), db, bounds_error=False, fill_value=np.nan)
+        farv = db[r >= far]
+        strong = farv >= np.percentile(farv, 99.5)
+        tests = {}
+        for test, src in (("double_trip", double_trip_source(rae)), (f"mirror_x{mirror_x:g}",
+                                                                       mirror_source(rae, mirror_x - RADAR_IN_ROOM[0]))):
+            at = level(src)
+            ok = np.isfinite(at)
+            tests[test] = {"far_db": round(float(np.median(farv[strong & ok])), 1),
+                           "source_db": round(float(np.median(at[strong & ok])), 1),
+                           "all_sources_db": round(float(np.median(at[ok])), 1)}
+        near = {f"{lo:g}-{hi:g}": round(float(_db(p[(r >= lo) & (r < hi)].mean())), 1)
+                for lo, hi in zip(np.arange(1.0, r[-1], 0.5), np.arange(1.5, r[-1] + 0.5, 0.5))}
+        out[name] = {"band_mean_db": near, "far_maxima": maxima, "copies": tests,
+                     "near_max_db": round(float(db[r < far].max()), 1)}
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("captures", nargs="+", help="NAME=PATH of a .capture.h5")
     ap.add_argument("--step", type=float, default=0.25, help="range window of the profile listing [m]")
+    ap.add_argument("--where", type=float, default=None, metavar="R",
+                    help="also image the grid in 3-D and locate the power beyond R m (module docstring)")
+    ap.add_argument("--mirror", type=float, default=3.2, help="the wall plane x [m, room frame] of --where")
     args = ap.parse_args()
     t0 = time.time()
     print("machine:", json.dumps(machine()))
@@ -89,6 +178,27 @@ def main():
         print(f"{lo:9.2f}  " + "".join(f"{v:9.1f}" for v in a) + "   |" + "".join(f"{v:9.1f}" for v in b))
     out = {n: {k: v for k, v in r.items() if k not in ("per_chirp_median", "coherent_median")} for n, r in res.items()}
     out["profile"] = {"names": names, "rows": rows}
+    if args.where is not None:
+        r = np.arange(1.0, 7.0, 0.04)
+        az, el = np.arange(-70.0, 70.01, 2.0), np.arange(-30.0, 30.01, 2.0)
+        from millipcd.capture import Capture
+
+        images = {}
+        for item in args.captures:
+            with Capture(item.partition("=")[2]) as c:
+                images[item.partition("=")[0]] = image_rae(np.asarray(c.adc[:]), np.asarray(c.world_T_radar),
+                                                           c.radar, r, az, el)
+        out["where"] = where = where_far(images, r, az, el, args.where, args.mirror)
+        print("\ncoherent image over the grid, mean power per 0.5 m band [dB]: " + "; ".join(
+            f"{n} " + " ".join(f"{k} {v}" for k, v in w["band_mean_db"].items()) for n, w in where.items()))
+        for n, w in where.items():
+            print(f"{n}: strongest local maxima beyond {args.where:g} m (nearer maximum {w['near_max_db']} dB):")
+            for m in w["far_maxima"]:
+                print(f"   r {m['r_m']:.2f} m  az {m['az_deg']:5.0f}  el {m['el_deg']:4.0f}  {m['db']:5.1f} dB  "
+                      f"room xyz {m['room_xyz_m']}")
+            print("   copies of nearer returns? " + "; ".join(
+                f"{t}: strongest far voxels {c['far_db']} dB, their sources {c['source_db']} dB (all sources "
+                f"{c['all_sources_db']})" for t, c in w["copies"].items()))
     out["wall_s"] = round(time.time() - t0, 1)
     print(json.dumps(out))
 
