@@ -18,10 +18,11 @@ tested, each by the median image level at the source of the 0.5 % strongest far 
 of all voxels there: the **double trip** (radar -> target -> the radar's own mount -> target -> radar; its
 path is twice the direct one at every position, so it images at 2 r with sin(az) and sin(el) doubled), and
 the **mirror** in a wall plane x = X of the room frame (``--mirror``; a target's image seen through a
-specular wall lies at 2 X - x). Ends with one JSON line.
+specular wall lies at 2 X - x). ``--figure PATH`` draws each capture's range-azimuth map (the maximum over
+elevation) with the office model's walls along each azimuth. Ends with one JSON line.
 
     .venv/bin/python benchmarks/grid_profiles.py real=OUT/scan.capture.h5 sim=OUT/sim.capture.h5 [--step 0.25]
-        [--where 4.4 --mirror 3.2]
+        [--where 4.4 --mirror 3.2 --figure where.png]
 """
 
 from __future__ import annotations
@@ -106,6 +107,46 @@ def mirror_source(rae, plane_x: float) -> np.ndarray:
     return to_rae(p)
 
 
+def wall_range(polygon, origin, az_deg) -> np.ndarray:
+    """float [Na]: horizontal distance [m] from ``origin`` [2] along each azimuth [deg] (from +x towards +y)
+    to the first edge of ``polygon`` float [K, 2] (a closed room's floor outline; inf where none is hit)."""
+    a, b = np.asarray(polygon, float), np.roll(np.asarray(polygon, float), -1, axis=0)     # edges a -> b
+    o = np.asarray(origin, float)[:2]
+    d = np.stack([np.cos(np.radians(az_deg)), np.sin(np.radians(az_deg))], -1)[:, None]    # [Na, 1, 2]
+    e, w = b - a, a - o                                                                     # [K, 2]
+    cross = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
+    den = cross(d, e)                                                                       # [Na, K]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t, u = cross(w, e) / den, cross(w, d) / den               # along the ray [m], along the edge [0, 1]
+    hit = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
+    return np.where(hit, t, np.inf).min(-1)
+
+
+def where_figure(path, images: dict, r, az, far: float):
+    """Range-azimuth maps (max over elevation, dB) of ``images`` with the office model's walls."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import scenes
+    from scenes.grid_office import RADAR_IN_ROOM
+
+    walls = wall_range(scenes.builtin("grid_scan_office").floor_polygon, RADAR_IN_ROOM, az)
+    maps = {n: _db(p.max(-1)) for n, p in images.items()}
+    top = max(float(m.max()) for m in maps.values())
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.6 * len(maps), 4.2), sharey=True)
+    for ax, (name, m) in zip(np.atleast_1d(axes), maps.items()):
+        im = ax.pcolormesh(az, r, m, vmin=top - 40, vmax=top, cmap="viridis", shading="auto")
+        ax.plot(az, np.minimum(walls, r[-1]), "w--", lw=1, label="the office model's walls")
+        ax.axhline(far, color="w", lw=0.6, ls=":")
+        ax.set(title=name, xlabel="azimuth [deg] (+ left)")
+        ax.invert_xaxis()                                  # left of the radar on the left, as the camera sees it
+        ax.legend(loc="upper right", fontsize=7)
+    np.atleast_1d(axes)[0].set_ylabel("range [m]")
+    fig.colorbar(im, ax=axes, label="image power, max over elevation [dB]")
+    fig.savefig(path, dpi=110)
+
+
 def where_far(images: dict, r, az, el, far: float, mirror_x: float, top: int = 8) -> dict:
     """Per capture: the strongest local maxima beyond ``far`` m and the tests of the module docstring."""
     from scipy.interpolate import RegularGridInterpolator
@@ -150,6 +191,7 @@ def main():
     ap.add_argument("--where", type=float, default=None, metavar="R",
                     help="also image the grid in 3-D and locate the power beyond R m (module docstring)")
     ap.add_argument("--mirror", type=float, default=3.2, help="the wall plane x [m, room frame] of --where")
+    ap.add_argument("--figure", default=None, help="with --where: range-azimuth maps to this PNG")
     args = ap.parse_args()
     t0 = time.time()
     print("machine:", json.dumps(machine()))
@@ -189,6 +231,9 @@ def main():
                 images[item.partition("=")[0]] = image_rae(np.asarray(c.adc[:]), np.asarray(c.world_T_radar),
                                                            c.radar, r, az, el)
         out["where"] = where = where_far(images, r, az, el, args.where, args.mirror)
+        if args.figure:
+            where_figure(args.figure, images, r, az, args.where)
+            print(f"{args.figure}: range-azimuth maps")
         print("\ncoherent image over the grid, mean power per 0.5 m band [dB]: " + "; ".join(
             f"{n} " + " ".join(f"{k} {v}" for k, v in w["band_mean_db"].items()) for n, w in where.items()))
         for n, w in where.items():

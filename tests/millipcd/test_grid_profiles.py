@@ -53,3 +53,10 @@ def test_a_wall_mirror_maps_the_image_back_to_its_target(bench):
     back = bench.mirror_source(bench.to_rae(image), wall)
     assert bench.to_xyz(back) == pytest.approx(target, abs=1e-9)
     assert bench.to_rae(image)[0] > wall > bench.to_rae(target)[0]
+
+
+def test_wall_range_in_a_square_room(bench):
+    square = np.array([[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]])
+    d = bench.wall_range(square, (0.0, 0.0, 0.65), np.array([0.0, 45.0, 90.0, -135.0]))
+    assert d == pytest.approx([2.0, 2.0 * np.sqrt(2), 2.0, 2.0 * np.sqrt(2)])
+    assert bench.wall_range(square, (1.0, 0.0), np.array([0.0, 180.0])) == pytest.approx([1.0, 3.0])
