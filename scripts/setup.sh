@@ -10,6 +10,18 @@ if [ ! -x .venv/bin/python ]; then
     "$PY" -m venv .venv
 fi
 
+stamp=.venv/.millipcd-installed
+# The install (torch, open3d, Mitsuba, ray, rerun: about 3.7 GB in .venv, more while pip unpacks) dies with
+# pip's "[Errno 28] No space left on device" halfway through; say so before starting.
+need_gb=5
+if [ ! -f "$stamp" ]; then
+    free_kb=$(df -Pk . | awk 'NR == 2 {print $4}')
+    if [ -n "$free_kb" ] && [ "$free_kb" -lt $((need_gb * 1024 * 1024)) ]; then
+        echo "[setup] error: $(pwd): $((free_kb / 1024)) MB free, the install needs about ${need_gb} GB (.venv)" >&2
+        exit 1
+    fi
+fi
+
 # Dr.Jit's LLVM backend (Sionna RT on a CPU) needs libLLVM >= 17; LLVM 14/15 crash ("Cannot select: fmaximum").
 have_llvm=0
 for f in /usr/lib/*-linux-gnu/libLLVM-{17,18,19,20}*.so* /usr/lib/*-linux-gnu/libLLVM.so.{17,18,19,20}* \
@@ -35,7 +47,6 @@ if ! command -v chromium >/dev/null 2>&1; then
     fi
 fi
 
-stamp=.venv/.millipcd-installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
     echo "[setup] pip install -e .[dev]"
     .venv/bin/python -m pip install -q --upgrade pip
