@@ -11,7 +11,9 @@ path kind makes the points: ``base`` (the default path set of ``simulate_grid``)
 world-fixed scatter points with their material's S at every incidence instead of the Rayleigh share of their
 rms height along the ray, ``SimConfig.incidence_roughness``), ``depth_N`` (Sionna's max_depth N), ``vis_N``
 (at most N world-fixed visible scatter points per keyframe instead of 600) and ``floor_sigma_X`` (the floor's
-rms height X mm instead of its material's). ``--lobe`` sets every
+rms height X mm instead of its material's), ``sionna`` (the paths as Sionna traces them: its own single-bounce
+diffuse paths, no world-fixed, hidden or through-wall scatter), ``no_chair_metal`` / ``no_chair`` (the office
+chair in front without its metal parts, or without it). ``--lobe`` sets every
 rough material's scattering lobe first (``calibrate_materials.py``'s ``office_with``). The per-chirp median
 range power per band is printed beside the counts, and the scene statistics of ``benchmarks/real_vs_sim.py``
 (its ``scene_stats``) of every variant against the real ones. Ends with one JSON line.
@@ -49,40 +51,58 @@ def _floor_sigma(token: str) -> float | None:
         return None
 
 
-def simulate(radar, poses, variant: str, rays: int, every: int, room=None) -> np.ndarray:
-    """complex [F, L, T, R, N]: the grid office (``room``, default the built-in) at ``poses`` (the capture's
-    frame) as ``simulate_grid`` does, with the variant's changes (tokens joined by ``+``, module docstring)."""
-    import scenes
-    from scenes.grid_office import room_T_radar
-    from sim.fmcw import DIFFUSE, FrontEnd, Synthesizer
-    from sim.hidden import HiddenScatterers
-    from sim.raytrace import RoomTracer, TraceOptions
-    from sim.receiver import Receiver, noise_rms_for
-    import sim.simulate as simulate_module
-    from sim.simulate import SimConfig, keyframe_blocks
+VARIANT_TOKENS = {"base", "sionna", "specular", "diffuse", "through_wall", "no_floor", "no_floor_scatter",
+                  "fixed_scattering", "incidence_roughness", "no_chair_metal", "no_chair"}
 
-    tokens = set(variant.split("+"))
-    known = {"base", "specular", "diffuse", "through_wall", "no_floor", "no_floor_scatter", "fixed_scattering",
-             "incidence_roughness"}
-    for t in tokens - known:
-        if not (t.startswith(("depth_", "vis_")) and t.split("_")[1].isdigit()) and _floor_sigma(t) is None:
-            raise ValueError(f"grid_points: unknown variant token {t!r}")
+
+def variant_room(tokens: set, room=None):
+    """The grid office (``room``, default the built-in) with the scene and material tokens applied."""
+    import scenes
+    from scenes.room import Room
+
     room = room if room is not None else scenes.builtin("grid_scan_office")
+    if "no_chair_metal" in tokens or "no_chair" in tokens:
+        objects = [o for o in copy.deepcopy(room.objects) if not ("no_chair" in tokens and o.name == "chair")]
+        for o in objects:
+            if o.name == "chair":
+                o.parts = [p for p in o.parts if p.material != "metal"]
+        room = Room(room.name, room.floor_polygon, room.height, room.structure, objects, room.air, seed=None,
+                    style=room.style)
     for t in tokens:
         if _floor_sigma(t) is not None:
             room = copy.deepcopy(room)
             floor = next(p.material for p in room.parts if str(p.object).startswith("floor"))   # floor0, floor1
             room.materials[floor] = dataclasses.replace(room.materials[floor], roughness_m=_floor_sigma(t) * 1e-3)
+    return room
+
+
+def simulate(radar, poses, variant: str, rays: int, every: int, room=None, stride: int = 1,
+             path_counts: list | None = None) -> np.ndarray:
+    """complex [F, L, T, R, N]: the grid office (``room``, default the built-in) at ``poses`` (the capture's
+    frame) as ``simulate_grid`` does (``millipcd.workflows.real_grid.grid_blocks``, one trace per ``every``
+    positions), with the variant's changes (tokens joined by ``+``, module docstring); every ``stride``-th
+    position of a block only. ``path_counts``: a list that gets each keyframe's number of paths."""
+    from millipcd.workflows.real_grid.simulate import grid_blocks
+    from scenes.grid_office import room_T_radar
+    from sim.fmcw import DIFFUSE
+    from sim.raytrace import TraceOptions
+    from sim.receiver import Receiver
+    import sim.simulate as simulate_module
+    from sim.simulate import SimConfig
+
+    tokens = set(variant.split("+"))
+    for t in tokens - VARIANT_TOKENS:
+        if not (t.startswith(("depth_", "vis_")) and t.split("_")[1].isdigit()) and _floor_sigma(t) is None:
+            raise ValueError(f"grid_points: unknown variant token {t!r}")
+    room = variant_room(tokens, room)
     paths = next((t for t in tokens if t in ("specular", "diffuse", "through_wall")), "all")
     depth = next((int(t[6:]) for t in tokens if t.startswith("depth_")), 2)
-    config = SimConfig(trace=TraceOptions(rays=rays, max_depth=depth), paths=paths,
-                       incidence_roughness="fixed_scattering" not in tokens)
-    tracer = RoomTracer(room, radar.center_frequency, config.trace)
+    trace = TraceOptions(rays=rays, max_depth=depth)
+    if "sionna" in tokens:      # the paths as Sionna traces them: its own diffuse, no hidden or through-wall
+        config = SimConfig(trace=trace, diffuse="sionna", hidden=False, through_wall=False, paths=paths)
+    else:
+        config = SimConfig(trace=trace, paths=paths, incidence_roughness="fixed_scattering" not in tokens)
     kw = {"max_visible_points": int(t[4:]) for t in tokens if t.startswith("vis_")}
-    hidden = HiddenScatterers(room, tracer, spacing=config.hidden_spacing, seed=config.seed,
-                              incidence_roughness=config.incidence_roughness, **kw)
-    receiver = Receiver(floor="no_floor" not in tokens)
-    syn = Synthesizer(radar, FrontEnd(adc_noise_rms=noise_rms_for(radar.sample_rate), receiver=receiver))
     original = simulate_module.keyframe_paths
 
     def without_floor_scatter(*args, **kwargs):
@@ -92,8 +112,13 @@ def simulate(radar, poses, variant: str, rays: int, every: int, room=None) -> np
 
     if "no_floor_scatter" in tokens:     # keyframe_blocks looks keyframe_paths up in its module
         simulate_module.keyframe_paths = without_floor_scatter
+    out = []
     try:
-        out = [adc for _, _, _, adc in keyframe_blocks(tracer, hidden, syn, room_T_radar() @ poses, config, every)]
+        for _, p, _, adc in grid_blocks(room, radar, room_T_radar() @ poses, config,
+                                        Receiver(floor="no_floor" not in tokens), every, stride, kw):
+            out.append(adc)
+            if path_counts is not None:
+                path_counts.append(len(p))
     finally:
         simulate_module.keyframe_paths = original
     return np.concatenate(out)

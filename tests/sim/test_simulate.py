@@ -218,7 +218,7 @@ def test_default_scan_facing_the_drywall_images_the_hidden_cabinet(tmp_path):
 
 def test_keyframe_blocks_at_standing_poses(plate_room):
     """The grid-scan keyframe loop: one trace per block at its middle pose, and each frame a function of its own
-    pose and index only, so every other frame (what benchmarks/grid_variants.py synthesises) is the full run's."""
+    pose and index only, so every other frame (what the grid benchmarks synthesise with a stride) is the full run's."""
     import torch
 
     from millipcd.radar import IWR6843ISK
