@@ -9,9 +9,11 @@ shipped weights (or ``--checkpoint``):
 - ``thin_<v>``: the same cloud thinned to one point per ``v`` m voxel before the resample (EMD and F@0.2);
 - ``covered``: the ground truth points within 0.2 m of the network's cloud, resampled: the EMD a cloud with
   the network's coverage and the ground truth's even density would reach (coverage alone);
-- ``truth_self``: two resamples of the ground truth (the resampling noise floor).
+- ``truth_self``: two resamples of the ground truth (the resampling noise floor);
+- ``even_<c>``: ``reconstruct --even c`` on the patch (``millipcd.reconstruct.reconstruct_even``: the input
+  thinned to one point per 2c m cube, the output to one per c m cube), EMD and F@0.2.
 
-    .venv/bin/python benchmarks/emd_density.py --data runs/a7 [--split test] [--emd-points 2048]
+    .venv/bin/python benchmarks/emd_density.py --data runs/a7 [--split test] [--emd-points 2048] [--even 0.15]
 
 Prints one row per patch and the medians, and ends with one JSON line.
 """
@@ -32,12 +34,14 @@ from _machine import machine  # noqa: E402
 
 def thin(xyz: np.ndarray, voxel: float) -> np.ndarray:
     """One point (the first) per ``voxel`` [m] cell of ``xyz`` float [N, 3]."""
-    _, first = np.unique(np.floor(xyz / voxel).astype(np.int64), axis=0, return_index=True)
-    return xyz[np.sort(first)]
+    from millipcd.pointcloud import voxel_first
+
+    return xyz[voxel_first(xyz, voxel)]
 
 
-def patch_row(x, inten, gt, model, n: int, voxels) -> dict:
+def patch_row(x, inten, gt, model, n: int, voxels, evens=()) -> dict:
     from millipcd.metrics import emd, precision_recall_f, resample_to
+    from millipcd.reconstruct import reconstruct_even
 
     pred = model.reconstruct(x[None], intensity=inten[None])[0]
     g = resample_to(gt, n, 0)
@@ -46,6 +50,9 @@ def patch_row(x, inten, gt, model, n: int, voxels) -> dict:
     for v in voxels:
         t = thin(pred, v)
         row[f"thin_{v}"], row[f"thin_{v}_f"] = emd(g, resample_to(t, n, 1)), precision_recall_f(t, gt, 0.2)[2]
+    for c in evens:
+        e = reconstruct_even(model, x, inten, c)
+        row[f"even_{c}"], row[f"even_{c}_f"] = emd(g, resample_to(e, n, 1)), precision_recall_f(e, gt, 0.2)[2]
     covered = gt[cKDTree(pred).query(gt)[0] < 0.2] if len(pred) else gt[:0]
     row["covered"] = emd(g, resample_to(covered, n, 1)) if len(covered) else float("nan")
     return row
@@ -58,6 +65,7 @@ def main() -> None:
     ap.add_argument("--checkpoint", default=None, help="default: the shipped weights")
     ap.add_argument("--emd-points", type=int, default=2048)
     ap.add_argument("--voxels", type=float, nargs="+", default=[0.05, 0.1], help="thinning voxels [m]")
+    ap.add_argument("--even", type=float, nargs="*", default=[], help="reconstruct --even cells [m]")
     a = ap.parse_args()
 
     import torch
@@ -74,7 +82,7 @@ def main() -> None:
     rows = []
     for i in range(len(ds)):
         x, gt = ds.load(i)
-        rows.append(patch_row(x, ds.load_intensity(i), gt, model, a.emd_points, a.voxels))
+        rows.append(patch_row(x, ds.load_intensity(i), gt, model, a.emd_points, a.voxels, a.even))
         print(i, " ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}" for k, v in rows[-1].items()),
               flush=True)
     med = {k: round(float(np.nanmedian([r[k] for r in rows])), 3) for k in rows[0]}

@@ -79,14 +79,15 @@ def _label(name: str) -> str:
     return short + (f"+{variant}" if variant else "")
 
 
-def _digest(path: Path) -> str:
-    """The weights' hash and the fusion settings: a cached cloud is the one reconstruct makes with both."""
+def _digest(path: Path, even: float | None = None) -> str:
+    """The weights' hash and the fusion settings (``even``: ``reconstruct --even``): a cached cloud is the one
+    reconstruct makes with them."""
     from dataclasses import asdict
 
     from millipcd.reconstruct import FuseConfig
 
-    fuse = json.dumps(asdict(FuseConfig()), sort_keys=True).encode()
-    return hashlib.sha1(path.read_bytes() + fuse).hexdigest()[:12]
+    fuse = json.dumps(asdict(FuseConfig()), sort_keys=True) + ("" if even is None else f" even {even}")
+    return hashlib.sha1(path.read_bytes() + fuse.encode()).hexdigest()[:12]
 
 
 def room_clouds(out: Path, spec: str, models, args) -> dict:
@@ -95,7 +96,7 @@ def room_clouds(out: Path, spec: str, models, args) -> dict:
     LayoutConfig.pose_step-th frame), ``dense_<digest>`` float32 [N, 3] per checkpoint [m, world frame]."""
     cache = out / spec.replace(":", "_") / "clouds.npz"
     clouds = dict(np.load(cache)) if cache.exists() else {}
-    todo = [(c, m, s) for c, m, s in models if f"dense_{_digest(c)}" not in clouds]
+    todo = [(c, m, s) for c, m, s in models if f"dense_{_digest(c, args.even)}" not in clouds]
     if clouds and not todo:
         return clouds
     import scenes
@@ -116,8 +117,8 @@ def room_clouds(out: Path, spec: str, models, args) -> dict:
         for ckpt, model, settings in todo:   # as `millipcd reconstruct` at its defaults, without the layout
             dense, _ = reconstruct_capture(cap, model, poses=settings["poses"], seed=args.seed, progress=False,
                                            input_max_range=settings["input_max_range"], coarse=coarse,
-                                           layout=False)
-            clouds[f"dense_{_digest(ckpt)}"] = dense.xyz
+                                           layout=False, even=args.even)
+            clouds[f"dense_{_digest(ckpt, args.even)}"] = dense.xyz
     np.savez_compressed(cache, **clouds)
     return clouds
 
@@ -146,6 +147,8 @@ def main():
     ap.add_argument("--height-range", nargs=2, type=float, default=None, metavar="M",
                     help="the radar's height band [m] of the simulated walks (default the simulator's, 1.0-1.6; "
                          "e.g. 0.5 0.8 for a radar held low or on a tripod); use its own --out")
+    ap.add_argument("--even", type=float, default=None, metavar="CELL",
+                    help="reconstruct --even CELL: the network clouds at an even density (named CKPT+evenCELL)")
     ap.add_argument("--no-layout", action="store_true", help="score the network clouds without the layout stage only")
     args = ap.parse_args()
     from millipcd.layout import LayoutConfig, add_layout
@@ -166,9 +169,10 @@ def main():
         row = {"coarse": score(gated, gt), "coarse_ungated": score(c["coarse"], gt)}
         shown = {"ground truth": gt, "coarse (gated)": gated}
         for ckpt in ckpts:
-            dense = c[f"dense_{_digest(ckpt)}"]
-            row[str(ckpt)] = score(dense, gt)
-            shown[_label(str(ckpt))] = dense
+            dense = c[f"dense_{_digest(ckpt, args.even)}"]
+            ckpt = str(ckpt) if args.even is None else f"{ckpt}+even{args.even:g}"
+            row[ckpt] = score(dense, gt)
+            shown[_label(ckpt)] = dense
             if args.no_layout:
                 continue
             for variant, floor in (("layout", None), ("layout+floor", KNOWN_FLOOR)):

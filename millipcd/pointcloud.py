@@ -148,6 +148,15 @@ CLOUD_FORMATS = (".ply", ".pcd", ".npz", ".csv")
 """Point cloud file extensions :meth:`PointCloud.save` and :meth:`PointCloud.load` know."""
 
 
+def voxel_first(xyz, voxel: float) -> np.ndarray:
+    """int [M]: ascending indices of the first point of ``xyz`` float [N, 3] [m] in each ``voxel`` [m] cube."""
+    if not voxel > 0:
+        raise ValueError(f"voxel_first: voxel must be > 0 m, got {voxel}")
+    xyz = np.asarray(xyz).reshape(-1, 3)
+    _, first = np.unique(np.floor(xyz / voxel).astype(np.int64), axis=0, return_index=True)
+    return np.sort(first)
+
+
 def cloud_format(path) -> str:
     """The extension of ``path`` among ``CLOUD_FORMATS`` (lower case), else a ValueError naming the file and
     the accepted ones. Commands call it on ``-o`` before any work, so a typo costs nothing."""

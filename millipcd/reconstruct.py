@@ -13,6 +13,11 @@ Then the coarse points the network was given that lie more than ``keep_coarse_be
 point are added (support 0): where the network drew nothing, the radar's own detection is the best evidence
 there is, and without it a region the score head rejects whole is simply missing (docs/network.md has the
 held-out figures).
+
+``even`` (off by default; ``reconstruct --even CELL``): a cloud of even density instead, for a consumer that
+weighs every point alike (the earth mover's distance, a mesher): each patch's input thinned to one point per
+2·CELL cube before the network and the output to one per CELL cube (:func:`reconstruct_even`). It costs F-score:
+the model card has the measured trade-off.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from scipy.spatial import cKDTree
 
 from millipcd.imaging import ImagingConfig, image_capture
 from millipcd.patches import PatchConfig, make_patches
-from millipcd.pointcloud import PointCloud
+from millipcd.pointcloud import PointCloud, voxel_first
 from millipcd.radar import FIELD_OF_VIEW_DEG, in_field_of_view
 
 
@@ -68,6 +73,16 @@ def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None
     support, covered = near.sum(1), cover.sum(1)
     keep = support >= np.minimum(cfg.min_support, covered)
     return PointCloud(fused[keep].astype(np.float32), {"support": support[keep].astype(np.int32)})
+
+
+def reconstruct_even(model, points, intensity, cell: float) -> np.ndarray:
+    """One patch's dense cloud at an even density: ``model.reconstruct`` of ``points`` float [N, 3] [m]
+    (``intensity`` [N]) thinned to one point per ``2 * cell`` [m] cube, the output thinned to one per ``cell``
+    cube. Where the radar passed close, the coarse cloud and so the network's children are dense; the ground
+    truth is even, so a uniform resample of the plain output piles its mass up there."""
+    idx = voxel_first(points, 2 * cell)
+    dense = np.asarray(model.reconstruct(np.asarray(points)[idx], intensity=np.asarray(intensity)[idx]))
+    return dense[voxel_first(dense, cell)] if len(dense) else dense
 
 
 def keep_unexplained_coarse(fused: PointCloud, coarse: PointCloud, world_T_radar, beyond: float,
@@ -122,7 +137,7 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
                         fuse: FuseConfig = FuseConfig(), seed: int = 0, batch_size: int = 8,
                         progress: bool = True, input_max_range: float | None = None,
                         coarse: PointCloud | None = None, layout: bool = False,
-                        floor_height: float | None = None) -> tuple[PointCloud, dict]:
+                        floor_height: float | None = None, even: float | None = None) -> tuple[PointCloud, dict]:
     """Dense world-frame cloud of a Capture with a MilliPCD-like ``model`` (``model.reconstruct``).
 
     ``input_max_range`` [m]: feed each patch only the coarse points within this distance of its poses, as
@@ -131,7 +146,8 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     ``layout``: (off by default here and in the CLI) add the room's floor (and, if configured, ceiling)
     planes (:func:`millipcd.layout.add_layout`) from the fused and coarse clouds and the poses; ``floor_height`` [m, world z]: a known floor (e.g. a phone's
     AR floor plane) instead of the estimated one.
-    ``fuse.keep_coarse_beyond``: see :func:`keep_unexplained_coarse`.
+    ``fuse.keep_coarse_beyond``: see :func:`keep_unexplained_coarse`. ``even`` [m]: an even density (module
+    docstring), the fused cloud with the coarse points it kept thinned to one point per ``even`` cube too.
     Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion, coarse points
     kept, and with the layout its ``layout`` dict: floor / ceiling heights and points added).
     """
@@ -152,8 +168,11 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     for a in tqdm(range(0, len(patches), batch_size), desc="network", unit="batch", disable=not progress,
                   leave=False):
         batch = patches[a:a + batch_size]
-        x = np.stack([p.input for _, p in batch])
-        dense = model.reconstruct(x, intensity=np.stack([p.input_intensity for _, p in batch]))
+        if even is not None:
+            dense = [reconstruct_even(model, p.input, p.input_intensity, even) for _, p in batch]
+        else:
+            x = np.stack([p.input for _, p in batch])
+            dense = model.reconstruct(x, intensity=np.stack([p.input_intensity for _, p in batch]))
         outputs += [d + p.origin for d, (_, p) in zip(dense, batch)]
     # a handful of poses per patch define what it could see (for the fusion's confirmation rule)
     views = [cap.world_T_radar[p.frames[0]:p.frames[1]][:: max(1, cfg.poses // 8)] for _, p in patches]
@@ -163,6 +182,8 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     if fuse.keep_coarse_beyond is not None:
         fused, info["coarse_points_kept"] = keep_unexplained_coarse(fused, coarse, cap.world_T_radar,
                                                                     fuse.keep_coarse_beyond, input_max_range)
+    if even is not None:
+        fused = fused.select(voxel_first(fused.xyz, even))
     info["dense_points"] = len(fused)
     if layout:
         from millipcd.layout import add_layout

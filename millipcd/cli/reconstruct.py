@@ -1,12 +1,12 @@
 """``millipcd reconstruct CAPTURE [--checkpoint C] [--keep-threshold T] [--layout] [--floor-height Z]
-[--network-only] -o OUT.ply``: imaging -> patches -> network -> fused cloud with the coarse points it left
+[--network-only] [--even CELL] -o OUT.ply``: imaging -> patches -> network -> fused cloud with the coarse points it left
 unexplained (-> the floor plane, :mod:`millipcd.layout`, with --layout)."""
 
 from __future__ import annotations
 
 import argparse
 
-from millipcd.cli.types import nonneg_int, open_fraction, positive_int, torch_device
+from millipcd.cli.types import nonneg_int, open_fraction, positive_float, positive_int, torch_device
 
 
 def register(sub):
@@ -29,6 +29,9 @@ def register(sub):
     p.add_argument("--floor-height", type=float, default=None, metavar="Z",
                    help="known floor height [m, world z], e.g. a phone's AR floor plane; turns --layout on "
                         "(default: estimated from the path's height)")
+    p.add_argument("--even", type=positive_float, default=None, metavar="CELL",
+                   help="an even density: one point per CELL m cube (each patch's input thinned to 2 CELL first); "
+                        "for consumers that weigh every point alike; costs F-score (the model card's trade-off)")
     p.set_defaults(func=run)
 
 
@@ -46,7 +49,8 @@ def run(args):
     t0 = time.perf_counter()
     cloud, info = reconstruct_with_checkpoint(args.capture, args.checkpoint, poses=args.poses,
                                               keep_threshold=args.keep_threshold, device=args.device, seed=args.seed,
-                                              layout=args.layout, floor_height=args.floor_height, fuse=fuse)
+                                              layout=args.layout, floor_height=args.floor_height, fuse=fuse,
+                                              even=args.even)
     cloud.save(args.output)
     from millipcd.errors import plural
 

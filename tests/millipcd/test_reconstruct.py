@@ -109,6 +109,16 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     assert cKDTree(net_only.xyz).query(kept.xyz)[0].max() < 0.03 * 3 ** 0.5
     with pytest.raises(SystemExit):
         main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "1"])
+    # --even 0.15: one point per 15 cm cube, fewer than the plain cloud's, each near one of the plain cloud's
+    # points (the patch inputs are thinned too, so the children differ a little)
+    even = tmp_path / "even.ply"
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(even), "--no-layout", "--even", "0.15"]) == 0
+    ev = PointCloud.load(even).xyz
+    assert 50 < len(ev) < len(dense) / 3
+    assert len(np.unique(np.floor(ev / 0.15).astype(np.int64), axis=0)) == len(ev)
+    assert np.median(cKDTree(dense.xyz).query(ev)[0]) < 0.1
+    with pytest.raises(SystemExit):
+        main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(even), "--even", "0"])
     # the layout stage (on with --floor-height) keeps the network's points and adds a floor: with the AR floor plane
     # given at the room's floor (z = 0), many points lie on it, inside the room
     laid = tmp_path / "layout.ply"

@@ -37,6 +37,7 @@ def crop(points, fov=FOV_DEG, r_min: float = R_MIN, r_max: float = R_MAX) -> np.
 
 def voxel_downsample(points, voxel: float = 0.02) -> np.ndarray:
     """One point (the first) per ``voxel`` [m] cube."""
+    from millipcd.pointcloud import voxel_first
+
     p = np.asarray(points)
-    _, first = np.unique(np.floor(p / voxel).astype(np.int64), axis=0, return_index=True)
-    return p[np.sort(first)]
+    return p[voxel_first(p, voxel)]
