@@ -149,6 +149,39 @@ def test_the_local_network_learns_to_draw_a_surface_it_sees():
     assert f_out >= 0.9 and f_out > f_in + 0.2, (f_in, f_out)
 
 
+def test_the_local_network_learns_to_draw_the_floor_and_the_ceiling_it_sees():
+    """#25's completion test: one patch of a corridor's end (floor 1.3 m below the radar, ceiling 1.5 m above,
+    a wall 3 m ahead; 5 cm grid), input 128 points of each surface with 5 cm noise, a quarter of them replaced
+    by ghosts behind the wall. Overfit within 400 steps (seconds of CPU), the kept children cover the floor
+    and the ceiling each at recall@0.2 >= 0.9 (0.98 and 0.98 measured), where the input covers 0.68 and 0.71."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(1)
+    u = np.arange(0.0, 3.0, 0.05)
+    a, b = (g.ravel() for g in np.meshgrid(u, u))
+    floor = np.stack([a, b - 1.5, np.full_like(a, -1.3)], 1)
+    ceiling = np.stack([a, b - 1.5, np.full_like(a, 1.5)], 1)
+    wall = np.stack([np.full_like(a, 3.0), a - 1.5, b * 2.8 / 3.0 - 1.3], 1)
+    n = 384
+    x = np.concatenate([s[rng.choice(len(s), n // 3, replace=False)] for s in (floor, ceiling, wall)])
+    x += rng.normal(0, 0.05, (n, 3))
+    ghosts = rng.random(n) < 0.25
+    x[ghosts] = rng.uniform([3.3, -1.5, -1.3], [5.0, 1.5, 1.5], (ghosts.sum(), 3))
+    gt = np.concatenate([floor, ceiling, wall])
+    x, target = x.astype(np.float32), gt[rng.choice(len(gt), 1024, replace=False)].astype(np.float32)
+    net = _tiny(input_points=n, output_points=512, score_edge_channels=(32, 32), score_embed=64)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    xt, gtt = torch.from_numpy(x)[None], torch.from_numpy(target)[None]
+    for _ in range(400):
+        parts = total_loss(net(xt), xt, gtt, config=net.config)
+        opt.zero_grad()
+        parts["total"].backward()
+        opt.step()
+    out = net.reconstruct(x)
+    r_out = [precision_recall_f(out, s, 0.2)[1] for s in (floor, ceiling)]
+    r_in = [precision_recall_f(x, s, 0.2)[1] for s in (floor, ceiling)]
+    assert min(r_out) >= 0.9 and min(np.subtract(r_out, r_in)) > 0.1, (r_out, r_in)
+
+
 def test_far_children_reach_further_than_the_others():
     torch.manual_seed(0)
     net = _tiny(children=4, far_children=2, far_offset=2.0, far_reach_z=2.5, output_points=128)
