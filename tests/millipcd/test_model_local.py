@@ -131,20 +131,26 @@ def _wall_patch(rng, n_in=256):
     return x.astype(np.float32), gt[rng.choice(len(gt), 1024, replace=False)].astype(np.float32)
 
 
+def _overfit(x, gt, steps: int) -> np.ndarray:
+    """A tiny local network trained ``steps`` Adam steps on the one patch ``x`` float32 [N, 3] -> ``gt``; its
+    kept children [M, 3]."""
+    net = _tiny(input_points=len(x), output_points=512, score_edge_channels=(32, 32), score_embed=64)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    xt, gtt = torch.from_numpy(x)[None], torch.from_numpy(gt)[None]
+    for _ in range(steps):
+        parts = total_loss(net(xt), xt, gtt, config=net.config)
+        opt.zero_grad()
+        parts["total"].backward()
+        opt.step()
+    return net.reconstruct(x)
+
+
 def test_the_local_network_learns_to_draw_a_surface_it_sees():
     """Overfitting one patch: within a few hundred steps (well under a minute of CPU) the kept children
     lie on the walls (F@0.2 >= 0.9), far above the noisy, ghost-ridden input's F."""
     torch.manual_seed(0)
     x, gt = _wall_patch(np.random.default_rng(0))
-    net = _tiny(input_points=256, output_points=512, score_edge_channels=(32, 32), score_embed=64)
-    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
-    xt, gtt = torch.from_numpy(x)[None], torch.from_numpy(gt)[None]
-    for _ in range(300):
-        parts = total_loss(net(xt), xt, gtt, config=net.config)
-        opt.zero_grad()
-        parts["total"].backward()
-        opt.step()
-    out = net.reconstruct(x)
+    out = _overfit(x, gt, 300)
     f_in, f_out = precision_recall_f(x, gt, 0.2)[2], precision_recall_f(out, gt, 0.2)[2]
     assert f_out >= 0.9 and f_out > f_in + 0.2, (f_in, f_out)
 
@@ -168,15 +174,7 @@ def test_the_local_network_learns_to_draw_the_floor_and_the_ceiling_it_sees():
     x[ghosts] = rng.uniform([3.3, -1.5, -1.3], [5.0, 1.5, 1.5], (ghosts.sum(), 3))
     gt = np.concatenate([floor, ceiling, wall])
     x, target = x.astype(np.float32), gt[rng.choice(len(gt), 1024, replace=False)].astype(np.float32)
-    net = _tiny(input_points=n, output_points=512, score_edge_channels=(32, 32), score_embed=64)
-    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
-    xt, gtt = torch.from_numpy(x)[None], torch.from_numpy(target)[None]
-    for _ in range(400):
-        parts = total_loss(net(xt), xt, gtt, config=net.config)
-        opt.zero_grad()
-        parts["total"].backward()
-        opt.step()
-    out = net.reconstruct(x)
+    out = _overfit(x, target, 400)
     r_out = [precision_recall_f(out, s, 0.2)[1] for s in (floor, ceiling)]
     r_in = [precision_recall_f(x, s, 0.2)[1] for s in (floor, ceiling)]
     assert min(r_out) >= 0.9 and min(np.subtract(r_out, r_in)) > 0.1, (r_out, r_in)
