@@ -130,18 +130,19 @@ def run_tag(checkpoint: Path, epochs: int, lr: float, batch_size: int, seed: int
 
 
 def dense(checkpoint: Path, half: Path, coarse, seed: int, poses: int | None = None, threshold: float | None = None,
-          keep_coarse_beyond: float | None = 0.5) -> np.ndarray:
+          keep_coarse_beyond: float | None = 0.5, cull=None) -> np.ndarray:
     """float32 [N, 3] ``reconstruct`` of a network input capture ``half`` with a checkpoint at its own patch
     settings and ``reconstruct``'s defaults but for the named ones (``poses``: frames per patch instead of the
     checkpoint's; ``threshold``: every child's keep threshold, as ``reconstruct --keep-threshold``;
-    ``keep_coarse_beyond``: as ``FuseConfig``'s, None for ``--network-only``)."""
+    ``keep_coarse_beyond``: as ``FuseConfig``'s, None for ``--network-only``; ``cull``: a ``CullConfig`` for
+    ``--cull-occluded``)."""
     from millipcd.capture import Capture
     from millipcd.reconstruct import FuseConfig, reconstruct_with_checkpoint
 
     with Capture(half) as cap:
         cloud, _ = reconstruct_with_checkpoint(cap, checkpoint, poses=poses or None, keep_threshold=threshold, seed=seed,
                                                progress=False, coarse=coarse,
-                                               fuse=FuseConfig(keep_coarse_beyond=keep_coarse_beyond))
+                                               fuse=FuseConfig(keep_coarse_beyond=keep_coarse_beyond), cull=cull)
     return cloud.xyz
 
 

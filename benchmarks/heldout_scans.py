@@ -79,14 +79,15 @@ def _label(name: str) -> str:
     return short + (f"+{variant}" if variant else "")
 
 
-def _digest(path: Path, even: float | None = None) -> str:
-    """The weights' hash and the fusion settings (``even``: ``reconstruct --even``): a cached cloud is the one
-    reconstruct makes with them."""
+def _digest(path: Path, even: float | None = None, cull: bool = False) -> str:
+    """The weights' hash and the fusion settings (``even``, ``cull``: ``reconstruct --even``,
+    ``--cull-occluded``): a cached cloud is the one reconstruct makes with them."""
     from dataclasses import asdict
 
-    from millipcd.reconstruct import FuseConfig
+    from millipcd.reconstruct import CullConfig, FuseConfig
 
     fuse = json.dumps(asdict(FuseConfig()), sort_keys=True) + ("" if even is None else f" even {even}")
+    fuse += f" cull {json.dumps(asdict(CullConfig()), sort_keys=True)}" if cull else ""
     return hashlib.sha1(path.read_bytes() + fuse.encode()).hexdigest()[:12]
 
 
@@ -96,14 +97,14 @@ def room_clouds(out: Path, spec: str, models, args) -> dict:
     LayoutConfig.pose_step-th frame), ``dense_<digest>`` float32 [N, 3] per checkpoint [m, world frame]."""
     cache = out / spec.replace(":", "_") / "clouds.npz"
     clouds = dict(np.load(cache)) if cache.exists() else {}
-    todo = [(c, m, s) for c, m, s in models if f"dense_{_digest(c, args.even)}" not in clouds]
+    todo = [(c, m, s) for c, m, s in models if f"dense_{_digest(c, args.even, args.cull)}" not in clouds]
     if clouds and not todo:
         return clouds
     import scenes
     from millipcd.capture import Capture
     from millipcd.imaging import image_capture
     from millipcd.layout import LayoutConfig
-    from millipcd.reconstruct import reconstruct_capture
+    from millipcd.reconstruct import CullConfig, reconstruct_capture
 
     room, scan = room_scan(out, spec, args.seconds, args.seed, args.height_range)
     with Capture(scan) as cap:
@@ -117,8 +118,8 @@ def room_clouds(out: Path, spec: str, models, args) -> dict:
         for ckpt, model, settings in todo:   # as `millipcd reconstruct` at its defaults, without the layout
             dense, _ = reconstruct_capture(cap, model, poses=settings["poses"], seed=args.seed, progress=False,
                                            input_max_range=settings["input_max_range"], coarse=coarse,
-                                           layout=False, even=args.even)
-            clouds[f"dense_{_digest(ckpt, args.even)}"] = dense.xyz
+                                           layout=False, even=args.even, cull=CullConfig() if args.cull else None)
+            clouds[f"dense_{_digest(ckpt, args.even, args.cull)}"] = dense.xyz
     np.savez_compressed(cache, **clouds)
     return clouds
 
@@ -149,6 +150,8 @@ def main():
                          "e.g. 0.5 0.8 for a radar held low or on a tripod); use its own --out")
     ap.add_argument("--even", type=float, default=None, metavar="CELL",
                     help="reconstruct --even CELL: the network clouds at an even density (named CKPT+evenCELL)")
+    ap.add_argument("--cull", action="store_true",
+                    help="reconstruct --cull-occluded: the network clouds without what they hide (named CKPT+cull)")
     ap.add_argument("--no-layout", action="store_true", help="score the network clouds without the layout stage only")
     args = ap.parse_args()
     from millipcd.layout import LayoutConfig, add_layout
@@ -169,8 +172,8 @@ def main():
         row = {"coarse": score(gated, gt), "coarse_ungated": score(c["coarse"], gt)}
         shown = {"ground truth": gt, "coarse (gated)": gated}
         for ckpt in ckpts:
-            dense = c[f"dense_{_digest(ckpt, args.even)}"]
-            ckpt = str(ckpt) if args.even is None else f"{ckpt}+even{args.even:g}"
+            dense = c[f"dense_{_digest(ckpt, args.even, args.cull)}"]
+            ckpt = str(ckpt) + ("" if args.even is None else f"+even{args.even:g}") + ("+cull" if args.cull else "")
             row[ckpt] = score(dense, gt)
             shown[_label(ckpt)] = dense
             if args.no_layout:

@@ -212,6 +212,10 @@ def run(out: Path, capture: Path | None, recording: Path, checkpoints: list, see
     variants["defaults"] = scores(default_dense[ck], view.cloud)
     for t in (0.6, 0.7, 0.8):
         variants[f"keep threshold {t}"] = scores(crop(dense(ck, rows, coarse, seed, threshold=t)), view.cloud)
+    from millipcd.reconstruct import CullConfig
+
+    variants["--cull-occluded (points hidden behind the cloud's own surfaces dropped)"] = scores(
+        crop(dense(ck, rows, coarse, seed, cull=CullConfig())), view.cloud)
     variants["--network-only (no coarse points kept)"] = scores(
         crop(dense(ck, rows, coarse, seed, keep_coarse_beyond=None)), view.cloud)
     for label, cfg in (("imaging snr_db 18 (default 12)", ImagingConfig(snr_db=18.0)),

@@ -14,6 +14,11 @@ point are added (support 0): where the network drew nothing, the radar's own det
 there is, and without it a region the score head rejects whole is simply missing (docs/network.md has the
 held-out figures).
 
+``cull`` (off by default; ``reconstruct --cull-occluded``, :func:`visible_from_path`): drop the points
+that lie more than a margin behind the first surface the cloud itself draws in their direction, as seen from
+every radar position tried: returns from behind a surface (multipath, or what the radar sees past an edge)
+that the network kept because its input had them.
+
 ``even`` (off by default; ``reconstruct --even CELL``): a cloud of even density instead, for a consumer that
 weighs every point alike (the earth mover's distance, a mesher): each patch's input thinned to one point per
 2·CELL cube before the network and the output to one per CELL cube (:func:`reconstruct_even`). It costs F-score:
@@ -39,6 +44,39 @@ class FuseConfig:
     support_radius: float = 0.10   # [m]
     min_support: int = 1
     keep_coarse_beyond: float | None = 0.5   # [m]; None: the network's points only
+
+
+@dataclass(frozen=True)
+class CullConfig:
+    cell_deg: float = 2.0     # [deg] azimuth x elevation cells of each position's view
+    margin: float = 0.3       # [m] a point this far behind its cell's first surface is hidden from that position
+    min_points: int = 5       # a cell's first surface: the range of its min_points-th nearest point
+    pose_step: int = 25       # every pose_step-th radar position is tried
+
+
+def visible_from_path(xyz, positions, cfg: CullConfig = CullConfig()) -> np.ndarray:
+    """bool [N]: the points of ``xyz`` float [N, 3] [m] that at least one of ``positions`` float [F, 3] [m]
+    (every ``cfg.pose_step``-th) sees, i.e. that lie at most ``cfg.margin`` behind the first surface of their
+    direction cell (``cfg.cell_deg`` in azimuth and elevation around that position; the first surface is the
+    range of the cell's ``cfg.min_points``-th nearest point, none in a cell with fewer)."""
+    xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
+    positions = np.asarray(positions, np.float64).reshape(-1, 3)[:: max(1, cfg.pose_step)]
+    keep = np.zeros(len(xyz), bool)
+    cell = np.radians(cfg.cell_deg)
+    for p in positions:
+        d = xyz - p
+        r = np.linalg.norm(d, axis=1)
+        az = np.floor(np.arctan2(d[:, 1], d[:, 0]) / cell).astype(np.int64)
+        el = np.floor(np.arcsin(np.clip(d[:, 2] / np.maximum(r, 1e-9), -1, 1)) / cell).astype(np.int64)
+        key = az * 1_000_003 + el
+        order = np.lexsort((r, key))                           # by cell, then by range
+        ks, rs = key[order], r[order]
+        start = np.r_[0, np.flatnonzero(np.diff(ks)) + 1]
+        count = np.diff(np.r_[start, len(ks)])
+        kth = rs[np.minimum(start + cfg.min_points - 1, start + count - 1)]
+        first = np.where(count >= cfg.min_points, kth, np.inf)
+        keep[order[rs <= np.repeat(first, count) + cfg.margin]] = True
+    return keep
 
 
 def fuse_patches(points: list[np.ndarray], views: list[np.ndarray] | None = None, cfg: FuseConfig = FuseConfig(),
@@ -137,7 +175,8 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
                         fuse: FuseConfig = FuseConfig(), seed: int = 0, batch_size: int = 8,
                         progress: bool = True, input_max_range: float | None = None,
                         coarse: PointCloud | None = None, layout: bool = False,
-                        floor_height: float | None = None, even: float | None = None) -> tuple[PointCloud, dict]:
+                        floor_height: float | None = None, even: float | None = None,
+                        cull: CullConfig | None = None) -> tuple[PointCloud, dict]:
     """Dense world-frame cloud of a Capture with a MilliPCD-like ``model`` (``model.reconstruct``).
 
     ``input_max_range`` [m]: feed each patch only the coarse points within this distance of its poses, as
@@ -148,6 +187,7 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     AR floor plane) instead of the estimated one.
     ``fuse.keep_coarse_beyond``: see :func:`keep_unexplained_coarse`. ``even`` [m]: an even density (module
     docstring), the fused cloud with the coarse points it kept thinned to one point per ``even`` cube too.
+    ``cull``: drop the points hidden behind the cloud's own first surfaces (:func:`visible_from_path`).
     Returns (fused cloud, info dict: patches, coarse points, per-patch outputs before fusion, coarse points
     kept, and with the layout its ``layout`` dict: floor / ceiling heights and points added).
     """
@@ -182,6 +222,10 @@ def reconstruct_capture(cap, model, poses: int = 750, imaging: ImagingConfig | N
     if fuse.keep_coarse_beyond is not None:
         fused, info["coarse_points_kept"] = keep_unexplained_coarse(fused, coarse, cap.world_T_radar,
                                                                     fuse.keep_coarse_beyond, input_max_range)
+    if cull is not None:
+        seen = visible_from_path(fused.xyz, cap.world_T_radar[:, :3, 3], cull)
+        info["culled_points"] = int((~seen).sum())
+        fused = fused.select(seen)
     if even is not None:
         fused = fused.select(voxel_first(fused.xyz, even))
     info["dense_points"] = len(fused)

@@ -1,5 +1,5 @@
 """``millipcd reconstruct CAPTURE [--checkpoint C] [--keep-threshold T] [--layout] [--floor-height Z]
-[--network-only] [--even CELL] -o OUT.ply``: imaging -> patches -> network -> fused cloud with the coarse points it left
+[--network-only] [--cull-occluded] [--even CELL] -o OUT.ply``: imaging -> patches -> network -> fused cloud with the coarse points it left
 unexplained (-> the floor plane, :mod:`millipcd.layout`, with --layout)."""
 
 from __future__ import annotations
@@ -29,6 +29,9 @@ def register(sub):
     p.add_argument("--floor-height", type=float, default=None, metavar="Z",
                    help="known floor height [m, world z], e.g. a phone's AR floor plane; turns --layout on "
                         "(default: estimated from the path's height)")
+    p.add_argument("--cull-occluded", action="store_true",
+                   help="drop the points lying more than 0.3 m behind the first surface the cloud draws in their "
+                        "direction from every radar position (returns from behind surfaces; the model card's figures)")
     p.add_argument("--even", type=positive_float, default=None, metavar="CELL",
                    help="an even density: one point per CELL m cube (each patch's input thinned to 2 CELL first); "
                         "for consumers that weigh every point alike; costs F-score (the model card's trade-off)")
@@ -39,7 +42,7 @@ def run(args):
     import time
 
     from millipcd.pointcloud import cloud_format
-    from millipcd.reconstruct import FuseConfig, reconstruct_with_checkpoint
+    from millipcd.reconstruct import CullConfig, FuseConfig, reconstruct_with_checkpoint
 
     cloud_format(args.output)   # a wrong extension is an error before any work
     if args.floor_height is not None and args.layout is False:
@@ -50,7 +53,7 @@ def run(args):
     cloud, info = reconstruct_with_checkpoint(args.capture, args.checkpoint, poses=args.poses,
                                               keep_threshold=args.keep_threshold, device=args.device, seed=args.seed,
                                               layout=args.layout, floor_height=args.floor_height, fuse=fuse,
-                                              even=args.even)
+                                              even=args.even, cull=CullConfig() if args.cull_occluded else None)
     cloud.save(args.output)
     from millipcd.errors import plural
 

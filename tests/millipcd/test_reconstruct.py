@@ -109,6 +109,12 @@ def test_reconstruct_cli_with_the_shipped_weights(office, tmp_path, capsys):
     assert cKDTree(net_only.xyz).query(kept.xyz)[0].max() < 0.03 * 3 ** 0.5
     with pytest.raises(SystemExit):
         main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(strict), "--keep-threshold", "1"])
+    # --cull-occluded: a subset of the default cloud (the points hidden behind its own surfaces dropped)
+    culled = tmp_path / "culled.ply"
+    assert main(["reconstruct", str(d / "scan.capture.h5"), "-o", str(culled), "--no-layout", "--cull-occluded"]) == 0
+    cu = PointCloud.load(culled).xyz
+    assert 0.3 * len(dense) < len(cu) < len(dense)
+    assert cKDTree(dense.xyz).query(cu)[0].max() < 1e-6
     # --even 0.15: one point per 15 cm cube, fewer than the plain cloud's, each near one of the plain cloud's
     # points (the patch inputs are thinned too, so the children differ a little)
     even = tmp_path / "even.ply"
