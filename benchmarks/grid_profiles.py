@@ -89,8 +89,9 @@ def to_xyz(rae) -> np.ndarray:
 
 def to_rae(xyz) -> np.ndarray:
     """[..., 3] radar-frame xyz [m] -> [..., 3] (range [m], azimuth [deg], elevation [deg])."""
-    r = np.linalg.norm(xyz, axis=-1)
-    return np.stack([r, np.degrees(np.arctan2(xyz[..., 1], xyz[..., 0])), np.degrees(np.arcsin(xyz[..., 2] / r))], -1)
+    from millipcd.radar import spherical
+
+    return np.stack(spherical(xyz), -1)
 
 
 def double_trip_source(rae) -> np.ndarray:

@@ -33,16 +33,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import machine  # noqa: E402
 from finetune_real_grid import cloud_scores, dense  # noqa: E402  (one reconstruct and one score of the real grid)
+from millipcd.radar import spherical  # noqa: E402
 
 CELL_DEG = 1.0
 EDGE_DEG = (35.0, 20.0)     # |azimuth|, |elevation| beyond which a point is "at the edge" of the +-40 x +-25 view
-
-
-def spherical(p: np.ndarray):
-    """(range [m], azimuth [deg], elevation [deg]) of points [N, 3] in the radar frame (+x boresight, +y left)."""
-    r = np.linalg.norm(p, axis=1)
-    return (r, np.degrees(np.arctan2(p[:, 1], p[:, 0])),
-            np.degrees(np.arcsin(np.clip(p[:, 2] / np.maximum(r, 1e-9), -1, 1))))
 
 
 class DepthView:

@@ -250,6 +250,15 @@ FIELD_OF_VIEW_DEG = (60.0, 30.0)
 """Half-angles (azimuth, elevation) [deg] of the IWR6843ISK's useful field of view."""
 
 
+def spherical(points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(range [m], azimuth [deg], elevation [deg]) of radar-frame ``points`` float [..., 3] (+x boresight, +y
+    left, +z up): azimuth atan2(y, x), elevation arcsin(z / r), as :func:`in_field_of_view` measures them."""
+    p = np.asarray(points)
+    r = np.linalg.norm(p, axis=-1)
+    return (r, np.degrees(np.arctan2(p[..., 1], p[..., 0])),
+            np.degrees(np.arcsin(np.clip(p[..., 2] / np.maximum(r, 1e-9), -1, 1))))
+
+
 def in_field_of_view(points: np.ndarray, world_T_radar: np.ndarray, fov=FIELD_OF_VIEW_DEG,
                      max_range: float = 10.0) -> np.ndarray:
     """bool [M]: ``points [M, 3]`` (world [m]) within +-fov[0] deg azimuth, +-fov[1] deg elevation and

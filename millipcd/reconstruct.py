@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 from millipcd.imaging import ImagingConfig, image_capture
 from millipcd.patches import PatchConfig, make_patches
 from millipcd.pointcloud import PointCloud, voxel_first
-from millipcd.radar import FIELD_OF_VIEW_DEG, in_field_of_view
+from millipcd.radar import FIELD_OF_VIEW_DEG, in_field_of_view, spherical
 
 
 @dataclass(frozen=True)
@@ -62,13 +62,9 @@ def visible_from_path(xyz, positions, cfg: CullConfig = CullConfig()) -> np.ndar
     xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
     positions = np.asarray(positions, np.float64).reshape(-1, 3)[:: max(1, cfg.pose_step)]
     keep = np.zeros(len(xyz), bool)
-    cell = np.radians(cfg.cell_deg)
     for p in positions:
-        d = xyz - p
-        r = np.linalg.norm(d, axis=1)
-        az = np.floor(np.arctan2(d[:, 1], d[:, 0]) / cell).astype(np.int64)
-        el = np.floor(np.arcsin(np.clip(d[:, 2] / np.maximum(r, 1e-9), -1, 1)) / cell).astype(np.int64)
-        key = az * 1_000_003 + el
+        r, az, el = spherical(xyz - p)
+        key = np.floor(az / cfg.cell_deg).astype(np.int64) * 1_000_003 + np.floor(el / cfg.cell_deg).astype(np.int64)
         order = np.lexsort((r, key))                           # by cell, then by range
         ks, rs = key[order], r[order]
         start = np.r_[0, np.flatnonzero(np.diff(ks)) + 1]

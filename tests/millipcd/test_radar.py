@@ -84,3 +84,11 @@ def test_unknown_json_field_is_rejected():
     d["bogus"] = 1
     with pytest.raises(ValueError, match="bogus"):
         RadarConfig.from_dict(d)
+
+
+def test_spherical_gives_range_azimuth_and_elevation_in_degrees():
+    from millipcd.radar import spherical
+
+    r, az, el = spherical(np.array([[1.0, 1.0, 0.0], [0.0, -2.0, 0.0], [1.0, 0.0, 1.0]]))
+    assert np.allclose(r, [np.sqrt(2), 2.0, np.sqrt(2)])
+    assert np.allclose(az, [45.0, -90.0, 0.0]) and np.allclose(el, [0.0, 0.0, 45.0])
